@@ -1,0 +1,163 @@
+//! CPU backend: rayon across chunks of L instances; each chunk runs the whole horizon with its
+//! state in cache (for paper sizes about 100 KB in f32), so the run is compute-bound.
+//!
+//! The kernel is compiled three times: for AVX-512, for AVX2 and for the baseline target, and
+//! the best one the processor supports is chosen at run time. All three do the same IEEE
+//! operations in the same order (no fused multiply-add), so they give identical bits.
+
+mod kernel;
+
+use super::{Precision, Real};
+use crate::ensemble::{Batch, BatchResult};
+use crate::error::Result;
+use kernel::{ChunkOutput, Shared, run_chunk};
+use rayon::prelude::*;
+use std::time::Instant;
+
+/// Lanes (instances per chunk) for f32 and f64: one 512-bit vector each.
+pub const LANES_F32: usize = 16;
+pub const LANES_F64: usize = 8;
+
+/// The instruction set the kernel will use on this processor.
+pub fn isa() -> &'static str {
+    #[cfg(target_arch = "x86_64")]
+    {
+        if std::arch::is_x86_feature_detected!("avx512f") {
+            return "avx512";
+        }
+        if std::arch::is_x86_feature_detected!("avx2") {
+            return "avx2";
+        }
+    }
+    "baseline"
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f,avx512vl,avx2")]
+fn chunk_avx512<R: Real, const L: usize>(
+    sh: &Shared<R>,
+    batch: &Batch,
+    first: usize,
+    count: usize,
+) -> Result<ChunkOutput> {
+    run_chunk::<R, L>(sh, batch, first, count)
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+fn chunk_avx2<R: Real, const L: usize>(
+    sh: &Shared<R>,
+    batch: &Batch,
+    first: usize,
+    count: usize,
+) -> Result<ChunkOutput> {
+    run_chunk::<R, L>(sh, batch, first, count)
+}
+
+fn chunk_baseline<R: Real, const L: usize>(
+    sh: &Shared<R>,
+    batch: &Batch,
+    first: usize,
+    count: usize,
+) -> Result<ChunkOutput> {
+    run_chunk::<R, L>(sh, batch, first, count)
+}
+
+fn dispatch<R: Real, const L: usize>(
+    isa: &str,
+    sh: &Shared<R>,
+    batch: &Batch,
+    first: usize,
+    count: usize,
+) -> Result<ChunkOutput> {
+    #[cfg(target_arch = "x86_64")]
+    {
+        // SAFETY: `isa` comes from `isa()`, which checked that the processor has the features.
+        match isa {
+            "avx512" => return unsafe { chunk_avx512::<R, L>(sh, batch, first, count) },
+            "avx2" => return unsafe { chunk_avx2::<R, L>(sh, batch, first, count) },
+            _ => {}
+        }
+    }
+    let _ = isa;
+    chunk_baseline::<R, L>(sh, batch, first, count)
+}
+
+/// Runs a batch on the CPU in the given precision.
+pub fn run(
+    batch: &Batch,
+    precision: Precision,
+    progress: Option<&(dyn Fn(usize) + Sync)>,
+) -> Result<BatchResult> {
+    match precision {
+        Precision::F32 => run_typed::<f32, LANES_F32>(batch, progress),
+        Precision::F64 => run_typed::<f64, LANES_F64>(batch, progress),
+    }
+}
+
+/// Runs with an explicit instruction set ("avx512", "avx2" or "baseline"); for the tests that
+/// check that every path gives the same bits. Unsupported sets fall back to "baseline".
+pub fn run_with_isa(
+    batch: &Batch,
+    precision: Precision,
+    isa_name: &'static str,
+) -> Result<BatchResult> {
+    let supported = match isa_name {
+        "avx512" => isa() == "avx512",
+        "avx2" => isa() != "baseline",
+        _ => true,
+    };
+    let name = if supported { isa_name } else { "baseline" };
+    match precision {
+        Precision::F32 => run_on::<f32, LANES_F32>(batch, None, name),
+        Precision::F64 => run_on::<f64, LANES_F64>(batch, None, name),
+    }
+}
+
+fn run_typed<R: Real, const L: usize>(
+    batch: &Batch,
+    progress: Option<&(dyn Fn(usize) + Sync)>,
+) -> Result<BatchResult> {
+    run_on::<R, L>(batch, progress, isa())
+}
+
+fn run_on<R: Real, const L: usize>(
+    batch: &Batch,
+    progress: Option<&(dyn Fn(usize) + Sync)>,
+    isa_name: &'static str,
+) -> Result<BatchResult> {
+    let start = Instant::now();
+    let shared = Shared::<R>::new(batch);
+    let b = batch.instances.len();
+    let chunks = b.div_ceil(L);
+    let outputs: Vec<Result<ChunkOutput>> = (0..chunks)
+        .into_par_iter()
+        .map(|c| {
+            let first = c * L;
+            let count = L.min(b - first);
+            let out = dispatch::<R, L>(isa_name, &shared, batch, first, count);
+            if let Some(p) = progress {
+                p(count);
+            }
+            out
+        })
+        .collect();
+    let mut metrics = Vec::with_capacity(b);
+    let mut traces = Vec::new();
+    // chunks are in instance order, so the first error is that of the lowest instance
+    for out in outputs {
+        let out = out?;
+        metrics.extend(out.metrics);
+        traces.extend(out.traces);
+    }
+    traces.sort_by_key(|t| t.instance);
+    Ok(BatchResult {
+        metrics,
+        traces,
+        precision: R::PRECISION,
+        lanes: L,
+        isa: isa_name,
+        threads: rayon::current_num_threads(),
+        wall_s: start.elapsed().as_secs_f64(),
+    })
+}

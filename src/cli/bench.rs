@@ -1,0 +1,130 @@
+//! `pdesync bench`: throughput of the batch engine, as instance-steps/s and node-updates/s
+//! (one node-update advances one grid value of one field by one step: B (3N+1) M per step).
+
+use super::{BackendChoice, SystemArgs};
+use crate::backend::Precision;
+use crate::error::{Error, Result};
+use crate::simulate;
+use clap::Args;
+use serde_json::json;
+
+#[derive(Args, Debug)]
+pub struct BenchArgs {
+    #[command(flatten)]
+    pub system: SystemArgs,
+    /// Backend to measure.
+    #[arg(long, value_enum, default_value_t = BackendChoice::Cpu)]
+    pub backend: BackendChoice,
+    /// Number of instances B.
+    #[arg(long, default_value_t = 4096)]
+    pub batch: usize,
+    /// Simulated time per repetition.
+    #[arg(long, default_value_t = 1.0, allow_negative_numbers = true)]
+    pub t_end: f64,
+    /// Floating-point precision.
+    #[arg(long, value_enum, default_value_t = Precision::F32)]
+    pub precision: Precision,
+    /// Timed repetitions (after one untimed warm-up on a tenth of the batch); the best counts.
+    #[arg(long, default_value_t = 3)]
+    pub repeat: usize,
+    /// Worker threads (default: all cores, or RAYON_NUM_THREADS).
+    #[arg(long)]
+    pub threads: Option<usize>,
+    /// Print the result as one JSON object.
+    #[arg(long)]
+    pub json: bool,
+}
+
+/// The processor's name, for the record.
+fn cpu_name() -> String {
+    std::fs::read_to_string("/proc/cpuinfo")
+        .ok()
+        .and_then(|s| {
+            s.lines()
+                .find(|l| l.starts_with("model name"))
+                .and_then(|l| l.split(':').nth(1))
+                .map(|v| v.trim().to_string())
+        })
+        .unwrap_or_else(|| std::env::consts::ARCH.to_string())
+}
+
+pub fn bench(a: &BenchArgs) -> Result<()> {
+    if a.repeat == 0 {
+        return Err(Error::input("--repeat must be at least 1"));
+    }
+    let batch = a.system.batch(a.t_end, None, a.batch)?;
+    let warm = a.system.batch(a.t_end, None, (a.batch / 10).max(1))?;
+    let mut pool = rayon::ThreadPoolBuilder::new();
+    if let Some(t) = a.threads {
+        if t == 0 {
+            return Err(Error::input("--threads must be at least 1"));
+        }
+        pool = pool.num_threads(t);
+    }
+    let pool = pool
+        .build()
+        .map_err(|e| Error::input(format!("cannot start worker threads: {e}")))?;
+    let backend = a.backend.resolve();
+    let (walls, last) = pool.install(|| -> Result<_> {
+        simulate(&warm, a.precision, None)?;
+        let mut walls = Vec::with_capacity(a.repeat);
+        let mut last = None;
+        for _ in 0..a.repeat {
+            let res = simulate(&batch, a.precision, None)?;
+            walls.push(res.wall_s);
+            last = Some(res);
+        }
+        Ok((walls, last.expect("repeat >= 1")))
+    })?;
+    let wall = walls.iter().copied().fold(f64::INFINITY, f64::min);
+    let steps = batch.grid.steps as f64;
+    let node_updates = batch.node_updates_per_step() as f64 * steps;
+    let instance_steps = batch.instances.len() as f64 * steps;
+    let out = json!({
+        "backend": backend,
+        "precision": a.precision.name(),
+        "batch": batch.instances.len(),
+        "agents": batch.n_agents(),
+        "grid": batch.grid.m,
+        "dt": batch.grid.dt,
+        "steps": batch.grid.steps,
+        "wall_s": wall,
+        "wall_s_all": walls,
+        "node_updates": node_updates,
+        "node_updates_per_s": node_updates / wall,
+        "instance_steps_per_s": instance_steps / wall,
+        "threads": last.threads,
+        "isa": last.isa,
+        "lanes": last.lanes,
+        "cpu": cpu_name(),
+        "amplitudes": a.system.amplitudes(),
+        "pdesync_version": env!("CARGO_PKG_VERSION"),
+    });
+    if a.json {
+        println!("{out}");
+    } else {
+        println!(
+            "pdesync bench: {backend} {} on {} ({}, {} lanes, {} threads)",
+            a.precision.name(),
+            cpu_name(),
+            last.isa,
+            last.lanes,
+            last.threads
+        );
+        println!(
+            "  B = {}, N = {}, M = {}, {} steps: best of {} = {:.3} s",
+            batch.instances.len(),
+            batch.n_agents(),
+            batch.grid.m,
+            batch.grid.steps,
+            a.repeat,
+            wall
+        );
+        println!(
+            "  {:.3e} node-updates/s, {:.3e} instance-steps/s",
+            node_updates / wall,
+            instance_steps / wall
+        );
+    }
+    Ok(())
+}

@@ -1,0 +1,180 @@
+//! The command line: raw flags are parsed by clap, validated into a [`crate::Batch`], run, and
+//! reported. `main` only maps the outcome to an exit code.
+
+mod bench;
+mod run;
+
+use crate::error::{Error, Result};
+use crate::model::{Amplitudes, Instance, PhaseShifts, Scenario};
+use crate::{Batch, Grid};
+use clap::{Args, Parser, Subcommand, ValueEnum};
+
+#[derive(Parser, Debug)]
+#[command(
+    name = "pdesync",
+    version,
+    about = "Simulate batches of networked reaction-diffusion agents with disturbance observers"
+)]
+pub struct Cli {
+    #[command(subcommand)]
+    pub command: Command,
+}
+
+#[derive(Subcommand, Debug)]
+pub enum Command {
+    /// Simulate one closed-loop instance (the paper's scenario by default) and write
+    /// trace.csv, summary.json and manifest.json.
+    Run(run::RunArgs),
+    /// Measure throughput on a batch of instances.
+    Bench(bench::BenchArgs),
+}
+
+/// Where a batch runs. Only the CPU backend exists so far; `auto` picks the best available.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
+pub enum BackendChoice {
+    Auto,
+    Cpu,
+}
+
+impl BackendChoice {
+    pub fn resolve(self) -> &'static str {
+        match self {
+            BackendChoice::Auto | BackendChoice::Cpu => "cpu",
+        }
+    }
+}
+
+/// The system, its inputs and the grid: flags shared by `run` and `bench`, named after the
+/// paper's symbols.
+#[derive(Args, Debug, Clone)]
+#[allow(non_snake_case)]
+pub struct SystemArgs {
+    /// Built-in scenario.
+    #[arg(long, default_value = "paper")]
+    pub scenario: String,
+    /// Number of agents N (default: the scenario's; the paper's data repeat cyclically).
+    #[arg(long, value_name = "N")]
+    pub agents: Option<usize>,
+    /// Amplitude of the reference r.
+    #[arg(long = "D0", default_value_t = 1.0, allow_negative_numbers = true)]
+    pub D0: f64,
+    /// Amplitude of the observable Dirichlet disturbances q_i.
+    #[arg(long = "D1", default_value_t = 1.0, allow_negative_numbers = true)]
+    pub D1: f64,
+    /// Amplitude of the in-domain disturbances f_i.
+    #[arg(long = "A", default_value_t = 0.0, allow_negative_numbers = true)]
+    pub A: f64,
+    /// Amplitude of the Dirichlet implementation disturbances d0_i.
+    #[arg(long = "A0", default_value_t = 0.0, allow_negative_numbers = true)]
+    pub A0: f64,
+    /// Amplitude of the Robin implementation disturbances d1_i.
+    #[arg(long = "A1", default_value_t = 0.0, allow_negative_numbers = true)]
+    pub A1: f64,
+    /// Coupling gains k1,k2,...,kN (default: the scenario's).
+    #[arg(long, value_delimiter = ',', allow_negative_numbers = true)]
+    pub gains: Option<Vec<f64>>,
+    /// Diffusion coefficient alpha (default: the scenario's).
+    #[arg(long, allow_negative_numbers = true)]
+    pub alpha: Option<f64>,
+    /// Reaction coefficient lambda (default: the scenario's).
+    #[arg(long, allow_negative_numbers = true)]
+    pub lambda: Option<f64>,
+    /// Robin coefficient l (default: the scenario's).
+    #[arg(long, allow_negative_numbers = true)]
+    pub l: Option<f64>,
+    /// Grid intervals M (h = 1/M).
+    #[arg(long, value_name = "M", default_value_t = 100)]
+    pub grid: usize,
+    /// Time step.
+    #[arg(long, default_value_t = 1e-3, allow_negative_numbers = true)]
+    pub dt: f64,
+    /// Allow gains outside (0, l), where the theorems do not apply (recorded in the manifest).
+    #[arg(long)]
+    pub allow_unproven: bool,
+}
+
+impl SystemArgs {
+    /// The scenario with the flag overrides applied, and validated.
+    pub fn scenario(&self) -> Result<Scenario> {
+        let mut sc = Scenario::by_name(&self.scenario, self.agents)?;
+        if let Some(a) = self.alpha {
+            sc.system.alpha = a;
+        }
+        if let Some(a) = self.lambda {
+            sc.system.lambda = a;
+        }
+        if let Some(a) = self.l {
+            sc.system.l = a;
+        }
+        sc.validate()?;
+        Ok(sc)
+    }
+
+    pub fn amplitudes(&self) -> Amplitudes {
+        Amplitudes {
+            D0: self.D0,
+            D1: self.D1,
+            A: self.A,
+            A0: self.A0,
+            A1: self.A1,
+        }
+    }
+
+    pub fn instance(&self, sc: &Scenario) -> Instance {
+        Instance {
+            gains: self.gains.clone().unwrap_or_else(|| sc.gains.clone()),
+            amplitudes: self.amplitudes(),
+            phases: PhaseShifts::default(),
+        }
+    }
+
+    /// A validated batch of `copies` instances of the flags' instance.
+    pub fn batch(&self, t_end: f64, t_settle: Option<f64>, copies: usize) -> Result<Batch> {
+        let sc = self.scenario()?;
+        let grid = Grid::new(self.grid, self.dt, t_end)?;
+        let inst = self.instance(&sc);
+        inst.validate(&sc.system, self.allow_unproven)?;
+        if copies == 0 {
+            return Err(Error::input("the batch must hold at least one instance"));
+        }
+        Batch::new(sc, grid, vec![inst; copies], t_settle, self.allow_unproven)
+    }
+}
+
+/// Parses the arguments, runs the command and returns the process exit code: 0 on success,
+/// 2 on any error (printed as one line on stderr).
+pub fn main_with_args(args: impl IntoIterator<Item = std::ffi::OsString>) -> i32 {
+    let cli = match Cli::try_parse_from(args) {
+        Ok(cli) => cli,
+        Err(e) => {
+            use clap::error::ErrorKind;
+            match e.kind() {
+                ErrorKind::DisplayHelp | ErrorKind::DisplayVersion => {
+                    let _ = e.print();
+                    return 0;
+                }
+                ErrorKind::DisplayHelpOnMissingArgumentOrSubcommand => {
+                    let _ = e.print();
+                    return 2;
+                }
+                _ => {
+                    let text = e.render().to_string();
+                    let first = text.lines().next().unwrap_or("error: invalid arguments");
+                    eprintln!("{first} (see --help)");
+                    return 2;
+                }
+            }
+        }
+    };
+    let outcome = match cli.command {
+        Command::Run(a) => run::run(&a),
+        Command::Bench(a) => bench::bench(&a),
+    };
+    match outcome {
+        Ok(()) => 0,
+        Err(e) => {
+            eprintln!("error: {e}");
+            2
+        }
+    }
+}

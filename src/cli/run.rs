@@ -1,0 +1,156 @@
+//! `pdesync run`: one instance, traced, with its summary and manifest.
+
+use super::{BackendChoice, SystemArgs};
+use crate::backend::Precision;
+use crate::error::Result;
+use crate::metrics::max_of;
+use crate::reports;
+use crate::simulate;
+use clap::Args;
+use serde_json::json;
+use std::path::PathBuf;
+use std::time::Instant;
+
+#[derive(Args, Debug)]
+pub struct RunArgs {
+    #[command(flatten)]
+    pub system: SystemArgs,
+    /// Final time T.
+    #[arg(long, default_value_t = 10.0, allow_negative_numbers = true)]
+    pub t_end: f64,
+    /// Start of the settled window [t_settle, T] (default T/2).
+    #[arg(long, allow_negative_numbers = true)]
+    pub t_settle: Option<f64>,
+    /// Interval between rows of trace.csv (a whole number of steps).
+    #[arg(long, default_value_t = 0.01, allow_negative_numbers = true)]
+    pub sample_every: f64,
+    /// Floating-point precision.
+    #[arg(long, value_enum, default_value_t = Precision::F64)]
+    pub precision: Precision,
+    /// Backend (auto = the best available).
+    #[arg(long, value_enum, default_value_t = BackendChoice::Auto)]
+    pub backend: BackendChoice,
+    /// Output directory (created if missing).
+    #[arg(long, default_value = "out/paper")]
+    pub out: PathBuf,
+    /// Print nothing on success.
+    #[arg(long, short)]
+    pub quiet: bool,
+}
+
+pub fn run(a: &RunArgs) -> Result<()> {
+    let started = Instant::now();
+    let batch =
+        a.system
+            .batch(a.t_end, a.t_settle, 1)?
+            .with_trace(vec![0], a.sample_every, false)?;
+    reports::prepare_dir(&a.out)?;
+    let backend = a.backend.resolve();
+    let res = simulate(&batch, a.precision, None)?;
+    let m = &res.metrics[0];
+    let trace = &res.traces[0];
+    let n = batch.n_agents();
+    let t_settle = batch.grid.t(batch.settle_step);
+
+    reports::write_atomic(&a.out.join("trace.csv"), &reports::trace_csv(trace, n)?)?;
+    let mut summary = reports::instance_summary(m, t_settle);
+    summary["scenario"] = json!(batch.scenario.name);
+    summary["instances"] = json!(1);
+    summary["t_end"] = json!(batch.grid.t_end());
+    reports::write_json(&a.out.join("summary.json"), &summary)?;
+
+    let inst = &batch.instances[0];
+    let manifest = json!({
+        "pdesync_version": env!("CARGO_PKG_VERSION"),
+        "command": "run",
+        "created_unix_s": std::time::SystemTime::now()
+            .duration_since(std::time::UNIX_EPOCH)
+            .map(|d| d.as_secs())
+            .unwrap_or(0),
+        "parameters": {
+            "scenario": batch.scenario.name,
+            "N": n,
+            "alpha": batch.scenario.system.alpha,
+            "lambda": batch.scenario.system.lambda,
+            "l": batch.scenario.system.l,
+            "gains": inst.gains,
+            "D0": inst.amplitudes.D0,
+            "D1": inst.amplitudes.D1,
+            "A": inst.amplitudes.A,
+            "A0": inst.amplitudes.A0,
+            "A1": inst.amplitudes.A1,
+            "grid": batch.grid.m,
+            "dt": batch.grid.dt,
+            "steps": batch.grid.steps,
+            "t_end": batch.grid.t_end(),
+            "t_settle": t_settle,
+            "sample_every": a.sample_every,
+            "precision": a.precision.name(),
+            "allow_unproven": a.system.allow_unproven,
+        },
+        "backend": backend,
+        "backend_requested": format!("{:?}", a.backend).to_lowercase(),
+        "cpu": { "isa": res.isa, "lanes": res.lanes, "threads": res.threads },
+        "timings": {
+            "simulate_s": res.wall_s,
+            "total_s": started.elapsed().as_secs_f64(),
+        },
+        "scenario": batch.scenario,
+    });
+    reports::write_json(&a.out.join("manifest.json"), &manifest)?;
+
+    if !a.quiet {
+        println!(
+            "pdesync run: scenario {}, N = {n}, M = {}, dt = {}, T = {} ({} steps), {} on {backend} ({}, {} lanes)",
+            batch.scenario.name,
+            batch.grid.m,
+            batch.grid.dt,
+            batch.grid.t_end(),
+            batch.grid.steps,
+            a.precision.name(),
+            res.isa,
+            res.lanes
+        );
+        println!(
+            "  amplitudes D0 = {}, D1 = {}, A = {}, A0 = {}, A1 = {}; gains {:?}",
+            inst.amplitudes.D0,
+            inst.amplitudes.D1,
+            inst.amplitudes.A,
+            inst.amplitudes.A0,
+            inst.amplitudes.A1,
+            inst.gains
+        );
+        println!(
+            "  {:<24}{:>14}{:>20}{:>14}",
+            "",
+            "sup [0,T]",
+            format!("sup [{t_settle},T]"),
+            "at T"
+        );
+        let rows = [
+            (
+                "max_i track_i",
+                max_of(&m.sup.track),
+                max_of(&m.settled.track),
+                m.last.track_max(),
+            ),
+            (
+                "max_i est_i",
+                max_of(&m.sup.est),
+                max_of(&m.settled.est),
+                m.last.est_max(),
+            ),
+            ("sync", m.sup.sync, m.settled.sync, m.last.sync),
+            ("J", m.sup.j, m.settled.j, m.last.j),
+        ];
+        for (name, all, settled, last) in rows {
+            println!("  {name:<24}{all:>14.6e}{settled:>20.6e}{last:>14.6e}");
+        }
+        println!(
+            "  wrote {}/{{trace.csv, summary.json, manifest.json}} in {:.2} s",
+            a.out.display(),
+            started.elapsed().as_secs_f64()
+        );
+    }
+    Ok(())
+}

@@ -1,0 +1,130 @@
+//! Batches of closed-loop instances: what to simulate, and what comes back.
+//!
+//! A batch shares (scenario shape, N, alpha, lambda, l, M, dt, T); each instance has its own
+//! gains, amplitudes and phase shifts. Memory is O(B N M) for the running states of the chunks
+//! in flight plus O(B N) for the metrics: no trajectory is stored beyond the requested traces.
+
+use crate::backend::{self, Precision};
+use crate::discretisation::{Grid, steps_in};
+use crate::error::{Error, Result};
+use crate::metrics::{InstanceMetrics, Trace};
+use crate::model::{Instance, Scenario};
+use serde::Serialize;
+
+/// Which instances to trace, and how often.
+#[derive(Clone, Debug, Default, PartialEq, Serialize)]
+pub struct TraceSpec {
+    /// Global indices of the traced instances.
+    pub instances: Vec<usize>,
+    /// Record every `every` steps (and at t = 0); 0 = no trace.
+    pub every: usize,
+    /// Also record the profiles of every field (for surfaces u(x,t)).
+    pub fields: bool,
+}
+
+#[derive(Clone, Debug)]
+pub struct Batch {
+    pub scenario: Scenario,
+    pub grid: Grid,
+    pub instances: Vec<Instance>,
+    /// First step counted in the settled sups (t >= t_settle).
+    pub settle_step: usize,
+    pub trace: TraceSpec,
+}
+
+impl Batch {
+    /// Validates everything and builds the batch. `t_settle` defaults to T/2 and must lie in
+    /// [0, T); it is rounded up to the next step.
+    pub fn new(
+        scenario: Scenario,
+        grid: Grid,
+        instances: Vec<Instance>,
+        t_settle: Option<f64>,
+        allow_unproven: bool,
+    ) -> Result<Batch> {
+        scenario.validate()?;
+        if instances.is_empty() {
+            return Err(Error::input("a batch needs at least one instance"));
+        }
+        for (b, inst) in instances.iter().enumerate() {
+            inst.validate(&scenario.system, allow_unproven)
+                .map_err(|e| match e {
+                    Error::Input(m) if instances.len() > 1 => {
+                        Error::input(format!("instance {b}: {m}"))
+                    }
+                    other => other,
+                })?;
+        }
+        let t_end = grid.t_end();
+        let t_settle = t_settle.unwrap_or(t_end / 2.0);
+        if !t_settle.is_finite() || t_settle < 0.0 || t_settle >= t_end {
+            return Err(Error::input(format!(
+                "t-settle = {t_settle} must lie in [0, t-end) = [0, {t_end})"
+            )));
+        }
+        let settle_step = (t_settle / grid.dt - 1e-9).ceil().max(0.0) as usize;
+        Ok(Batch {
+            scenario,
+            grid,
+            instances,
+            settle_step,
+            trace: TraceSpec::default(),
+        })
+    }
+
+    /// Traces the given instances every `sample_every` time units (a whole number of steps).
+    pub fn with_trace(
+        mut self,
+        instances: Vec<usize>,
+        sample_every: f64,
+        fields: bool,
+    ) -> Result<Batch> {
+        crate::model::positive("sample-every", sample_every)?;
+        let every = steps_in("sample-every", sample_every, self.grid.dt)?;
+        if let Some(&bad) = instances.iter().find(|&&i| i >= self.instances.len()) {
+            return Err(Error::input(format!(
+                "traced instance {bad} does not exist (batch of {})",
+                self.instances.len()
+            )));
+        }
+        self.trace = TraceSpec {
+            instances,
+            every,
+            fields,
+        };
+        Ok(self)
+    }
+
+    pub fn n_agents(&self) -> usize {
+        self.scenario.system.n_agents
+    }
+
+    /// Node-updates per step: B (3N + 1) M, one grid value of one field advanced by one step.
+    pub fn node_updates_per_step(&self) -> u64 {
+        self.instances.len() as u64 * (3 * self.n_agents() as u64 + 1) * self.grid.m as u64
+    }
+}
+
+/// The outcome of a batch.
+#[derive(Clone, Debug)]
+pub struct BatchResult {
+    pub metrics: Vec<InstanceMetrics>,
+    pub traces: Vec<Trace>,
+    pub precision: Precision,
+    /// Instances per SIMD chunk on the CPU.
+    pub lanes: usize,
+    /// Instruction set the CPU kernel ran with.
+    pub isa: &'static str,
+    pub threads: usize,
+    pub wall_s: f64,
+}
+
+/// Runs a batch on the CPU backend. `progress` is called with the number of instances finished
+/// by each chunk, from worker threads.
+pub fn simulate(
+    batch: &Batch,
+    precision: Precision,
+    progress: Option<&(dyn Fn(usize) + Sync)>,
+) -> Result<BatchResult> {
+    backend::cpu::run(batch, precision, progress)
+}

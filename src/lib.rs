@@ -1,0 +1,23 @@
+//! pdesync: batched simulation of the networked reaction-diffusion system of the paper
+//! (N agents with Dirichlet boundary disturbances, disturbance observers and a shared reference,
+//! coupled over a directed cycle), to study its robust synchronisation statistically.
+//!
+//! Layout: [`model`] (the system and scenarios), [`signals`] (inputs as data),
+//! [`discretisation`] (the scheme), [`backend`] (CPU kernels), [`ensemble`] (batches),
+//! [`metrics`] (what is measured), [`reports`] (files written), [`cli`] (the command line).
+
+pub mod backend;
+pub mod cli;
+pub mod discretisation;
+pub mod ensemble;
+pub mod error;
+pub mod metrics;
+pub mod model;
+pub mod reports;
+pub mod signals;
+
+pub use backend::Precision;
+pub use discretisation::Grid;
+pub use ensemble::{Batch, BatchResult, simulate};
+pub use error::{Error, Result};
+pub use model::{Amplitudes, Instance, PhaseShifts, Scenario, SystemParams};

@@ -1,0 +1,175 @@
+//! Files a run leaves behind: `trace.csv`, `summary.json`, `manifest.json`.
+//! Every file is written to a temporary name and renamed into place, so a reader never sees a
+//! half-written file and an interrupted run never leaves one.
+
+use crate::error::{Error, Result};
+use crate::metrics::{InstanceMetrics, Snapshot, Sups, Trace, max_of};
+use serde::Serialize;
+use serde_json::{Value, json};
+use std::fs;
+use std::io::Write;
+use std::path::{Path, PathBuf};
+
+/// Creates the output directory (and parents) and checks that it can be written.
+pub fn prepare_dir(dir: &Path) -> Result<()> {
+    fs::create_dir_all(dir).map_err(|e| Error::io(dir, e))?;
+    let probe = dir.join(".pdesync-write-test");
+    fs::write(&probe, b"").map_err(|e| Error::io(dir, e))?;
+    let _ = fs::remove_file(&probe);
+    Ok(())
+}
+
+/// Writes `bytes` to `path` atomically (temporary file in the same directory, then rename).
+pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<()> {
+    let tmp: PathBuf = {
+        let mut name = path.file_name().unwrap_or_default().to_os_string();
+        name.push(format!(".tmp{}", std::process::id()));
+        path.with_file_name(name)
+    };
+    let write = || -> std::io::Result<()> {
+        let mut f = fs::File::create(&tmp)?;
+        f.write_all(bytes)?;
+        f.sync_all()?;
+        fs::rename(&tmp, path)
+    };
+    write().map_err(|e| {
+        let _ = fs::remove_file(&tmp);
+        Error::io(path, e)
+    })
+}
+
+pub fn write_json(path: &Path, value: &impl Serialize) -> Result<()> {
+    let mut text = serde_json::to_vec_pretty(value).map_err(|e| Error::Encode {
+        path: path.into(),
+        message: e.to_string(),
+    })?;
+    text.push(b'\n');
+    write_atomic(path, &text)
+}
+
+/// The columns of `trace.csv`: t, track_max, est_max, sync, J, track_1..N, est_1..N.
+pub fn trace_header(n: usize) -> Vec<String> {
+    let mut h: Vec<String> = ["t", "track_max", "est_max", "sync", "J"]
+        .iter()
+        .map(|s| s.to_string())
+        .collect();
+    h.extend((1..=n).map(|i| format!("track_{i}")));
+    h.extend((1..=n).map(|i| format!("est_{i}")));
+    h
+}
+
+fn trace_row(s: &Snapshot) -> Vec<f64> {
+    let mut row = vec![s.t, s.track_max(), s.est_max(), s.sync, s.j];
+    row.extend(&s.track);
+    row.extend(&s.est);
+    row
+}
+
+/// The decimated trace as CSV (full precision, shortest round-trip decimal form).
+pub fn trace_csv(trace: &Trace, n: usize) -> Result<Vec<u8>> {
+    let mut w = csv::Writer::from_writer(Vec::new());
+    let enc = |e: csv::Error| Error::Encode {
+        path: "trace.csv".into(),
+        message: e.to_string(),
+    };
+    w.write_record(trace_header(n)).map_err(enc)?;
+    for s in &trace.samples {
+        w.write_record(trace_row(s).iter().map(|v| v.to_string()))
+            .map_err(enc)?;
+    }
+    w.into_inner().map_err(|e| Error::Encode {
+        path: "trace.csv".into(),
+        message: e.to_string(),
+    })
+}
+
+fn sups_json(s: &Sups) -> Value {
+    json!({
+        "track_max": max_of(&s.track),
+        "est_max": max_of(&s.est),
+        "sync": s.sync,
+        "J": s.j,
+        "track": s.track,
+        "est": s.est,
+        "closed_loop": s.closed_loop,
+    })
+}
+
+fn snapshot_json(s: &Snapshot) -> Value {
+    json!({
+        "t": s.t,
+        "track_max": s.track_max(),
+        "est_max": s.est_max(),
+        "sync": s.sync,
+        "J": s.j,
+        "track": s.track,
+        "est": s.est,
+        "closed_loop": s.closed_loop,
+        "norm_u": s.norm_u,
+        "norm_v": s.norm_v,
+        "norm_qh": s.norm_qh,
+        "norm_uref": s.norm_uref,
+    })
+}
+
+/// The summary of one instance: sups over [0, T] and [t_settle, T], the values at T and the
+/// running sups of the inputs.
+pub fn instance_summary(m: &InstanceMetrics, t_settle: f64) -> Value {
+    json!({
+        "t_settle": t_settle,
+        "sup": sups_json(&m.sup),
+        "settled_sup": sups_json(&m.settled),
+        "final": snapshot_json(&m.last),
+        "input_sups": {
+            "r": m.inputs.r,
+            "q": m.inputs.q,
+            "f": m.inputs.f,
+            "d0": m.inputs.d0,
+            "d1": m.inputs.d1,
+        },
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn atomic_write_replaces_and_leaves_no_temporary() {
+        let dir = std::env::temp_dir().join(format!("pdesync-reports-{}", std::process::id()));
+        prepare_dir(&dir).unwrap();
+        let p = dir.join("a.json");
+        write_json(&p, &json!({"x": 1})).unwrap();
+        write_json(&p, &json!({"x": 2})).unwrap();
+        let v: Value = serde_json::from_slice(&fs::read(&p).unwrap()).unwrap();
+        assert_eq!(v["x"], 2);
+        let names: Vec<_> = fs::read_dir(&dir)
+            .unwrap()
+            .map(|e| e.unwrap().file_name())
+            .collect();
+        assert_eq!(names.len(), 1, "{names:?}");
+        fs::remove_dir_all(&dir).unwrap();
+    }
+
+    #[test]
+    fn trace_csv_has_the_documented_columns() {
+        let mut s = Snapshot::zeros(2);
+        s.t = 0.5;
+        s.track = vec![0.1, 0.3];
+        s.est = vec![0.2, 0.05];
+        s.sync = 0.25;
+        s.j = 4.0;
+        let trace = Trace {
+            instance: 0,
+            samples: vec![s],
+            fields: vec![],
+        };
+        let text = String::from_utf8(trace_csv(&trace, 2).unwrap()).unwrap();
+        let mut lines = text.lines();
+        assert_eq!(
+            lines.next().unwrap(),
+            "t,track_max,est_max,sync,J,track_1,track_2,est_1,est_2"
+        );
+        assert_eq!(lines.next().unwrap(), "0.5,0.3,0.2,0.25,4,0.1,0.3,0.2,0.05");
+    }
+}
