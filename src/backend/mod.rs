@@ -48,6 +48,10 @@ pub trait Real:
     fn f64(self) -> f64;
     fn abs(self) -> Self;
     fn is_finite(self) -> bool;
+    /// The larger of two numbers (IEEE maxNum: a NaN operand is ignored).
+    fn max(self, other: Self) -> Self;
+    /// The smaller of two numbers (IEEE minNum).
+    fn min(self, other: Self) -> Self;
 }
 
 macro_rules! impl_real {
@@ -70,6 +74,14 @@ macro_rules! impl_real {
             #[inline(always)]
             fn is_finite(self) -> bool {
                 <$t>::is_finite(self)
+            }
+            #[inline(always)]
+            fn max(self, other: Self) -> Self {
+                <$t>::max(self, other)
+            }
+            #[inline(always)]
+            fn min(self, other: Self) -> Self {
+                <$t>::min(self, other)
             }
         }
     };

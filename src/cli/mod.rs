@@ -13,7 +13,8 @@ use clap::{Args, Parser, Subcommand, ValueEnum};
 #[command(
     name = "pdesync",
     version,
-    about = "Simulate batches of networked reaction-diffusion agents with disturbance observers"
+    about = "Simulate batches of networked reaction-diffusion agents with disturbance observers",
+    args_override_self = true
 )]
 pub struct Cli {
     #[command(subcommand)]

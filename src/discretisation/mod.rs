@@ -264,12 +264,10 @@ mod tests {
             let (b, g) = (0.8, -1.3);
             let x = o.dr_solve(&rhs, b, g);
             assert_eq!(x[0], b);
+            // with x_0 = b in the stencil, row 1's "+r b" is accounted for on the left
             let lhs = apply_dr(&o, &x);
             for j in 1..=m {
                 let mut expect = rhs[j];
-                if j == 1 {
-                    expect += o.r * b;
-                }
                 if j == m {
                     expect += o.two_rh * g;
                 }

@@ -167,7 +167,7 @@ mod tests {
             Term::ramp(0.1),
             Term::wave(1.0, 2.0, 10.0, 0.25),
         ]);
-        let (x, t) = (0.3, 1.2);
+        let (x, t): (f64, f64) = (0.3, 1.2);
         let expect = 2.0 - (-t).exp() + 0.1 * t + (2.0 * x + 10.0 * t + 0.25).sin();
         assert_relative_eq!(s.eval(x, t, 0.0), expect, epsilon = 1e-14);
         assert!(!s.is_time_only());

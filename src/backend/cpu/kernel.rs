@@ -12,14 +12,13 @@
 //! enters the metrics only. The observer group holds qh_i, N per node.
 
 use super::super::Real;
+use super::lane_signals::{LaneSignal, LaneWave};
 use crate::discretisation::Operators;
 use crate::ensemble::Batch;
 use crate::error::{Error, Result};
-use crate::metrics::{FieldSample, InstanceMetrics, Snapshot, Trace};
-use crate::model::{Amplitudes, Instance, PhaseShifts};
+use crate::metrics::{FieldSample, Inputs, InstanceMetrics, Snapshot, Sups, Trace};
+use crate::model::Instance;
 use crate::signals::{Signal, Term};
-
-type Pack<R, const L: usize> = [R; L];
 
 /// One travelling-wave term A amp sin(kappa x + omega t + phase) of some f_i, with its spatial
 /// parts precomputed: sin(kx + th) = sin kx cos th + cos kx sin th.
@@ -141,94 +140,374 @@ pub(crate) struct ChunkOutput {
     pub traces: Vec<Trace>,
 }
 
-/// Running maxima of one observation pass, per lane.
-struct Observed<R, const L: usize> {
-    track: Vec<Pack<R, L>>,
-    norm_u: Vec<Pack<R, L>>,
-    norm_v: Vec<Pack<R, L>>,
-    norm_qh: Vec<Pack<R, L>>,
-    norm_uref: Pack<R, L>,
-    sync: Pack<R, L>,
+/// Every signal of the chunk, per family and agent, with the lanes' amplitudes and phases.
+struct LaneSignals<const L: usize> {
+    r: LaneSignal<L>,
+    q: Vec<LaneSignal<L>>,
+    d0: Vec<LaneSignal<L>>,
+    d1: Vec<LaneSignal<L>>,
+    /// The x-independent part of each f_i.
+    f: Vec<LaneSignal<L>>,
+    waves: Vec<LaneWave<L>>,
 }
 
+impl<const L: usize> LaneSignals<L> {
+    fn new<R>(sh: &Shared<R>, batch: &Batch, lanes: &[&Instance; L]) -> Self {
+        let per_lane =
+            |get: &dyn Fn(&Instance) -> f64| -> [f64; L] { std::array::from_fn(|l| get(lanes[l])) };
+        let sig = &batch.scenario.signals;
+        let family =
+            |signals: &[Signal], amp: &dyn Fn(&Instance) -> f64, ph: &dyn Fn(&Instance) -> f64| {
+                signals
+                    .iter()
+                    .map(|s| LaneSignal::new(s, per_lane(amp), per_lane(ph)))
+                    .collect::<Vec<_>>()
+            };
+        LaneSignals {
+            r: LaneSignal::new(
+                &sig.r,
+                per_lane(&|i| i.amplitudes.D0),
+                per_lane(&|i| i.phases.r),
+            ),
+            q: family(&sig.q, &|i| i.amplitudes.D1, &|i| i.phases.q),
+            d0: family(&sig.d0, &|i| i.amplitudes.A0, &|i| i.phases.d0),
+            d1: family(&sig.d1, &|i| i.amplitudes.A1, &|i| i.phases.d1),
+            f: family(&sh.f_time, &|i| i.amplitudes.A, &|i| i.phases.f),
+            waves: sh
+                .waves
+                .iter()
+                .map(|w| {
+                    LaneWave::new(
+                        w.amp,
+                        w.omega,
+                        w.phase,
+                        per_lane(&|i| i.amplitudes.A),
+                        per_lane(&|i| i.phases.f),
+                    )
+                })
+                .collect(),
+        }
+    }
+}
+
+/// Running maxima of one observation pass; per agent and lane (index i * L + lane) or per lane.
+struct Observed<R> {
+    track: Vec<R>,
+    norm_u: Vec<R>,
+    norm_v: Vec<R>,
+    norm_qh: Vec<R>,
+    norm_uref: Vec<R>,
+    sync: Vec<R>,
+    est: Vec<R>,
+    closed_loop: Vec<R>,
+    j: Vec<R>,
+}
+
+/// Running sups of the observables, per agent and lane or per lane, kept in the kernel's
+/// precision (a max is exact in any precision) and converted once at the end.
+struct LaneSups<R> {
+    track: Vec<R>,
+    est: Vec<R>,
+    closed_loop: Vec<R>,
+    sync: Vec<R>,
+    j: Vec<R>,
+}
+
+impl<R: Real> LaneSups<R> {
+    fn new(n: usize, lanes: usize) -> Self {
+        LaneSups {
+            track: vec![R::ZERO; n * lanes],
+            est: vec![R::ZERO; n * lanes],
+            closed_loop: vec![R::ZERO; n * lanes],
+            sync: vec![R::ZERO; lanes],
+            j: vec![R::ZERO; lanes],
+        }
+    }
+
+    #[inline(always)]
+    fn absorb(&mut self, o: &Observed<R>) {
+        fold_max(&mut self.track, &o.track);
+        fold_max(&mut self.est, &o.est);
+        fold_max(&mut self.closed_loop, &o.closed_loop);
+        fold_max(&mut self.sync, &o.sync);
+        fold_max(&mut self.j, &o.j);
+    }
+
+    fn lane(&self, lane: usize, lanes: usize) -> Sups {
+        let pick = |v: &[R]| {
+            v.iter()
+                .skip(lane)
+                .step_by(lanes)
+                .map(|x| x.f64())
+                .collect()
+        };
+        Sups {
+            track: pick(&self.track),
+            est: pick(&self.est),
+            closed_loop: pick(&self.closed_loop),
+            sync: self.sync[lane].f64(),
+            j: self.j[lane].f64(),
+        }
+    }
+}
+
+/// Running sups of the inputs |r|, |q_i|, max_j |f_i|, |d0_i|, |d1_i|.
+struct LaneInputs<R> {
+    r: Vec<R>,
+    q: Vec<R>,
+    f: Vec<R>,
+    d0: Vec<R>,
+    d1: Vec<R>,
+}
+
+impl<R: Real> LaneInputs<R> {
+    fn lane(&self, lane: usize, lanes: usize) -> Inputs {
+        let pick = |v: &[R]| {
+            v.iter()
+                .skip(lane)
+                .step_by(lanes)
+                .map(|x| x.f64())
+                .collect()
+        };
+        Inputs {
+            r: self.r[lane].f64(),
+            q: pick(&self.q),
+            f: pick(&self.f),
+            d0: pick(&self.d0),
+            d1: pick(&self.d1),
+        }
+    }
+}
+
+/// The state and scratch of L instances. Every array is flat and lane-fastest: a per-agent
+/// quantity is indexed `i * L + lane`, a field value `(j * F + field) * L + lane`. All hot loops
+/// run over contiguous ranges of such arrays, which the compiler turns into full-width vector
+/// instructions (loops over `[R; L]` packs were vectorised across packs, with gathers).
 struct Chunk<'a, R: Real, const L: usize> {
     sh: &'a Shared<R>,
-    batch: &'a Batch,
-    first: usize,
     count: usize,
-    /// Dirichlet-Robin group, index j * F + field.
-    dr: Vec<Pack<R, L>>,
-    /// Observer group, index j * N + i.
-    qh: Vec<Pack<R, L>>,
-    gains: Vec<Pack<R, L>>,
-    // signals at the current time, per agent (f: x-independent part and wave coefficients)
-    r: Pack<R, L>,
-    q: Vec<Pack<R, L>>,
-    d0: Vec<Pack<R, L>>,
-    d1: Vec<Pack<R, L>>,
-    f_const: Vec<Pack<R, L>>,
-    f_sin: Vec<Pack<R, L>>,
-    f_cos: Vec<Pack<R, L>>,
-    f_max: Vec<Pack<R, L>>,
+    /// Dirichlet-Robin group: F = 2N + 1 fields per node (u_ref, u_1..u_N, w_1..w_N).
+    dr: Vec<R>,
+    /// Observer group: N fields per node.
+    qh: Vec<R>,
+    gains: Vec<R>,
+    lane_signals: LaneSignals<L>,
+    // signals at the current time (f: x-independent part and wave coefficients)
+    r: Vec<R>,
+    q: Vec<R>,
+    d0: Vec<R>,
+    d1: Vec<R>,
+    f_const: Vec<R>,
+    f_sin: Vec<R>,
+    f_cos: Vec<R>,
+    /// f_i at the current node, then max_j |f_i| of the step.
+    src: Vec<R>,
+    f_max: Vec<R>,
     has_f: bool,
     // controls and the boundary cycle
-    u0: Vec<Pack<R, L>>,
-    u1: Vec<Pack<R, L>>,
-    z: Vec<Pack<R, L>>,
-    cyc_b: Vec<Pack<R, L>>,
-    obs: Observed<R, L>,
+    u0: Vec<R>,
+    u1: Vec<R>,
+    z: Vec<R>,
+    cyc_b: Vec<R>,
+    obs: Observed<R>,
+    sup: LaneSups<R>,
+    settled: LaneSups<R>,
+    inputs: LaneInputs<R>,
     snap: Snapshot,
 }
 
 #[inline(always)]
 fn max<R: Real>(a: R, b: R) -> R {
-    if b > a { b } else { a }
+    a.max(b)
 }
 #[inline(always)]
 fn min<R: Real>(a: R, b: R) -> R {
-    if b < a { b } else { a }
+    a.min(b)
+}
+
+/// `cur += a * prev`, element by element.
+#[inline(always)]
+fn add_scaled<R: Real>(cur: &mut [R], prev: &[R], a: R) {
+    for (c, &p) in cur.iter_mut().zip(prev) {
+        *c += a * p;
+    }
+}
+
+/// `cur = p * cur + s * next`, element by element (one backward Thomas step).
+#[inline(always)]
+fn back_substitute<R: Real>(cur: &mut [R], next: &[R], p: R, s: R) {
+    let n = cur.len().min(next.len());
+    let (cur, next) = (&mut cur[..n], &next[..n]);
+    for k in 0..n {
+        cur[k] = p * cur[k] + s * next[k];
+    }
+}
+
+/// Forward step of u_i and w_i with the source: `cu += dt src + m pu`, `cw += dt src + m pw`.
+#[inline(always)]
+fn forward_with_source<R: Real>(
+    cu: &mut [R],
+    cw: &mut [R],
+    pu: &[R],
+    pw: &[R],
+    src: &[R],
+    dt: R,
+    m: R,
+) {
+    for ((((cu, cw), &pu), &pw), &f) in cu.iter_mut().zip(cw.iter_mut()).zip(pu).zip(pw).zip(src) {
+        let s = dt * f;
+        *cu += s + m * pu;
+        *cw += s + m * pw;
+    }
+}
+
+/// `acc = max(acc, |v|)`, element by element.
+#[inline(always)]
+fn fold_abs<R: Real>(acc: &mut [R], v: &[R]) {
+    for (a, &x) in acc.iter_mut().zip(v) {
+        *a = max(*a, x.abs());
+    }
+}
+
+/// `acc = max(acc, v)`, element by element.
+#[inline(always)]
+fn fold_max<R: Real>(acc: &mut [R], v: &[R]) {
+    for (a, &x) in acc.iter_mut().zip(v) {
+        *a = max(*a, x);
+    }
+}
+
+/// est_i = |q_i - qh_i(0)| and J_i = ||u_i|| + ||u_ref|| + ||v_i|| + ||qh_i||, J = max_i J_i.
+#[inline(always)]
+fn errors_and_closed_loop<R: Real, const L: usize>(o: &mut Observed<R>, q: &[R], qh0: &[R]) {
+    for ((e, &a), &b) in o.est.iter_mut().zip(q).zip(qh0) {
+        *e = (a - b).abs();
+    }
+    let nuref: &[R; L] = o.norm_uref[..].try_into().expect("one pack");
+    let j: &mut [R; L] = (&mut o.j[..]).try_into().expect("one pack");
+    *j = [R::ZERO; L];
+    for (((cl, nu), nv), nq) in o
+        .closed_loop
+        .chunks_exact_mut(L)
+        .zip(o.norm_u.chunks_exact(L))
+        .zip(o.norm_v.chunks_exact(L))
+        .zip(o.norm_qh.chunks_exact(L))
+    {
+        for lane in 0..L {
+            cl[lane] = nu[lane] + nuref[lane] + nv[lane] + nq[lane];
+            j[lane] = max(j[lane], cl[lane]);
+        }
+    }
+}
+
+/// Observer input and first forward row: `qh0 -= 2rh (4 w1 - 3 q - w2) / (2h)`.
+#[inline(always)]
+fn observer_input<R: Real>(qh0: &mut [R], w1: &[R], w2: &[R], q: &[R], two_rh: R, inv_2h: R) {
+    let (three, four) = (R::of(3.0), R::of(4.0));
+    for (((y, &a), &b), &c) in qh0.iter_mut().zip(w1).zip(w2).zip(q) {
+        let g0 = (four * a - three * c - b) * inv_2h;
+        *y = *y - two_rh * g0;
+    }
+}
+
+/// `u += U0 phi_j + U1 psi_j`.
+#[inline(always)]
+fn apply_controls<R: Real>(u: &mut [R], u0: &[R], u1: &[R], phi: R, psi: R) {
+    for ((u, &a), &b) in u.iter_mut().zip(u0).zip(u1) {
+        *u += a * phi + b * psi;
+    }
+}
+
+/// Running norms of u_i, v_i = u_i - w_i and qh_i at one node.
+#[inline(always)]
+fn fold_norms<R: Real>(nu: &mut [R], nv: &mut [R], nq: &mut [R], u: &[R], w: &[R], qh: &[R]) {
+    for (((((nu, nv), nq), &u), &w), &q) in nu
+        .iter_mut()
+        .zip(nv.iter_mut())
+        .zip(nq.iter_mut())
+        .zip(u)
+        .zip(w)
+        .zip(qh)
+    {
+        *nu = max(*nu, u.abs());
+        *nv = max(*nv, (u - w).abs());
+        *nq = max(*nq, q.abs());
+    }
+}
+
+/// Tracking errors and the spread max_i u_i - min_i u_i at one node; updates sync and the
+/// reference norm.
+#[inline(always)]
+fn fold_track_sync<R: Real, const L: usize>(
+    track: &mut [R],
+    sync: &mut [R],
+    norm_uref: &mut [R],
+    u: &[R],
+    uref: &[R],
+) {
+    let uref: &[R; L] = uref.try_into().expect("one pack");
+    let mut umax: [R; L] = u[..L].try_into().expect("one pack");
+    let mut umin = umax;
+    for (tr, ui) in track.chunks_exact_mut(L).zip(u.chunks_exact(L)) {
+        let tr: &mut [R; L] = tr.try_into().expect("one pack");
+        let ui: &[R; L] = ui.try_into().expect("one pack");
+        for lane in 0..L {
+            tr[lane] = max(tr[lane], (ui[lane] - uref[lane]).abs());
+            umax[lane] = max(umax[lane], ui[lane]);
+            umin[lane] = min(umin[lane], ui[lane]);
+        }
+    }
+    for lane in 0..L {
+        norm_uref[lane] = max(norm_uref[lane], uref[lane].abs());
+        sync[lane] = max(sync[lane], umax[lane] - umin[lane]);
+    }
 }
 
 impl<'a, R: Real, const L: usize> Chunk<'a, R, L> {
     fn new(sh: &'a Shared<R>, batch: &'a Batch, first: usize, count: usize) -> Self {
         let (n, m) = (sh.n, sh.m);
-        let f = 2 * n + 1;
-        let zero = [R::ZERO; L];
-        let zeros = |k: usize| vec![zero; k];
-        let mut dr = zeros((m + 1) * f);
+        let nf = 2 * n + 1;
+        let zeros = |k: usize| vec![R::ZERO; k * L];
+        let mut dr = zeros((m + 1) * nf);
         let mut qh = zeros((m + 1) * n);
+        let fill = |v: &mut [R], at: usize, x: f64| v[at * L..(at + 1) * L].fill(R::of(x));
         for j in 0..=m {
-            dr[j * f] = [R::of(sh.init_uref[j]); L];
+            fill(&mut dr, j * nf, sh.init_uref[j]);
             for i in 0..n {
-                dr[j * f + 1 + i] = [R::of(sh.init_u[i][j]); L];
-                dr[j * f + 1 + n + i] = [R::of(sh.init_w[i][j]); L];
-                qh[j * n + i] = [R::of(sh.init_qh[i][j]); L];
+                fill(&mut dr, j * nf + 1 + i, sh.init_u[i][j]);
+                fill(&mut dr, j * nf + 1 + n + i, sh.init_w[i][j]);
+                fill(&mut qh, j * n + i, sh.init_qh[i][j]);
             }
         }
         let mut gains = zeros(n);
         for lane in 0..L {
             let inst = &batch.instances[first + lane.min(count - 1)];
             for i in 0..n {
-                gains[i][lane] = R::of(inst.gains[i]);
+                gains[i * L + lane] = R::of(inst.gains[i]);
             }
         }
-        let has_f = !sh.f_time.iter().all(|s| s.terms.is_empty()) || !sh.waves.is_empty();
-        let has_f = has_f && (first..first + count).any(|b| batch.instances[b].amplitudes.A != 0.0);
+        let f_terms = !sh.waves.is_empty() || sh.f_time.iter().any(|s| !s.terms.is_empty());
+        let has_f =
+            f_terms && (first..first + count).any(|b| batch.instances[b].amplitudes.A != 0.0);
+        let nw = sh.waves.len();
+        let lanes: [&Instance; L] =
+            std::array::from_fn(|lane| &batch.instances[first + lane.min(count - 1)]);
+        let lane_signals = LaneSignals::new(sh, batch, &lanes);
         Chunk {
             sh,
-            batch,
-            first,
             count,
             dr,
             qh,
             gains,
-            r: zero,
+            lane_signals,
+            r: zeros(1),
             q: zeros(n),
             d0: zeros(n),
             d1: zeros(n),
             f_const: zeros(n),
-            f_sin: zeros(sh.waves.len()),
-            f_cos: zeros(sh.waves.len()),
+            f_sin: zeros(nw),
+            f_cos: zeros(nw),
+            src: zeros(n),
             f_max: zeros(n),
             has_f,
             u0: zeros(n),
@@ -240,127 +519,114 @@ impl<'a, R: Real, const L: usize> Chunk<'a, R, L> {
                 norm_u: zeros(n),
                 norm_v: zeros(n),
                 norm_qh: zeros(n),
-                norm_uref: zero,
-                sync: zero,
+                norm_uref: zeros(1),
+                sync: zeros(1),
+                est: zeros(n),
+                closed_loop: zeros(n),
+                j: zeros(1),
+            },
+            sup: LaneSups::new(n, L),
+            settled: LaneSups::new(n, L),
+            inputs: LaneInputs {
+                r: zeros(1),
+                q: zeros(n),
+                f: zeros(n),
+                d0: zeros(n),
+                d1: zeros(n),
             },
             snap: Snapshot::zeros(n),
         }
     }
 
-    fn instance(&self, lane: usize) -> &'a Instance {
-        &self.batch.instances[self.first + lane.min(self.count - 1)]
-    }
-
-    /// Evaluates every signal at time t for every lane (in f64, then rounded).
+    /// Evaluates every signal at time t for every lane (in f64, then rounded). Families with
+    /// a zero amplitude are skipped.
     #[inline(always)]
     fn eval_signals(&mut self, t: f64) {
-        let sig = &self.batch.scenario.signals;
-        for lane in 0..L {
-            let inst = self.instance(lane);
-            let Amplitudes { D0, D1, A, A0, A1 } = inst.amplitudes;
-            let PhaseShifts { r, q, f, d0, d1 } = inst.phases;
-            let scaled =
-                |amp: f64, s: &Signal, ph: f64| if amp == 0.0 { 0.0 } else { amp * s.at(t, ph) };
-            self.r[lane] = R::of(scaled(D0, &sig.r, r));
-            for i in 0..self.sh.n {
-                self.q[i][lane] = R::of(scaled(D1, &sig.q[i], q));
-                self.d0[i][lane] = R::of(scaled(A0, &sig.d0[i], d0));
-                self.d1[i][lane] = R::of(scaled(A1, &sig.d1[i], d1));
-            }
+        let n = self.sh.n;
+        let ls = &self.lane_signals;
+        ls.r.eval(t, &mut self.r);
+        for i in 0..n {
+            let at = i * L..(i + 1) * L;
+            ls.q[i].eval(t, &mut self.q[at.clone()]);
+            ls.d0[i].eval(t, &mut self.d0[at.clone()]);
+            ls.d1[i].eval(t, &mut self.d1[at.clone()]);
             if self.has_f {
-                for i in 0..self.sh.n {
-                    self.f_const[i][lane] = R::of(scaled(A, &self.sh.f_time[i], f));
-                }
-                for (w, wave) in self.sh.waves.iter().enumerate() {
-                    let theta = wave.omega * t + wave.phase + f;
-                    self.f_sin[w][lane] = R::of(A * wave.amp * theta.cos());
-                    self.f_cos[w][lane] = R::of(A * wave.amp * theta.sin());
-                }
+                ls.f[i].eval(t, &mut self.f_const[at]);
+            }
+        }
+        if self.has_f {
+            for (w, wave) in ls.waves.iter().enumerate() {
+                let at = w * L..(w + 1) * L;
+                let (fs, fc) = (&mut self.f_sin[at.clone()], &mut self.f_cos[at]);
+                wave.eval(t, fs, fc);
             }
         }
     }
 
-    /// f_i at node j for every lane.
+    /// `src` = f_i at node j for every agent and lane; folds |f_i| into `f_max`.
     #[inline(always)]
-    fn f_at(&self, i: usize, j: usize) -> Pack<R, L> {
-        let mut v = self.f_const[i];
-        let (start, end) = self.sh.wave_range[i];
-        for w in start..end {
-            let (s, c) = (self.sh.waves[w].sin_kx[j], self.sh.waves[w].cos_kx[j]);
-            for lane in 0..L {
-                v[lane] += self.f_sin[w][lane] * s + self.f_cos[w][lane] * c;
+    fn source_at(&mut self, j: usize) {
+        // accumulate in local packs: locals cannot alias the chunk's arrays, so the compiler
+        // keeps them in vector registers
+        for i in 0..self.sh.n {
+            let mut acc: [R; L] = self.f_const[i * L..(i + 1) * L]
+                .try_into()
+                .expect("one pack");
+            let (start, end) = self.sh.wave_range[i];
+            for w in start..end {
+                let wave = &self.sh.waves[w];
+                let (s, c) = (wave.sin_kx[j], wave.cos_kx[j]);
+                let fs: [R; L] = self.f_sin[w * L..(w + 1) * L].try_into().expect("one pack");
+                let fc: [R; L] = self.f_cos[w * L..(w + 1) * L].try_into().expect("one pack");
+                for lane in 0..L {
+                    acc[lane] += fs[lane] * s + fc[lane] * c;
+                }
             }
+            self.src[i * L..(i + 1) * L].copy_from_slice(&acc);
         }
-        v
+        fold_abs(&mut self.f_max, &self.src);
     }
 
     /// max_j |f_i(x_j)| over the whole grid (t = 0 only; steps fuse it into the sweep).
     fn f_max_on_grid(&mut self) {
-        for i in 0..self.sh.n {
-            self.f_max[i] = [R::ZERO; L];
-            if self.has_f {
-                for j in 0..=self.sh.m {
-                    let v = self.f_at(i, j);
-                    for lane in 0..L {
-                        self.f_max[i][lane] = max(self.f_max[i][lane], v[lane].abs());
-                    }
-                }
+        self.f_max.fill(R::ZERO);
+        if self.has_f {
+            for j in 0..=self.sh.m {
+                self.source_at(j);
             }
         }
     }
 
-    /// Steps 1-2: forward sweep of u_ref (Dirichlet r), u_i (Dirichlet q_i, source f_i) and
-    /// w_i (Dirichlet q_i, source f_i); the Robin fluxes of these particular parts are zero.
+    /// Steps 1-2: forward sweep of u_ref (Dirichlet r), u_i and w_i (Dirichlet q_i, source f_i);
+    /// the Robin fluxes of these particular parts are zero.
     #[inline(always)]
     fn forward_dirichlet_robin(&mut self) {
         let (n, m) = (self.sh.n, self.sh.m);
-        let nf = 2 * n + 1;
-        self.dr[0] = self.r;
-        for i in 0..n {
-            self.dr[1 + i] = self.q[i];
-            self.dr[1 + n + i] = self.q[i];
-            self.f_max[i] = [R::ZERO; L];
-        }
+        let row = (2 * n + 1) * L;
+        let nl = n * L;
+        self.dr[..L].copy_from_slice(&self.r);
+        self.dr[L..L + nl].copy_from_slice(&self.q);
+        self.dr[L + nl..row].copy_from_slice(&self.q);
+        self.f_max.fill(R::ZERO);
         if self.has_f {
-            for i in 0..n {
-                let v = self.f_at(i, 0);
-                for lane in 0..L {
-                    self.f_max[i][lane] = max(self.f_max[i][lane], v[lane].abs());
-                }
-            }
+            self.source_at(0);
         }
         let dt = self.sh.dt;
         for j in 1..=m {
             let mj = self.sh.dr_m[j];
-            let (before, after) = self.dr.split_at_mut(j * nf);
-            let prev = &before[(j - 1) * nf..];
-            let cur = &mut after[..nf];
             if self.has_f {
-                for lane in 0..L {
-                    cur[0][lane] += mj * prev[0][lane];
-                }
-                for i in 0..n {
-                    let mut src = self.f_const[i];
-                    let (start, end) = self.sh.wave_range[i];
-                    for w in start..end {
-                        let (s, c) = (self.sh.waves[w].sin_kx[j], self.sh.waves[w].cos_kx[j]);
-                        for lane in 0..L {
-                            src[lane] += self.f_sin[w][lane] * s + self.f_cos[w][lane] * c;
-                        }
-                    }
-                    for lane in 0..L {
-                        self.f_max[i][lane] = max(self.f_max[i][lane], src[lane].abs());
-                        let s = dt * src[lane];
-                        cur[1 + i][lane] += s + mj * prev[1 + i][lane];
-                        cur[1 + n + i][lane] += s + mj * prev[1 + n + i][lane];
-                    }
-                }
+                self.source_at(j);
+            }
+            let (before, after) = self.dr.split_at_mut(j * row);
+            let prev = &before[(j - 1) * row..];
+            let cur = &mut after[..row];
+            if self.has_f {
+                add_scaled(&mut cur[..L], &prev[..L], mj);
+                let (cu, cw) = cur[L..].split_at_mut(nl);
+                let (pu, pw) = prev[L..].split_at(nl);
+                forward_with_source(cu, cw, pu, pw, &self.src, dt, mj);
             } else {
-                for (c, p) in cur.iter_mut().zip(prev) {
-                    for lane in 0..L {
-                        c[lane] += mj * p[lane];
-                    }
-                }
+                add_scaled(cur, prev, mj);
             }
         }
     }
@@ -369,23 +635,19 @@ impl<'a, R: Real, const L: usize> Chunk<'a, R, L> {
     #[inline(always)]
     fn backward_dirichlet_robin(&mut self) {
         let (n, m) = (self.sh.n, self.sh.m);
-        let nf = 2 * n + 1;
+        let row = (2 * n + 1) * L;
         let pm = self.sh.dr_p[m];
-        for c in &mut self.dr[m * nf..(m + 1) * nf] {
-            for lane in 0..L {
-                c[lane] *= pm;
-            }
+        for c in &mut self.dr[m * row..(m + 1) * row] {
+            *c *= pm;
         }
         for j in (1..m).rev() {
-            let (pj, sj) = (self.sh.dr_p[j], self.sh.dr_s[j]);
-            let (before, after) = self.dr.split_at_mut((j + 1) * nf);
-            let cur = &mut before[j * nf..];
-            let next = &after[..nf];
-            for (c, x) in cur.iter_mut().zip(next) {
-                for lane in 0..L {
-                    c[lane] = pj * c[lane] + sj * x[lane];
-                }
-            }
+            let (before, after) = self.dr.split_at_mut((j + 1) * row);
+            back_substitute(
+                &mut before[j * row..],
+                &after[..row],
+                self.sh.dr_p[j],
+                self.sh.dr_s[j],
+            );
         }
     }
 
@@ -394,42 +656,28 @@ impl<'a, R: Real, const L: usize> Chunk<'a, R, L> {
     #[inline(always)]
     fn observer(&mut self) {
         let (n, m) = (self.sh.n, self.sh.m);
-        let nf = 2 * n + 1;
+        let row = (2 * n + 1) * L;
+        let nl = n * L;
         let (two_rh, inv_2h) = (self.sh.two_rh, self.sh.inv_2h);
-        let three = R::of(3.0);
-        let four = R::of(4.0);
-        for i in 0..n {
-            let w1 = self.dr[nf + 1 + n + i];
-            let w2 = self.dr[2 * nf + 1 + n + i];
-            for lane in 0..L {
-                let g0 = (four * w1[lane] - three * self.q[i][lane] - w2[lane]) * inv_2h;
-                self.qh[i][lane] = self.qh[i][lane] - two_rh * g0;
-            }
-        }
+        let w1 = &self.dr[row + L + nl..2 * row];
+        let w2 = &self.dr[2 * row + L + nl..3 * row];
+        observer_input(&mut self.qh[..nl], w1, w2, &self.q, two_rh, inv_2h);
         for j in 1..=m {
-            let mj = self.sh.nr_m[j];
-            let (before, after) = self.qh.split_at_mut(j * n);
-            let prev = &before[(j - 1) * n..];
-            for (c, p) in after[..n].iter_mut().zip(prev) {
-                for lane in 0..L {
-                    c[lane] += mj * p[lane];
-                }
-            }
+            let (before, after) = self.qh.split_at_mut(j * nl);
+            add_scaled(&mut after[..nl], &before[(j - 1) * nl..], self.sh.nr_m[j]);
         }
         let pm = self.sh.nr_p[m];
-        for c in &mut self.qh[m * n..(m + 1) * n] {
-            for lane in 0..L {
-                c[lane] *= pm;
-            }
+        for c in &mut self.qh[m * nl..(m + 1) * nl] {
+            *c *= pm;
         }
         for j in (0..m).rev() {
-            let (pj, sj) = (self.sh.nr_p[j], self.sh.nr_s[j]);
-            let (before, after) = self.qh.split_at_mut((j + 1) * n);
-            for (c, x) in before[j * n..].iter_mut().zip(&after[..n]) {
-                for lane in 0..L {
-                    c[lane] = pj * c[lane] + sj * x[lane];
-                }
-            }
+            let (before, after) = self.qh.split_at_mut((j + 1) * nl);
+            back_substitute(
+                &mut before[j * nl..],
+                &after[..nl],
+                self.sh.nr_p[j],
+                self.sh.nr_s[j],
+            );
         }
     }
 
@@ -438,97 +686,96 @@ impl<'a, R: Real, const L: usize> Chunk<'a, R, L> {
     #[inline(always)]
     fn controls(&mut self) {
         let (n, m) = (self.sh.n, self.sh.m);
-        let nf = 2 * n + 1;
+        let row = (2 * n + 1) * L;
+        let nl = n * L;
         let (phi_m, psi_m) = (self.sh.phi[m], self.sh.psi[m]);
-        let uref_m = self.dr[m * nf];
+        let last = &self.dr[m * row..(m + 1) * row];
+        let (uref_m, uhat_m) = (&last[..L], &last[L..L + nl]);
         let one = R::of(1.0);
+        for k in 0..nl {
+            self.u0[k] = self.r[k % L] - self.qh[k] + self.d0[k];
+        }
+        // Unroll the cycle once: z_i = A_i + B_i z_N, A in z, B in cyc_b.
         for i in 0..n {
-            let uhat_m = self.dr[m * nf + 1 + i];
             for lane in 0..L {
-                let u0 = self.r[lane] - self.qh[i][lane] + self.d0[i][lane];
-                self.u0[i][lane] = u0;
-                let k = self.gains[i][lane];
-                // a_i, accumulated around the cycle in z; b_i products in cyc_b
-                let a = uhat_m[lane] + u0 * phi_m + psi_m * (self.d1[i][lane] - k * uref_m[lane]);
-                let b = psi_m * k;
+                let k = i * L + lane;
+                let g = self.gains[k];
+                let a = uhat_m[k] + self.u0[k] * phi_m + psi_m * (self.d1[k] - g * uref_m[lane]);
+                let b = psi_m * g;
                 if i == 0 {
-                    self.z[0][lane] = a;
-                    self.cyc_b[0][lane] = b;
+                    self.z[k] = a;
+                    self.cyc_b[k] = b;
                 } else {
-                    self.z[i][lane] = a + b * self.z[i - 1][lane];
-                    self.cyc_b[i][lane] = b * self.cyc_b[i - 1][lane];
+                    self.z[k] = a + b * self.z[k - L];
+                    self.cyc_b[k] = b * self.cyc_b[k - L];
                 }
             }
         }
-        // z_i = A_i + B_i z_N with A in z and B in cyc_b; close the cycle at the last agent.
+        let lastk = (n - 1) * L;
         for lane in 0..L {
-            let zn = self.z[n - 1][lane] / (one - self.cyc_b[n - 1][lane]);
-            self.z[n - 1][lane] = zn;
-            for i in 0..n - 1 {
-                self.z[i][lane] = self.z[i][lane] + self.cyc_b[i][lane] * zn;
+            self.z[lastk + lane] = self.z[lastk + lane] / (one - self.cyc_b[lastk + lane]);
+        }
+        for i in 0..n - 1 {
+            for lane in 0..L {
+                let k = i * L + lane;
+                self.z[k] = self.z[k] + self.cyc_b[k] * self.z[lastk + lane];
             }
         }
         for i in 0..n {
             let prev = if i == 0 { n - 1 } else { i - 1 };
             for lane in 0..L {
-                self.u1[i][lane] =
-                    self.gains[i][lane] * (self.z[prev][lane] - uref_m[lane]) + self.d1[i][lane];
+                let k = i * L + lane;
+                self.u1[k] = self.gains[k] * (self.z[prev * L + lane] - uref_m[lane]) + self.d1[k];
             }
         }
     }
 
     /// Step 6 and the metrics in one pass: u_i = uhat_i + U0_i phi + U1_i psi (phi_0 = 1 and
     /// psi_0 = 0 give u_i(0) = q_i + U0_i), then the max norms over j = 0..M.
-    /// With zero controls it only observes (used at t = 0).
+    /// Without controls it only observes (used at t = 0).
     #[inline(always)]
     fn combine_and_observe(&mut self, apply_controls: bool) {
         let (n, m) = (self.sh.n, self.sh.m);
-        let nf = 2 * n + 1;
-        let zero = [R::ZERO; L];
+        let row = (2 * n + 1) * L;
+        let nl = n * L;
         let o = &mut self.obs;
-        for i in 0..n {
-            o.track[i] = zero;
-            o.norm_u[i] = zero;
-            o.norm_v[i] = zero;
-            o.norm_qh[i] = zero;
+        for v in [
+            &mut o.track,
+            &mut o.norm_u,
+            &mut o.norm_v,
+            &mut o.norm_qh,
+            &mut o.norm_uref,
+            &mut o.sync,
+        ] {
+            v.fill(R::ZERO);
         }
-        o.norm_uref = zero;
-        o.sync = zero;
         for j in 0..=m {
             let (phi, psi) = (self.sh.phi[j], self.sh.psi[j]);
-            let row = &mut self.dr[j * nf..(j + 1) * nf];
-            let uref = row[0];
-            let mut umax = [R::ZERO; L];
-            let mut umin = [R::ZERO; L];
-            for i in 0..n {
-                let mut u = row[1 + i];
-                if apply_controls {
-                    for lane in 0..L {
-                        u[lane] += self.u0[i][lane] * phi + self.u1[i][lane] * psi;
-                    }
-                    row[1 + i] = u;
-                }
-                let w = row[1 + n + i];
-                let qh = self.qh[j * n + i];
-                for lane in 0..L {
-                    o.track[i][lane] = max(o.track[i][lane], (u[lane] - uref[lane]).abs());
-                    o.norm_u[i][lane] = max(o.norm_u[i][lane], u[lane].abs());
-                    o.norm_v[i][lane] = max(o.norm_v[i][lane], (u[lane] - w[lane]).abs());
-                    o.norm_qh[i][lane] = max(o.norm_qh[i][lane], qh[lane].abs());
-                    if i == 0 {
-                        umax[lane] = u[lane];
-                        umin[lane] = u[lane];
-                    } else {
-                        umax[lane] = max(umax[lane], u[lane]);
-                        umin[lane] = min(umin[lane], u[lane]);
-                    }
-                }
+            let (uref, rest) = self.dr[j * row..(j + 1) * row].split_at_mut(L);
+            let (u, w) = rest.split_at_mut(nl);
+            if apply_controls {
+                self::apply_controls(u, &self.u0, &self.u1, phi, psi);
             }
-            for lane in 0..L {
-                o.norm_uref[lane] = max(o.norm_uref[lane], uref[lane].abs());
-                o.sync[lane] = max(o.sync[lane], umax[lane] - umin[lane]);
-            }
+            let qh = &self.qh[j * nl..(j + 1) * nl];
+            fold_norms(&mut o.norm_u, &mut o.norm_v, &mut o.norm_qh, u, w, qh);
+            fold_track_sync::<R, L>(&mut o.track, &mut o.sync, &mut o.norm_uref, u, uref);
         }
+        errors_and_closed_loop::<R, L>(o, &self.q, &self.qh[..nl]);
+    }
+
+    /// Folds this step's observations and inputs into the running sups.
+    #[inline(always)]
+    fn absorb(&mut self, settled: bool) {
+        self.sup.absorb(&self.obs);
+        if settled {
+            self.settled.absorb(&self.obs);
+        }
+        let inp = &mut self.inputs;
+        fold_abs(&mut inp.r, &self.r);
+        fold_abs(&mut inp.q, &self.q);
+        fold_max(&mut inp.f, &self.f_max);
+        fold_abs(&mut inp.d0, &self.d0);
+        fold_abs(&mut inp.d1, &self.d1);
     }
 
     /// One step n -> n+1 at t' = t_{n+1}.
@@ -543,12 +790,14 @@ impl<'a, R: Real, const L: usize> Chunk<'a, R, L> {
     }
 
     /// The first lane whose boundary values or controls are not finite. Any non-finite value
-    /// reaches z and U0 within the step: each solve is dense (the inverse of an irreducible
-    /// M-matrix is positive), so one bad node spoils its whole field.
+    /// reaches z, U0 and qh(0) within the step: each solve is dense (the inverse of an
+    /// irreducible M-matrix is positive), so one bad node spoils its whole field.
     fn non_finite_lane(&self) -> Option<usize> {
         (0..self.count).find(|&lane| {
-            (0..self.sh.n)
-                .any(|i| !(self.z[i][lane] + self.u0[i][lane] + self.qh[i][lane]).is_finite())
+            (0..self.sh.n).any(|i| {
+                let k = i * L + lane;
+                !(self.z[k] + self.u0[k] + self.qh[k]).is_finite()
+            })
         })
     }
 
@@ -559,38 +808,38 @@ impl<'a, R: Real, const L: usize> Chunk<'a, R, L> {
         s.t = t;
         s.norm_uref = o.norm_uref[lane].f64();
         s.sync = o.sync[lane].f64();
-        s.j = 0.0;
+        s.j = o.j[lane].f64();
         s.inputs.r = self.r[lane].abs().f64();
         for i in 0..self.sh.n {
-            s.track[i] = o.track[i][lane].f64();
-            s.est[i] = (self.q[i][lane] - self.qh[i][lane]).abs().f64();
-            s.norm_u[i] = o.norm_u[i][lane].f64();
-            s.norm_v[i] = o.norm_v[i][lane].f64();
-            s.norm_qh[i] = o.norm_qh[i][lane].f64();
-            s.closed_loop[i] = s.norm_u[i] + s.norm_uref + s.norm_v[i] + s.norm_qh[i];
-            s.j = s.j.max(s.closed_loop[i]);
-            s.inputs.q[i] = self.q[i][lane].abs().f64();
-            s.inputs.f[i] = self.f_max[i][lane].f64();
-            s.inputs.d0[i] = self.d0[i][lane].abs().f64();
-            s.inputs.d1[i] = self.d1[i][lane].abs().f64();
+            let k = i * L + lane;
+            s.track[i] = o.track[k].f64();
+            s.est[i] = o.est[k].f64();
+            s.norm_u[i] = o.norm_u[k].f64();
+            s.norm_v[i] = o.norm_v[k].f64();
+            s.norm_qh[i] = o.norm_qh[k].f64();
+            s.closed_loop[i] = o.closed_loop[k].f64();
+            s.inputs.q[i] = self.q[k].abs().f64();
+            s.inputs.f[i] = self.f_max[k].f64();
+            s.inputs.d0[i] = self.d0[k].abs().f64();
+            s.inputs.d1[i] = self.d1[k].abs().f64();
         }
     }
 
+    /// Profiles of u_ref, u_i, v_i = u_i - w_i and qh_i of one lane.
     fn field_sample(&self, lane: usize, t: f64) -> FieldSample {
         let (n, m) = (self.sh.n, self.sh.m);
         let nf = 2 * n + 1;
+        let at = |j: usize, f: usize| self.dr[(j * nf + f) * L + lane];
         let mut fields = Vec::with_capacity((3 * n + 1) * (m + 1));
-        fields.extend((0..=m).map(|j| self.dr[j * nf][lane].f64()));
+        fields.extend((0..=m).map(|j| at(j, 0).f64()));
         for i in 0..n {
-            fields.extend((0..=m).map(|j| self.dr[j * nf + 1 + i][lane].f64()));
+            fields.extend((0..=m).map(|j| at(j, 1 + i).f64()));
         }
         for i in 0..n {
-            fields.extend((0..=m).map(|j| {
-                (self.dr[j * nf + 1 + i][lane] - self.dr[j * nf + 1 + n + i][lane]).f64()
-            }));
+            fields.extend((0..=m).map(|j| (at(j, 1 + i) - at(j, 1 + n + i)).f64()));
         }
         for i in 0..n {
-            fields.extend((0..=m).map(|j| self.qh[j * n + i][lane].f64()));
+            fields.extend((0..=m).map(|j| self.qh[(j * n + i) * L + lane].f64()));
         }
         FieldSample { t, fields }
     }
@@ -605,10 +854,8 @@ pub(crate) fn run_chunk<R: Real, const L: usize>(
     count: usize,
 ) -> Result<ChunkOutput> {
     debug_assert!(count >= 1 && count <= L);
-    let n = sh.n;
     let steps = batch.grid.steps;
     let mut chunk = Chunk::<R, L>::new(sh, batch, first, count);
-    let mut metrics: Vec<InstanceMetrics> = (0..count).map(|_| InstanceMetrics::new(n)).collect();
     let tr = &batch.trace;
     let traced: Vec<(usize, usize)> = tr
         .instances
@@ -642,15 +889,10 @@ pub(crate) fn run_chunk<R: Real, const L: usize>(
                 });
             }
         }
-        let settled = step >= batch.settle_step;
-        let record = !traced.is_empty() && step % tr.every == 0;
-        for lane in 0..count {
-            chunk.snapshot(lane, t);
-            metrics[lane].absorb(&chunk.snap, settled);
-            if step == steps {
-                metrics[lane].last = chunk.snap.clone();
-            }
-            if record && let Some(&(_, k)) = traced.iter().find(|&&(l, _)| l == lane) {
+        chunk.absorb(step >= batch.settle_step);
+        if !traced.is_empty() && step % tr.every == 0 {
+            for &(lane, k) in &traced {
+                chunk.snapshot(lane, t);
                 traces[k].samples.push(chunk.snap.clone());
                 if tr.fields {
                     let sample = chunk.field_sample(lane, t);
@@ -659,5 +901,16 @@ pub(crate) fn run_chunk<R: Real, const L: usize>(
             }
         }
     }
+    let metrics = (0..count)
+        .map(|lane| {
+            chunk.snapshot(lane, steps as f64 * sh.t0_dt);
+            InstanceMetrics {
+                sup: chunk.sup.lane(lane, L),
+                settled: chunk.settled.lane(lane, L),
+                inputs: chunk.inputs.lane(lane, L),
+                last: chunk.snap.clone(),
+            }
+        })
+        .collect();
     Ok(ChunkOutput { metrics, traces })
 }

@@ -6,6 +6,7 @@
 //! operations in the same order (no fused multiply-add), so they give identical bits.
 
 mod kernel;
+mod lane_signals;
 
 use super::{Precision, Real};
 use crate::ensemble::{Batch, BatchResult};

@@ -1,0 +1,214 @@
+//! (e) The command line: bad input gives one clear line on stderr and exit code 2, never a
+//! panic; a good run writes the documented files.
+
+use std::path::PathBuf;
+use std::process::{Command, Output};
+
+fn pdesync(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_pdesync"))
+        .args(args)
+        .output()
+        .expect("the binary runs")
+}
+
+fn scratch_dir(name: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("pdesync-cli-{}-{name}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    dir
+}
+
+/// Runs `pdesync run` with short settings plus `args`, and checks the failure.
+fn assert_refused(args: &[&str], expect_in_message: &str) {
+    let out_dir = scratch_dir("refused");
+    let out_s = out_dir.to_str().unwrap().to_string();
+    let mut all = vec![
+        "run", "--t-end", "0.05", "--grid", "10", "--quiet", "--out", &out_s,
+    ];
+    all.extend_from_slice(args);
+    let out = pdesync(&all);
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "{args:?}: stderr {stderr}");
+    assert_eq!(
+        stderr.trim_end().lines().count(),
+        1,
+        "{args:?}: not one line: {stderr}"
+    );
+    assert!(stderr.starts_with("error: "), "{args:?}: {stderr}");
+    assert!(!stderr.contains("panicked"), "{args:?}: {stderr}");
+    assert!(
+        stderr.contains(expect_in_message),
+        "{args:?}: expected '{expect_in_message}' in: {stderr}"
+    );
+}
+
+#[test]
+fn bad_input_is_refused_with_one_line_and_exit_code_2() {
+    let cases: &[(&[&str], &str)] = &[
+        (&["--agents", "1"], "at least 2 agents"),
+        (&["--gains", "0.1,0.2"], "expected 5 gains"),
+        (&["--gains", "0.1,0.2,0.3,0.4,1.5"], "outside (0, l)"),
+        (&["--gains", "0.1,0.2,0,0.4,0.5"], "outside (0, l)"),
+        (&["--l", "0.3"], "outside (0, l)"),
+        (&["--alpha", "0"], "alpha must be > 0"),
+        (&["--lambda", "-1"], "lambda must be > 0"),
+        (&["--l", "0"], "l must be > 0"),
+        (&["--grid", "2"], "at least 3"),
+        (&["--dt", "0"], "dt must be > 0"),
+        (&["--dt", "-0.001"], "dt must be > 0"),
+        (&["--t-end", "0"], "t-end must be > 0"),
+        (&["--t-end", "0.0005"], "shorter than one step"),
+        (&["--t-end", "0.0505"], "whole number of steps"),
+        (&["--t-settle", "0.05"], "t-settle"),
+        (&["--t-settle", "-1"], "t-settle"),
+        (&["--sample-every", "0.0015"], "sample-every"),
+        (&["--sample-every", "0"], "sample-every"),
+        (&["--D0", "nan"], "D0 must be finite"),
+        (&["--A1", "inf"], "A1 must be finite"),
+        (&["--alpha", "inf"], "alpha must be finite"),
+        (&["--gains", "0.1,nan,0.3,0.4,0.5"], "k2 must be finite"),
+        (&["--scenario", "nope"], "unknown scenario 'nope'"),
+        (&["--grid", "abc"], "invalid value"),
+        (&["--precision", "f16"], "invalid value"),
+        (&["--no-such-flag"], "unexpected argument"),
+        // overflow: in f32, r = 1e39 sin(10 t) exceeds the largest float (3.4e38) once
+        // sin(10 t) > 0.34, first at t = 0.035
+        (
+            &["--precision", "f32", "--D0", "1e39"],
+            "instance 0: the state became non-finite at t = 0.035",
+        ),
+    ];
+    for (args, msg) in cases {
+        assert_refused(args, msg);
+    }
+}
+
+#[test]
+fn an_unwritable_output_directory_is_refused() {
+    let dir = scratch_dir("file");
+    std::fs::create_dir_all(&dir).unwrap();
+    let file = dir.join("plain-file");
+    std::fs::write(&file, b"x").unwrap();
+    let target = file.join("sub");
+    let out = pdesync(&["run", "--t-end", "0.01", "--out", target.to_str().unwrap()]);
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "{stderr}");
+    assert_eq!(stderr.trim_end().lines().count(), 1, "{stderr}");
+    assert!(stderr.starts_with("error: cannot write"), "{stderr}");
+}
+
+#[test]
+fn unproven_gains_run_when_allowed_and_are_recorded() {
+    let dir = scratch_dir("unproven");
+    let out = pdesync(&[
+        "run",
+        "--t-end",
+        "0.1",
+        "--grid",
+        "20",
+        "--quiet",
+        "--allow-unproven",
+        "--gains",
+        "0.1,0.2,0.3,0.4,1.2",
+        "--out",
+        dir.to_str().unwrap(),
+    ]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let manifest: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(dir.join("manifest.json")).unwrap()).unwrap();
+    assert_eq!(manifest["parameters"]["allow_unproven"], true);
+    assert_eq!(manifest["parameters"]["gains"][4], 1.2);
+}
+
+#[test]
+fn run_writes_trace_summary_and_manifest() {
+    let dir = scratch_dir("good");
+    let out = pdesync(&[
+        "run",
+        "--t-end",
+        "1",
+        "--sample-every",
+        "0.1",
+        "--A",
+        "2",
+        "--out",
+        dir.to_str().unwrap(),
+    ]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        stdout.contains("max_i track_i") && stdout.contains("wrote"),
+        "{stdout}"
+    );
+
+    let mut reader = csv::Reader::from_path(dir.join("trace.csv")).unwrap();
+    let header: Vec<String> = reader.headers().unwrap().iter().map(String::from).collect();
+    let mut expect: Vec<String> = ["t", "track_max", "est_max", "sync", "J"]
+        .map(String::from)
+        .to_vec();
+    expect.extend((1..=5).map(|i| format!("track_{i}")));
+    expect.extend((1..=5).map(|i| format!("est_{i}")));
+    assert_eq!(header, expect);
+    let rows: Vec<Vec<f64>> = reader
+        .records()
+        .map(|r| r.unwrap().iter().map(|v| v.parse().unwrap()).collect())
+        .collect();
+    assert_eq!(rows.len(), 11, "t = 0, 0.1, ..., 1");
+    for row in &rows {
+        let track_max = row[5..10].iter().copied().fold(0.0, f64::max);
+        let est_max = row[10..15].iter().copied().fold(0.0, f64::max);
+        assert_eq!(row[1], track_max);
+        assert_eq!(row[2], est_max);
+    }
+    assert!((rows[10][0] - 1.0).abs() < 1e-12);
+
+    let summary: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(dir.join("summary.json")).unwrap()).unwrap();
+    assert_eq!(summary["final"]["J"].as_f64().unwrap(), rows[10][4]);
+    assert!(summary["sup"]["J"].as_f64().unwrap() >= rows.iter().map(|r| r[4]).fold(0.0, f64::max));
+    assert!(summary["input_sups"]["f"][0].as_f64().unwrap() > 0.0);
+
+    let manifest: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(dir.join("manifest.json")).unwrap()).unwrap();
+    assert_eq!(manifest["parameters"]["A"], 2.0);
+    assert_eq!(manifest["parameters"]["steps"], 1000);
+    assert_eq!(manifest["backend"], "cpu");
+    assert_eq!(manifest["pdesync_version"], env!("CARGO_PKG_VERSION"));
+}
+
+#[test]
+fn bench_json_has_the_documented_keys() {
+    let out = pdesync(&[
+        "bench", "--batch", "40", "--t-end", "0.01", "--grid", "20", "--repeat", "1", "--json",
+    ]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    for key in [
+        "node_updates_per_s",
+        "instance_steps_per_s",
+        "backend",
+        "precision",
+        "batch",
+        "grid",
+        "steps",
+        "wall_s",
+    ] {
+        assert!(v.get(key).is_some(), "missing {key}: {v}");
+    }
+    assert_eq!(v["batch"], 40);
+    assert_eq!(v["steps"], 10);
+    let wall = v["wall_s"].as_f64().unwrap();
+    let expect = 40.0 * 16.0 * 20.0 * 10.0 / wall;
+    assert!((v["node_updates_per_s"].as_f64().unwrap() / expect - 1.0).abs() < 1e-9);
+}

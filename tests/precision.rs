@@ -1,0 +1,178 @@
+//! (d) f32 and f64 agree, and the CPU kernel is deterministic: the same bits whatever the
+//! instruction set, the batch composition or the thread count.
+
+mod common;
+
+use common::*;
+use pdesync::backend::cpu;
+use pdesync::metrics::{InstanceMetrics, Snapshot};
+use pdesync::{
+    Amplitudes, Batch, BatchResult, Instance, PhaseShifts, Precision, Scenario, simulate,
+};
+
+/// Every number of an instance's metrics, in a fixed order.
+fn numbers(m: &InstanceMetrics) -> Vec<f64> {
+    let snap = |s: &Snapshot| {
+        let mut v = vec![s.sync, s.j, s.norm_uref];
+        for x in [
+            &s.track,
+            &s.est,
+            &s.closed_loop,
+            &s.norm_u,
+            &s.norm_v,
+            &s.norm_qh,
+        ] {
+            v.extend(x);
+        }
+        v
+    };
+    let mut v = snap(&m.last);
+    for s in [&m.sup, &m.settled] {
+        v.extend([s.sync, s.j]);
+        for x in [&s.track, &s.est, &s.closed_loop] {
+            v.extend(x);
+        }
+    }
+    v.push(m.inputs.r);
+    for x in [&m.inputs.q, &m.inputs.f, &m.inputs.d0, &m.inputs.d1] {
+        v.extend(x);
+    }
+    v
+}
+
+/// Random instances of the paper's scenario: gains in (0, l), amplitudes in the paper's
+/// ranges, random phases.
+fn random_batch(b: usize, seed: u64, m: usize, t_end: f64) -> Batch {
+    let sc = Scenario::paper(5).unwrap();
+    let mut rng = TestRng(seed);
+    let instances = (0..b)
+        .map(|_| Instance {
+            gains: (0..5).map(|_| rng.range(0.01, 0.99)).collect(),
+            amplitudes: Amplitudes {
+                D0: rng.range(0.0, 5.0),
+                D1: rng.range(0.0, 5.0),
+                A: rng.range(0.0, 4.0),
+                A0: rng.range(0.0, 5.0),
+                A1: rng.range(0.0, 5.0),
+            },
+            phases: PhaseShifts {
+                r: rng.range(0.0, 6.3),
+                q: rng.range(0.0, 6.3),
+                f: rng.range(0.0, 6.3),
+                d0: rng.range(0.0, 6.3),
+                d1: rng.range(0.0, 6.3),
+            },
+        })
+        .collect();
+    Batch::new(
+        sc,
+        pdesync::Grid::new(m, 1e-3, t_end).unwrap(),
+        instances,
+        None,
+        false,
+    )
+    .unwrap()
+}
+
+/// f32 against f64 on every metric. Tolerance: 2e-5 of the instance's scale (its sup of J,
+/// which bounds every state value). f32 rounds each step at about 6e-8 of that scale; the
+/// loop forgets old errors at rate >= lambda, and the output derivative amplifies the observer's
+/// input error by 1/h: measured differences stay below 5e-6 of the scale, so 2e-5 leaves room
+/// without hiding an algorithmic difference (a lagged coupling is off by ~1e-3 absolute).
+fn assert_f32_close(f32s: &BatchResult, f64s: &BatchResult) {
+    let mut worst = 0.0f64;
+    for (a, e) in f32s.metrics.iter().zip(&f64s.metrics) {
+        let scale = e.sup.j.max(1.0);
+        for (x, y) in numbers(a).iter().zip(numbers(e)) {
+            worst = worst.max((x - y).abs() / scale);
+        }
+    }
+    eprintln!("worst f32/f64 difference relative to scale: {worst:e}");
+    for (b, (a, e)) in f32s.metrics.iter().zip(&f64s.metrics).enumerate() {
+        let scale = e.sup.j.max(1.0);
+        for (k, (x, y)) in numbers(a).iter().zip(numbers(e)).enumerate() {
+            assert!(
+                (x - y).abs() <= 2e-5 * scale,
+                "instance {b}, number {k}: f32 {x} vs f64 {y} (scale {scale})"
+            );
+        }
+    }
+}
+
+#[test]
+fn f32_agrees_with_f64_on_the_paper_scenarios() {
+    for amps in [
+        Amplitudes::default(),
+        Amplitudes {
+            A: 4.0,
+            ..Amplitudes::default()
+        },
+        Amplitudes {
+            A0: 5.0,
+            A1: 5.0,
+            ..Amplitudes::default()
+        },
+        Amplitudes {
+            D0: 5.0,
+            D1: 5.0,
+            A: 2.0,
+            A0: 3.0,
+            A1: 3.0,
+        },
+    ] {
+        let batch = paper_batch(amps, 100, 1e-3, 10.0, 0.5);
+        let lo = simulate(&batch, Precision::F32, None).unwrap();
+        let hi = simulate(&batch, Precision::F64, None).unwrap();
+        assert_f32_close(&lo, &hi);
+    }
+}
+
+#[test]
+fn f32_agrees_with_f64_on_random_instances() {
+    let batch = random_batch(40, 11, 60, 3.0);
+    let lo = simulate(&batch, Precision::F32, None).unwrap();
+    let hi = simulate(&batch, Precision::F64, None).unwrap();
+    assert_f32_close(&lo, &hi);
+}
+
+#[test]
+fn every_instruction_set_gives_the_same_bits() {
+    let batch = random_batch(19, 3, 30, 0.5);
+    for precision in [Precision::F32, Precision::F64] {
+        let base = cpu::run_with_isa(&batch, precision, "baseline").unwrap();
+        for isa in ["avx2", "avx512"] {
+            let other = cpu::run_with_isa(&batch, precision, isa).unwrap();
+            for (a, b) in base.metrics.iter().zip(&other.metrics) {
+                assert_eq!(numbers(a), numbers(b), "{isa} {precision:?}");
+            }
+        }
+    }
+}
+
+#[test]
+fn an_instance_does_not_depend_on_its_batch() {
+    // 37 instances run together (chunks of 16/8 lanes, a partial last chunk, 2 threads) give
+    // the same bits as each instance alone, and as the batch on one thread.
+    let batch = random_batch(37, 5, 30, 0.5);
+    for precision in [Precision::F32, Precision::F64] {
+        let together = simulate(&batch, precision, None).unwrap();
+        let one_thread = rayon::ThreadPoolBuilder::new()
+            .num_threads(1)
+            .build()
+            .unwrap()
+            .install(|| simulate(&batch, precision, None).unwrap());
+        for b in [0, 7, 16, 36] {
+            let mut alone = batch.clone();
+            alone.instances = vec![batch.instances[b].clone()];
+            let single = simulate(&alone, precision, None).unwrap();
+            assert_eq!(
+                numbers(&single.metrics[0]),
+                numbers(&together.metrics[b]),
+                "instance {b}"
+            );
+        }
+        for (a, b) in together.metrics.iter().zip(&one_thread.metrics) {
+            assert_eq!(numbers(a), numbers(b));
+        }
+    }
+}
