@@ -131,8 +131,10 @@ fn run_on<R: Real, const L: usize>(
     let shared = Shared::<R>::new(batch);
     let b = batch.instances.len();
     let chunks = b.div_ceil(L);
+    // one task per chunk: chunks are long (milliseconds), so balance beats splitting overhead
     let outputs: Vec<Result<ChunkOutput>> = (0..chunks)
         .into_par_iter()
+        .with_max_len(1)
         .map(|c| {
             let first = c * L;
             let count = L.min(b - first);
