@@ -4,7 +4,7 @@
 //!
 //! Layout: [`model`] (the system and scenarios), [`signals`] (inputs as data),
 //! [`discretisation`] (the scheme), [`backend`] (CPU kernels), [`ensemble`] (batches),
-//! [`metrics`] (what is measured), [`reports`] (files written), [`cli`] (the command line).
+//! [`metrics`] (what is measured), [`theory`] (the theorems' constants and bounds), [`reports`] (files written), [`cli`] (the command line).
 
 pub mod backend;
 pub mod cli;
@@ -15,6 +15,7 @@ pub mod metrics;
 pub mod model;
 pub mod reports;
 pub mod signals;
+pub mod theory;
 
 pub use backend::Precision;
 pub use discretisation::Grid;

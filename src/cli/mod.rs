@@ -2,6 +2,7 @@
 //! reported. `main` only maps the outcome to an exit code.
 
 mod bench;
+pub mod constants;
 mod run;
 
 use crate::error::{Error, Result};
@@ -28,6 +29,8 @@ pub enum Command {
     Run(run::RunArgs),
     /// Measure throughput on a batch of instances.
     Bench(bench::BenchArgs),
+    /// Print the constants of Theorems 2-3 (calN, M_i, C_i, C~_i, H~) for given gains.
+    Constants(constants::ConstantsArgs),
 }
 
 /// Where a batch runs. Only the CPU backend exists so far; `auto` picks the best available.
@@ -170,6 +173,7 @@ pub fn main_with_args(args: impl IntoIterator<Item = std::ffi::OsString>) -> i32
     let outcome = match cli.command {
         Command::Run(a) => run::run(&a),
         Command::Bench(a) => bench::bench(&a),
+        Command::Constants(a) => constants::constants(&a),
     };
     match outcome {
         Ok(()) => 0,

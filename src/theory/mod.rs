@@ -1,0 +1,378 @@
+//! The paper's Theorems 1-4: their constants and bounds, exactly as printed (Section 3,
+//! `theorem-1`, `track-error`, `original main result`, `theorem 4`).
+//!
+//! Indices are 1-based in the paper and cyclic (agent 0 is agent N); here agents are 0-based and
+//! `k(i)` wraps. sigma in (0, lambda) is free in every theorem, so a bound is evaluated as the
+//! minimum over a grid of sigma values: the tightest bound the theorem gives at that time.
+
+pub mod check;
+
+use crate::error::{Error, Result};
+use serde::Serialize;
+
+/// The constants of Theorems 2 and 3 for gains k_1..k_N and Robin coefficient l.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct Constants {
+    /// 𝒩 = prod k_i / l^N
+    #[serde(rename = "calN")]
+    pub cal_n: f64,
+    /// M_i as printed (for i = N it includes the term 𝒩, see `docs/theorems.md`).
+    #[serde(rename = "M")]
+    pub m: Vec<f64>,
+    /// C_i = M_i / (1 - 𝒩)
+    #[serde(rename = "C")]
+    pub c: Vec<f64>,
+    /// C̃_i = 1 + (k_i / l) C_{i-1}
+    #[serde(rename = "C_tilde")]
+    pub c_tilde: Vec<f64>,
+    /// H_{i,j} (row i, column j)
+    #[serde(rename = "H")]
+    pub h: Vec<Vec<f64>>,
+    /// H̃_{i,j} = k_j H_{i-1,j-1} / (l (1 - 𝒩)) + |k_i - k_j| / l
+    #[serde(rename = "H_tilde")]
+    pub h_tilde: Vec<Vec<f64>>,
+}
+
+impl Constants {
+    /// The constants for `gains` (k_i in (0, l) unless `allow_unproven`; 𝒩 < 1 always).
+    pub fn new(gains: &[f64], l: f64, allow_unproven: bool) -> Result<Constants> {
+        let n = gains.len();
+        if n < 2 {
+            return Err(Error::input(format!(
+                "the network needs at least 2 agents, got {n}"
+            )));
+        }
+        crate::model::positive("l", l)?;
+        for (i, &k) in gains.iter().enumerate() {
+            crate::model::finite(&format!("gain k{}", i + 1), k)?;
+            if !allow_unproven && !(k > 0.0 && k < l) {
+                return Err(Error::input(format!(
+                    "gain k{} = {k} is outside (0, l) = (0, {l}); the theorems assume it (pass --allow-unproven to run anyway)",
+                    i + 1
+                )));
+            }
+        }
+        // k(i) with 1-based cyclic index: k(0) = k_N, k(N+1) = k_1
+        let k = |i: isize| gains[(i - 1).rem_euclid(n as isize) as usize];
+        let ni = n as isize;
+        let cal_n = gains.iter().product::<f64>() / l.powi(n as i32);
+        if !(cal_n.abs() < 1.0) {
+            return Err(Error::input(format!(
+                "prod k_i / l^N = {cal_n} is not below 1: the cycle does not contract and the theorems give no bound"
+            )));
+        }
+        // M_i = 1 + sum_{m=1}^{i} prod_{r=0}^{m-1} k_{i-r} / l^m
+        //         + sum_{m=i+1}^{N-1} (prod_{r=0}^{i-1} k_{i-r})(prod_{s=0}^{m-i-1} k_{N-s}) / l^m
+        let m: Vec<f64> = (1..=ni)
+            .map(|i| {
+                let first: f64 = (1..=i)
+                    .map(|mm| (0..mm).map(|r| k(i - r)).product::<f64>() / l.powi(mm as i32))
+                    .sum();
+                let head: f64 = (0..i).map(|r| k(i - r)).product();
+                let second: f64 = (i + 1..=ni - 1)
+                    .map(|mm| {
+                        head * (0..mm - i).map(|s| k(ni - s)).product::<f64>() / l.powi(mm as i32)
+                    })
+                    .sum();
+                1.0 + first + second
+            })
+            .collect();
+        let c: Vec<f64> = m.iter().map(|&mi| mi / (1.0 - cal_n)).collect();
+        let c_of = |i: isize| c[(i - 1).rem_euclid(ni) as usize];
+        let c_tilde: Vec<f64> = (1..=ni).map(|i| 1.0 + k(i) / l * c_of(i - 1)).collect();
+        // K_{j,m} = (prod_{r=0}^{j-1} k_{j-r}) (prod_{s=1}^{m-j} k_{N+1-s})
+        let cal_k = |j: isize, mm: isize| -> f64 {
+            (0..j).map(|r| k(j - r)).product::<f64>()
+                * (1..=mm - j).map(|s| k(ni + 1 - s)).product::<f64>()
+        };
+        // H_{i,j} = |k_i - k_j|/l + sum_{m=1}^{j} (prod_{r=0}^{m-1} k_{j-r}) |k_{i-m} - k_{j-m}| / l^{m+1}
+        //         + sum_{m=j+1}^{N-1} K_{j,m} |k_{i-m+N} - k_{j-m+N}| / l^{m+1}
+        let h_of = |i: isize, j: isize| -> f64 {
+            let first: f64 = (1..=j)
+                .map(|mm| {
+                    (0..mm).map(|r| k(j - r)).product::<f64>() * (k(i - mm) - k(j - mm)).abs()
+                        / l.powi(mm as i32 + 1)
+                })
+                .sum();
+            let second: f64 = (j + 1..=ni - 1)
+                .map(|mm| {
+                    cal_k(j, mm) * (k(i - mm + ni) - k(j - mm + ni)).abs() / l.powi(mm as i32 + 1)
+                })
+                .sum();
+            (k(i) - k(j)).abs() / l + first + second
+        };
+        let h: Vec<Vec<f64>> = (1..=ni)
+            .map(|i| (1..=ni).map(|j| h_of(i, j)).collect())
+            .collect();
+        let h_tilde: Vec<Vec<f64>> = (1..=ni)
+            .map(|i| {
+                (1..=ni)
+                    .map(|j| {
+                        let hm =
+                            h[(i - 2).rem_euclid(ni) as usize][(j - 2).rem_euclid(ni) as usize];
+                        k(j) * hm / (l * (1.0 - cal_n)) + (k(i) - k(j)).abs() / l
+                    })
+                    .collect()
+            })
+            .collect();
+        Ok(Constants {
+            cal_n,
+            m,
+            c,
+            c_tilde,
+            h,
+            h_tilde,
+        })
+    }
+
+    pub fn n(&self) -> usize {
+        self.m.len()
+    }
+}
+
+/// det(M) for M = gamma cosh(gamma) I - sinh(gamma) B, gamma = 1/sqrt(alpha) (Section 4,
+/// proof of Proposition `matchala`), by the paper's closed form
+/// sinh^N(gamma) ((gamma coth gamma + l)^N - prod k_i). Positive means M is invertible.
+pub fn well_posedness_det(gains: &[f64], l: f64, alpha: f64) -> f64 {
+    let n = gains.len() as i32;
+    let g = 1.0 / alpha.sqrt();
+    g.sinh().powi(n) * ((g / g.tanh() + l).powi(n) - gains.iter().product::<f64>())
+}
+
+/// The matrix B of Section 4: -l on the diagonal, k_1 at (1, N), k_i at (i, i-1).
+pub fn coupling_matrix(gains: &[f64], l: f64) -> nalgebra::DMatrix<f64> {
+    let n = gains.len();
+    let mut b = nalgebra::DMatrix::from_element(n, n, 0.0);
+    for i in 0..n {
+        b[(i, i)] = -l;
+        b[(i, (i + n - 1) % n)] += gains[i];
+    }
+    b
+}
+
+/// The sigma values over which every bound is minimised: `points` values evenly inside
+/// (0, lambda), sigma_k = lambda (k + 1) / (points + 1).
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct SigmaGrid {
+    pub sigma: Vec<f64>,
+}
+
+impl SigmaGrid {
+    pub const DEFAULT_POINTS: usize = 64;
+
+    pub fn even(lambda: f64, points: usize) -> Result<SigmaGrid> {
+        if points == 0 {
+            return Err(Error::input("the sigma grid needs at least one point"));
+        }
+        SigmaGrid::from_values(
+            (1..=points)
+                .map(|k| lambda * k as f64 / (points + 1) as f64)
+                .collect(),
+            lambda,
+        )
+    }
+
+    /// An explicit grid; every point must lie in (0, lambda). Sorted and deduplicated.
+    pub fn from_values(mut sigma: Vec<f64>, lambda: f64) -> Result<SigmaGrid> {
+        if sigma.is_empty() {
+            return Err(Error::input("the sigma grid needs at least one point"));
+        }
+        if let Some(bad) = sigma.iter().find(|&&s| !(s > 0.0 && s < lambda)) {
+            return Err(Error::input(format!(
+                "sigma = {bad} is outside (0, lambda) = (0, {lambda})"
+            )));
+        }
+        sigma.sort_by(f64::total_cmp);
+        sigma.dedup();
+        Ok(SigmaGrid { sigma })
+    }
+}
+
+/// Norms of the initial data that enter the bounds (max norms on the grid).
+#[derive(Clone, Debug, Default, PartialEq, Serialize)]
+pub struct InitialNorms {
+    /// ||u0_i - v0_i - qh0_i|| per agent (Theorem 1).
+    pub q_tilde: Vec<f64>,
+    /// max_i ||u0_i - uref0||
+    pub track_max: f64,
+    /// max_i ||q~0_i||
+    pub q_tilde_max: f64,
+    /// max_{i,j} ||u0_i - u0_j||
+    pub sync_max: f64,
+    /// max_{i,j} ||q~0_i - q~0_j||
+    pub q_tilde_sync_max: f64,
+    /// max_i ||u0_i||, ||uref0||, max_i ||v0_i||, max_i ||qh0_i||
+    pub u_max: f64,
+    pub uref: f64,
+    pub v_max: f64,
+    pub qh_max: f64,
+}
+
+impl InitialNorms {
+    /// From the initial profiles on the grid: u[i][j], v[i][j], qh[i][j], uref[j].
+    pub fn new(u: &[Vec<f64>], v: &[Vec<f64>], qh: &[Vec<f64>], uref: &[f64]) -> InitialNorms {
+        let n = u.len();
+        let norm = |f: &dyn Fn(usize) -> f64, len: usize| {
+            (0..len).map(f).fold(0.0, |a: f64, b| a.max(b.abs()))
+        };
+        let len = uref.len();
+        let qt: Vec<Vec<f64>> = (0..n)
+            .map(|i| (0..len).map(|j| u[i][j] - v[i][j] - qh[i][j]).collect())
+            .collect();
+        let mut s = InitialNorms {
+            q_tilde: qt.iter().map(|q| norm(&|j| q[j], len)).collect(),
+            uref: norm(&|j| uref[j], len),
+            ..Default::default()
+        };
+        for i in 0..n {
+            s.track_max = s.track_max.max(norm(&|j| u[i][j] - uref[j], len));
+            s.q_tilde_max = s.q_tilde_max.max(s.q_tilde[i]);
+            s.u_max = s.u_max.max(norm(&|j| u[i][j], len));
+            s.v_max = s.v_max.max(norm(&|j| v[i][j], len));
+            s.qh_max = s.qh_max.max(norm(&|j| qh[i][j], len));
+            for jj in 0..n {
+                s.sync_max = s.sync_max.max(norm(&|j| u[i][j] - u[jj][j], len));
+                s.q_tilde_sync_max = s.q_tilde_sync_max.max(norm(&|j| qt[i][j] - qt[jj][j], len));
+            }
+        }
+        s
+    }
+}
+
+/// Running sups over [0, t] of the inputs, as the bounds use them.
+#[derive(Clone, Debug, Default, PartialEq, Serialize)]
+pub struct InputMeasures {
+    /// ||f_i||_{C(Q_t)} per agent.
+    pub f: Vec<f64>,
+    /// ||q_i||_{C[0,t]} per agent.
+    pub q: Vec<f64>,
+    /// ||r||_{C[0,t]}
+    pub r: f64,
+    /// max_i ||f_i||, max_i ||d0_i||, max_i ||d1_i||
+    pub f_max: f64,
+    pub d0_max: f64,
+    pub d1_max: f64,
+    /// max_{i,j} ||f_i - f_j||, ||d0_i - d0_j||, ||d1_i - d1_j|| (pairwise spreads)
+    pub f_spread: f64,
+    pub d0_spread: f64,
+    pub d1_spread: f64,
+}
+
+/// The inputs of the bound formulas that do not change during a run.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct BoundData {
+    pub lambda: f64,
+    pub l: f64,
+    pub constants: Constants,
+    pub initial: InitialNorms,
+}
+
+impl BoundData {
+    /// D(t) = 2/(lambda - sigma) max_i ||f_i|| + max_i ||d0_i|| + (1/l) max_i ||d1_i||
+    pub fn d(&self, sigma: f64, inp: &InputMeasures) -> f64 {
+        2.0 / (self.lambda - sigma) * inp.f_max + inp.d0_max + inp.d1_max / self.l
+    }
+
+    /// D̃(t): the same with the pairwise differences.
+    pub fn d_tilde(&self, sigma: f64, inp: &InputMeasures) -> f64 {
+        2.0 / (self.lambda - sigma) * inp.f_spread + inp.d0_spread + inp.d1_spread / self.l
+    }
+
+    /// Theorem 1: |q_i - qh_i(0,t)| <= e^{-sigma t} ||u0_i - v0_i - qh0_i|| + ||f_i|| / (lambda - sigma).
+    pub fn theorem1(&self, i: usize, sigma: f64, decay: f64, inp: &InputMeasures) -> f64 {
+        decay * self.initial.q_tilde[i] + inp.f[i] / (self.lambda - sigma)
+    }
+
+    /// Theorem 2: ||u_i - u_ref|| <= C̃_i D(t) + C̃_i e^{-sigma t}(max ||ũ0|| + max ||q~0||).
+    pub fn theorem2(&self, i: usize, sigma: f64, decay: f64, inp: &InputMeasures) -> f64 {
+        self.constants.c_tilde[i] * self.theorem2_factor(sigma, decay, inp)
+    }
+
+    /// D(t) + e^{-sigma t}(max ||ũ0|| + max ||q~0||), the agent-independent factor of Theorem 2.
+    pub fn theorem2_factor(&self, sigma: f64, decay: f64, inp: &InputMeasures) -> f64 {
+        self.d(sigma, inp) + decay * (self.initial.track_max + self.initial.q_tilde_max)
+    }
+
+    /// Theorem 3 for the pair (i, j): ||u_i - u_j|| <= C̃_j D̃ + C̃_j e^{-sigma t}(max ||ũ0^{ij}||
+    /// + max ||q~0^{ij}||) + H̃_ij C̃_i {D + e^{-sigma t}(max ||ũ0|| + max ||q~0||)}.
+    pub fn theorem3(&self, i: usize, j: usize, sigma: f64, decay: f64, inp: &InputMeasures) -> f64 {
+        let c = &self.constants;
+        let a = self.d_tilde(sigma, inp)
+            + decay * (self.initial.sync_max + self.initial.q_tilde_sync_max);
+        c.c_tilde[j] * a + c.h_tilde[i][j] * c.c_tilde[i] * self.theorem2_factor(sigma, decay, inp)
+    }
+
+    /// Theorem 4: J_i(t) <= (1 + 2C̃_i) e^{-sigma t}(2 max ||u0|| + ||uref0||)
+    /// + (4 + 2C̃_i) e^{-sigma t}(max ||v0|| + max ||qh0||) + 3||r|| + 2||q_i|| + (1 + 2C̃_i) D(t).
+    pub fn theorem4(&self, i: usize, sigma: f64, decay: f64, inp: &InputMeasures) -> f64 {
+        let ct = self.constants.c_tilde[i];
+        let ini = &self.initial;
+        (1.0 + 2.0 * ct) * decay * (2.0 * ini.u_max + ini.uref)
+            + (4.0 + 2.0 * ct) * decay * (ini.v_max + ini.qh_max)
+            + 3.0 * inp.r
+            + 2.0 * inp.q[i]
+            + (1.0 + 2.0 * ct) * self.d(sigma, inp)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use approx::assert_relative_eq;
+
+    const PAPER: [f64; 5] = [0.1, 0.2, 0.3, 0.4, 0.5];
+
+    #[test]
+    fn paper_constants_match_design() {
+        let c = Constants::new(&PAPER, 1.0, false).unwrap();
+        assert_relative_eq!(c.cal_n, 0.0012, epsilon = 1e-15);
+        for (got, want) in c.m.iter().zip([1.176, 1.234, 1.369, 1.5464, 1.7732]) {
+            assert_relative_eq!(*got, want, epsilon = 1e-12);
+        }
+        for (got, want) in c
+            .c_tilde
+            .iter()
+            .zip([1.177533, 1.235483, 1.370645, 1.548258, 1.774129])
+        {
+            assert!((got - want).abs() < 5e-7, "{got} vs {want}");
+        }
+    }
+
+    #[test]
+    fn det_formula_matches_the_matrix() {
+        for (gains, l, alpha) in [
+            (PAPER.to_vec(), 1.0, 1.0),
+            (vec![0.3, 1.1, 0.05], 1.5, 0.2),
+            (vec![0.9, 0.2], 1.0, 3.0),
+        ] {
+            let g = 1.0 / f64::sqrt(alpha);
+            let n = gains.len();
+            let mat = nalgebra::DMatrix::identity(n, n) * (g * g.cosh())
+                - coupling_matrix(&gains, l) * g.sinh();
+            let direct = mat.determinant();
+            let formula = well_posedness_det(&gains, l, alpha);
+            assert_relative_eq!(direct, formula, max_relative = 1e-10);
+            assert!(formula > 0.0);
+        }
+    }
+
+    #[test]
+    fn bad_gains_and_grids_are_refused() {
+        assert!(Constants::new(&[0.1], 1.0, false).is_err());
+        assert!(Constants::new(&[0.1, 1.0], 1.0, false).is_err());
+        assert!(Constants::new(&[0.1, -0.2], 1.0, false).is_err());
+        assert!(Constants::new(&[0.1, 1.5], 1.0, true).is_ok());
+        assert!(
+            Constants::new(&[3.0, 1.5], 1.0, true).is_err(),
+            "prod k / l^N >= 1"
+        );
+        assert!(SigmaGrid::even(5.0, 0).is_err());
+        assert!(SigmaGrid::from_values(vec![], 5.0).is_err());
+        assert!(SigmaGrid::from_values(vec![0.0], 5.0).is_err());
+        assert!(SigmaGrid::from_values(vec![5.0], 5.0).is_err());
+        assert!(SigmaGrid::from_values(vec![f64::NAN], 5.0).is_err());
+        let g = SigmaGrid::even(5.0, 64).unwrap();
+        assert_eq!(g.sigma.len(), 64);
+        assert!(g.sigma[0] > 0.0 && g.sigma[63] < 5.0);
+    }
+}
