@@ -7,6 +7,8 @@ mod run;
 
 use crate::error::{Error, Result};
 use crate::model::{Amplitudes, Instance, PhaseShifts, Scenario};
+use crate::theory::SigmaGrid;
+use crate::theory::check::CheckSpec;
 use crate::{Batch, Grid};
 use clap::{Args, Parser, Subcommand, ValueEnum};
 
@@ -95,6 +97,18 @@ pub struct SystemArgs {
     /// Allow gains outside (0, l), where the theorems do not apply (recorded in the manifest).
     #[arg(long)]
     pub allow_unproven: bool,
+    /// Points of the even sigma grid in (0, lambda) over which each bound is minimised.
+    #[arg(long, default_value_t = SigmaGrid::DEFAULT_POINTS)]
+    pub sigma_points: usize,
+    /// Explicit sigma values s1,s2,... in (0, lambda) (instead of the even grid).
+    #[arg(long, value_delimiter = ',', allow_negative_numbers = true)]
+    pub sigma: Option<Vec<f64>>,
+    /// Absolute tolerance of the theorem check (default 20 h^2 max(1, largest input sup)).
+    #[arg(long, allow_negative_numbers = true)]
+    pub tol: Option<f64>,
+    /// Skip the theorem check.
+    #[arg(long)]
+    pub no_theorems: bool,
 }
 
 impl SystemArgs {
@@ -141,7 +155,19 @@ impl SystemArgs {
         if copies == 0 {
             return Err(Error::input("the batch must hold at least one instance"));
         }
-        Batch::new(sc, grid, vec![inst; copies], t_settle, self.allow_unproven)
+        let mut batch = Batch::new(sc, grid, vec![inst; copies], t_settle, self.allow_unproven)?;
+        batch.theorems = self.check_spec(batch.scenario.system.lambda)?;
+        Ok(batch)
+    }
+
+    /// The theorem check the flags ask for.
+    pub fn check_spec(&self, lambda: f64) -> Result<Option<CheckSpec>> {
+        let sigma = match &self.sigma {
+            Some(values) => SigmaGrid::from_values(values.clone(), lambda)?,
+            None => SigmaGrid::even(lambda, self.sigma_points)?,
+        };
+        let spec = CheckSpec::new(sigma, self.tol)?;
+        Ok((!self.no_theorems).then_some(spec))
     }
 }
 

@@ -87,6 +87,10 @@ pub fn run(a: &RunArgs) -> Result<()> {
             "sample_every": a.sample_every,
             "precision": a.precision.name(),
             "allow_unproven": a.system.allow_unproven,
+            "theorem_check": batch.theorems.as_ref().map(|c| json!({
+                "sigma": c.sigma.sigma,
+                "tol": c.tol.map_or(json!("default: 20 h^2 max(1, largest input sup)"), |t| json!(t)),
+            })),
         },
         "backend": backend,
         "backend_requested": format!("{:?}", a.backend).to_lowercase(),
@@ -145,6 +149,39 @@ pub fn run(a: &RunArgs) -> Result<()> {
         ];
         for (name, all, settled, last) in rows {
             println!("  {name:<24}{all:>14.6e}{settled:>20.6e}{last:>14.6e}");
+        }
+        if let Some(th) = &m.theorems {
+            println!(
+                "  {:<24}{:>14}{:>10}{:>16}{:>12}{:>14}",
+                "theorem check", "obs/bound", "at t", "obs/(bound+tol)", "violations", "asymptotic"
+            );
+            let names = [
+                "1 (estimation)",
+                "2 (tracking)",
+                "3 (synchronisation)",
+                "4 (closed loop, ISS)",
+            ];
+            for (k, name) in names.iter().enumerate() {
+                let o = &th.outcomes[k];
+                let asym = th.asymptotic[k]
+                    .ratio
+                    .iter()
+                    .flatten()
+                    .copied()
+                    .fold(f64::NAN, f64::max);
+                println!(
+                    "  {name:<24}{:>14.4e}{:>10.3}{:>16.4e}{:>12}{:>14}",
+                    o.worst_ratio,
+                    o.worst_t,
+                    o.worst_ratio_with_tol,
+                    o.violations,
+                    if asym.is_nan() {
+                        "-".to_string()
+                    } else {
+                        format!("{asym:.4e}")
+                    }
+                );
+            }
         }
         println!(
             "  wrote {}/{{trace.csv, summary.json, manifest.json}} in {:.2} s",

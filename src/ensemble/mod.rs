@@ -9,6 +9,8 @@ use crate::discretisation::{Grid, steps_in};
 use crate::error::{Error, Result};
 use crate::metrics::{InstanceMetrics, Trace};
 use crate::model::{Instance, Scenario};
+use crate::theory::SigmaGrid;
+use crate::theory::check::CheckSpec;
 use serde::Serialize;
 
 /// Which instances to trace, and how often.
@@ -30,6 +32,8 @@ pub struct Batch {
     /// First step counted in the settled sups (t >= t_settle).
     pub settle_step: usize,
     pub trace: TraceSpec,
+    /// The on-the-fly check of Theorems 1-4 (on by default, with the default sigma grid).
+    pub theorems: Option<CheckSpec>,
 }
 
 impl Batch {
@@ -63,12 +67,14 @@ impl Batch {
             )));
         }
         let settle_step = (t_settle / grid.dt - 1e-9).ceil().max(0.0) as usize;
+        let sigma = SigmaGrid::even(scenario.system.lambda, SigmaGrid::DEFAULT_POINTS)?;
         Ok(Batch {
             scenario,
             grid,
             instances,
             settle_step,
             trace: TraceSpec::default(),
+            theorems: Some(CheckSpec::new(sigma, None)?),
         })
     }
 

@@ -126,6 +126,8 @@ pub struct InstanceMetrics {
     pub inputs: Inputs,
     /// The observables at t = T.
     pub last: Snapshot,
+    /// The empirical check of Theorems 1-4 (None when not requested or not applicable).
+    pub theorems: Option<crate::theory::check::TheoremReport>,
 }
 
 impl InstanceMetrics {
@@ -135,6 +137,7 @@ impl InstanceMetrics {
             settled: Sups::zeros(n),
             inputs: Inputs::zeros(n),
             last: Snapshot::zeros(n),
+            theorems: None,
         }
     }
 

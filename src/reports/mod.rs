@@ -4,6 +4,7 @@
 
 use crate::error::{Error, Result};
 use crate::metrics::{InstanceMetrics, Snapshot, Sups, Trace, max_of};
+use crate::theory::check::TheoremReport;
 use serde::Serialize;
 use serde_json::{Value, json};
 use std::fs;
@@ -112,10 +113,42 @@ fn snapshot_json(s: &Snapshot) -> Value {
     })
 }
 
-/// The summary of one instance: sups over [0, T] and [t_settle, T], the values at T and the
-/// running sups of the inputs.
+/// The check of Theorems 1-4 as JSON: one entry per theorem ("1".."4") with `worst_ratio`,
+/// `worst_t`, `worst_agent`, `violations` and the asymptotic comparison.
+pub fn theorems_json(r: &TheoremReport) -> Value {
+    let mut out = serde_json::Map::new();
+    for (k, (o, a)) in r.outcomes.iter().zip(&r.asymptotic).enumerate() {
+        out.insert(
+            (k + 1).to_string(),
+            json!({
+                "worst_ratio": finite_or_null(o.worst_ratio),
+                "worst_t": o.worst_t,
+                "worst_agent": o.worst_agent,
+                "worst_ratio_with_tol": o.worst_ratio_with_tol,
+                "worst_t_with_tol": o.worst_t_with_tol,
+                "violations": o.violations,
+                "asymptotic": a,
+            }),
+        );
+    }
+    Value::Object(out)
+}
+
+/// JSON has no infinity: an infinite ratio (a zero bound exceeded) is written as null.
+fn finite_or_null(x: f64) -> Value {
+    if x.is_finite() { json!(x) } else { Value::Null }
+}
+
+/// The summary of one instance: sups over [0, T] and [t_settle, T], the values at T, the
+/// running sups of the inputs and the theorem check.
 pub fn instance_summary(m: &InstanceMetrics, t_settle: f64) -> Value {
+    let theorems = m
+        .theorems
+        .as_ref()
+        .map(theorems_json)
+        .unwrap_or(Value::Null);
     json!({
+        "theorems": theorems,
         "t_settle": t_settle,
         "sup": sups_json(&m.sup),
         "settled_sup": sups_json(&m.settled),

@@ -1,1 +1,348 @@
+//! The empirical ISS check, on the fly: at every step of every instance, each theorem's bound
+//! (minimised over the sigma grid) against what the simulation observes.
+//!
+//! - Theorem 1, per agent: est_i(t) = |q_i - qh_i(0,t)|.
+//! - Theorem 2, per agent: track_i(t) = ||u_i - u_ref||.
+//! - Theorem 3, in its max-over-pairs form: sync(t) = max_{i,j} ||u_i - u_j|| against
+//!   max_{i != j} B_ij (each ordered pair's own bound, which the theorem gives for every sigma;
+//!   the minimum over sigma is taken of that maximum). Valid, and cheaper than N^2 pair norms.
+//! - Theorem 4, per agent: J_i(t) = ||u_i|| + ||u_ref|| + ||v_i|| + ||qh_i||.
+//!
+//! Every bound is convex in sigma (sums of e^{-sigma t} and 1/(lambda - sigma) with positive
+//! weights, and maxima of such), so on the grid its minimum is found by local descent from the
+//! previous step's minimiser: a few evaluations per step instead of the whole grid.
+//!
+//! A violation is counted when observed > bound + tol. The scheme's consistency error at x = 0
+//! leaves a disturbance-free estimation residual of order h^2 (DESIGN.md §4: 4.94e-4 = 4.94 h^2
+//! at M = 100 for unit inputs, 1.24e-4 = 4.96 h^2 at M = 200), and the tracking and
+//! synchronisation errors inherit it, while the bounds decay to zero. The default tolerance is
+//! therefore tol(t) = 20 h^2 max(1, S(t)), S(t) the largest input sup so far (|r|, |q_i|, |d0_i|,
+//! |d1_i|, ||f_i||): four times the measured residual per unit of input.
 
+use super::{BoundData, InputMeasures, SigmaGrid};
+use serde::Serialize;
+
+/// What the check needs besides the bounds' data.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct CheckSpec {
+    pub sigma: SigmaGrid,
+    /// Absolute tolerance; `None` for the default 20 h^2 max(1, S(t)).
+    pub tol: Option<f64>,
+    /// Multiplies every bound. 1 except in tests that show the check can fail.
+    pub bound_scale: f64,
+}
+
+impl CheckSpec {
+    pub const DEFAULT_TOL_H2: f64 = 20.0;
+
+    pub fn new(sigma: SigmaGrid, tol: Option<f64>) -> crate::Result<CheckSpec> {
+        if let Some(t) = tol
+            && !(t >= 0.0 && t.is_finite())
+        {
+            return Err(crate::Error::input(format!(
+                "tol must be a finite number >= 0, got {t}"
+            )));
+        }
+        Ok(CheckSpec {
+            sigma,
+            tol,
+            bound_scale: 1.0,
+        })
+    }
+}
+
+/// The worst case of one theorem over a run.
+#[derive(Clone, Debug, Default, PartialEq, Serialize)]
+pub struct TheoremOutcome {
+    /// max over steps (and agents) of observed / bound.
+    pub worst_ratio: f64,
+    pub worst_t: f64,
+    /// max over steps (and agents) of observed / (bound + tol): above 1 exactly when some step
+    /// violated the theorem.
+    pub worst_ratio_with_tol: f64,
+    pub worst_t_with_tol: f64,
+    /// 1-based agent of the worst ratio (None for Theorem 3, which is not per agent).
+    pub worst_agent: Option<usize>,
+    /// Steps at which observed > bound + tol for some agent.
+    pub violations: u64,
+}
+
+impl TheoremOutcome {
+    fn record(&mut self, observed: f64, bound: f64, tol: f64, t: f64, agent: Option<usize>) {
+        if bound + tol > 0.0 && observed / (bound + tol) > self.worst_ratio_with_tol {
+            self.worst_ratio_with_tol = observed / (bound + tol);
+            self.worst_t_with_tol = t;
+        }
+        let ratio = if bound > 0.0 {
+            observed / bound
+        } else if observed > 0.0 {
+            f64::INFINITY
+        } else {
+            0.0
+        };
+        if ratio > self.worst_ratio {
+            self.worst_ratio = ratio;
+            self.worst_t = t;
+            self.worst_agent = agent;
+        }
+    }
+}
+
+/// One instance's check state.
+#[derive(Clone, Debug)]
+pub struct TheoremCheck {
+    data: BoundData,
+    h2: f64,
+    /// Per family: current minimiser on the sigma grid (T1 per agent, T2, T3, T4 per agent).
+    argmin: Vec<usize>,
+    /// Theorem 3's pair coefficients (C~_j, H~_ij C~_i) that are not dominated by another pair.
+    pairs: Vec<(f64, f64)>,
+    pub outcomes: [TheoremOutcome; 4],
+}
+
+/// What the kernel observed of one instance at one time.
+pub struct Observation<'a> {
+    pub t: f64,
+    pub est: &'a [f64],
+    pub track: &'a [f64],
+    pub sync: f64,
+    pub closed_loop: &'a [f64],
+    pub inputs: &'a InputMeasures,
+}
+
+impl TheoremCheck {
+    pub fn new(data: BoundData, h: f64, sigma_points: usize) -> TheoremCheck {
+        let n = data.constants.n();
+        let c = &data.constants;
+        let mut all: Vec<(f64, f64)> = Vec::new();
+        for i in 0..n {
+            for j in 0..n {
+                if i != j {
+                    all.push((c.c_tilde[j], c.h_tilde[i][j] * c.c_tilde[i]));
+                }
+            }
+        }
+        let pairs: Vec<(f64, f64)> = all
+            .iter()
+            .enumerate()
+            .filter(|&(p, &(a, b))| {
+                !all.iter().enumerate().any(|(q, &(a2, b2))| {
+                    q != p && a2 >= a && b2 >= b && (a2 > a || b2 > b || q < p)
+                })
+            })
+            .map(|(_, &x)| x)
+            .collect();
+        TheoremCheck {
+            data,
+            h2: h * h,
+            argmin: vec![sigma_points / 2; 2 * n + 2],
+            pairs,
+            outcomes: Default::default(),
+        }
+    }
+
+    pub fn data(&self) -> &BoundData {
+        &self.data
+    }
+
+    /// The default tolerance at the current input sups.
+    pub fn default_tol(&self, inp: &InputMeasures) -> f64 {
+        let s = [inp.r, inp.f_max, inp.d0_max, inp.d1_max]
+            .into_iter()
+            .chain(inp.q.iter().copied())
+            .fold(1.0, f64::max);
+        CheckSpec::DEFAULT_TOL_H2 * self.h2 * s
+    }
+
+    /// Folds one step in. `decay[k] = exp(-sigma_k t)` for the grid's sigma values.
+    pub fn observe(&mut self, spec: &CheckSpec, decay: &[f64], obs: &Observation) {
+        let n = self.data.constants.n();
+        let sigma = &spec.sigma.sigma;
+        let scale = spec.bound_scale;
+        let tol = spec.tol.unwrap_or_else(|| self.default_tol(obs.inputs));
+        let inp = obs.inputs;
+        let d = &self.data;
+        let mut violated = [false; 4];
+
+        for i in 0..n {
+            let b = scale
+                * descend(&mut self.argmin[i], sigma.len(), |k| {
+                    d.theorem1(i, sigma[k], decay[k], inp)
+                });
+            self.outcomes[0].record(obs.est[i], b, tol, obs.t, Some(i + 1));
+            violated[0] |= obs.est[i] > b + tol;
+        }
+        let factor = descend(&mut self.argmin[n], sigma.len(), |k| {
+            d.theorem2_factor(sigma[k], decay[k], inp)
+        });
+        for i in 0..n {
+            let b = scale * d.constants.c_tilde[i] * factor;
+            self.outcomes[1].record(obs.track[i], b, tol, obs.t, Some(i + 1));
+            violated[1] |= obs.track[i] > b + tol;
+        }
+        let pairs = &self.pairs;
+        let ini = &d.initial;
+        let b3 = scale
+            * descend(&mut self.argmin[n + 1], sigma.len(), |k| {
+                let a = d.d_tilde(sigma[k], inp) + decay[k] * (ini.sync_max + ini.q_tilde_sync_max);
+                let b = d.theorem2_factor(sigma[k], decay[k], inp);
+                pairs
+                    .iter()
+                    .map(|&(ca, cb)| ca * a + cb * b)
+                    .fold(0.0, f64::max)
+            });
+        self.outcomes[2].record(obs.sync, b3, tol, obs.t, None);
+        violated[2] |= obs.sync > b3 + tol;
+        for i in 0..n {
+            let b = scale
+                * descend(&mut self.argmin[n + 2 + i], sigma.len(), |k| {
+                    d.theorem4(i, sigma[k], decay[k], inp)
+                });
+            self.outcomes[3].record(obs.closed_loop[i], b, tol, obs.t, Some(i + 1));
+            violated[3] |= obs.closed_loop[i] > b + tol;
+        }
+        for (o, v) in self.outcomes.iter_mut().zip(violated) {
+            o.violations += v as u64;
+        }
+    }
+}
+
+/// The asymptotic comparison of one theorem: its bound with sigma -> 0 and the initial terms
+/// gone (what the theorem guarantees after transients), against the sup over [t_settle, T].
+#[derive(Clone, Debug, Default, PartialEq, Serialize)]
+pub struct Asymptotic {
+    /// sup over [t_settle, T] of the observed quantity (per agent, or one value for Theorem 3).
+    pub observed: Vec<f64>,
+    /// The asymptotic bound (per agent, or one value).
+    pub bound: Vec<f64>,
+    /// observed / bound (None where the bound is 0).
+    pub ratio: Vec<Option<f64>>,
+    /// Theorems 1 and 2: observed / input measure (est_i / ||f_i||, track_i / D), per agent.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub empirical_gain: Option<Vec<Option<f64>>>,
+    /// The theorem's gain for the same measure (1/lambda, resp. C~_i).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub theorem_gain: Option<Vec<f64>>,
+}
+
+fn div(a: f64, b: f64) -> Option<f64> {
+    (b > 0.0).then(|| a / b)
+}
+
+/// The check's outcome for one instance.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct TheoremReport {
+    pub outcomes: [TheoremOutcome; 4],
+    pub asymptotic: [Asymptotic; 4],
+    pub tol: Option<f64>,
+}
+
+impl TheoremCheck {
+    /// Ends the check: `settled` are the sups over [t_settle, T] (est, track, sync, J_i) and
+    /// `inp` the input sups over [0, T].
+    pub fn finish(
+        self,
+        spec: &CheckSpec,
+        settled_est: &[f64],
+        settled_track: &[f64],
+        settled_sync: f64,
+        settled_closed_loop: &[f64],
+        inp: &InputMeasures,
+    ) -> TheoremReport {
+        let d = &self.data;
+        let c = &d.constants;
+        let n = c.n();
+        let d0 = d.d(0.0, inp);
+        let dt0 = d.d_tilde(0.0, inp);
+        let make = |observed: Vec<f64>, bound: Vec<f64>| {
+            let ratio = observed
+                .iter()
+                .zip(&bound)
+                .map(|(&o, &b)| div(o, b))
+                .collect();
+            Asymptotic {
+                observed,
+                bound,
+                ratio,
+                empirical_gain: None,
+                theorem_gain: None,
+            }
+        };
+        let mut t1 = make(
+            settled_est.to_vec(),
+            inp.f.iter().map(|f| f / d.lambda).collect(),
+        );
+        t1.empirical_gain = Some((0..n).map(|i| div(settled_est[i], inp.f[i])).collect());
+        t1.theorem_gain = Some(vec![1.0 / d.lambda; n]);
+        let mut t2 = make(
+            settled_track.to_vec(),
+            c.c_tilde.iter().map(|ct| ct * d0).collect(),
+        );
+        t2.empirical_gain = Some((0..n).map(|i| div(settled_track[i], d0)).collect());
+        t2.theorem_gain = Some(c.c_tilde.clone());
+        let b3 = self
+            .pairs
+            .iter()
+            .map(|&(a, b)| a * dt0 + b * d0)
+            .fold(0.0, f64::max);
+        let t3 = make(vec![settled_sync], vec![b3]);
+        let t4 = make(
+            settled_closed_loop.to_vec(),
+            (0..n)
+                .map(|i| 3.0 * inp.r + 2.0 * inp.q[i] + (1.0 + 2.0 * c.c_tilde[i]) * d0)
+                .collect(),
+        );
+        TheoremReport {
+            outcomes: self.outcomes,
+            asymptotic: [t1, t2, t3, t4],
+            tol: spec.tol,
+        }
+    }
+}
+
+/// Local descent to the grid minimum of a convex function, starting at `*k`.
+fn descend(k: &mut usize, len: usize, f: impl Fn(usize) -> f64) -> f64 {
+    let mut best = f(*k);
+    loop {
+        if *k > 0 {
+            let left = f(*k - 1);
+            if left < best {
+                *k -= 1;
+                best = left;
+                continue;
+            }
+        }
+        if *k + 1 < len {
+            let right = f(*k + 1);
+            if right < best {
+                *k += 1;
+                best = right;
+                continue;
+            }
+        }
+        return best;
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn descent_finds_the_grid_minimum_of_convex_functions() {
+        let grid: Vec<f64> = (1..=64).map(|k| 5.0 * k as f64 / 65.0).collect();
+        for (t, q, f) in [
+            (0.0, 1.0, 1.0),
+            (3.0, 2.0, 0.1),
+            (10.0, 5.0, 0.0),
+            (0.5, 0.0, 3.0),
+        ] {
+            let g = |k: usize| (-grid[k] * t).exp() * q + f / (5.0 - grid[k]);
+            let full = (0..64).map(g).fold(f64::INFINITY, f64::min);
+            for start in [0, 20, 63] {
+                let mut k = start;
+                assert_eq!(descend(&mut k, 64, g), full);
+            }
+        }
+    }
+}

@@ -116,3 +116,37 @@ impl TestRng {
         lo + (hi - lo) * self.next()
     }
 }
+
+/// Random instances of the paper's scenario: gains in (0, l), amplitudes in the paper's
+/// ranges, random phases.
+pub fn random_batch(b: usize, seed: u64, m: usize, t_end: f64) -> Batch {
+    let sc = Scenario::paper(5).unwrap();
+    let mut rng = TestRng(seed);
+    let instances = (0..b)
+        .map(|_| Instance {
+            gains: (0..5).map(|_| rng.range(0.01, 0.99)).collect(),
+            amplitudes: Amplitudes {
+                D0: rng.range(0.0, 5.0),
+                D1: rng.range(0.0, 5.0),
+                A: rng.range(0.0, 4.0),
+                A0: rng.range(0.0, 5.0),
+                A1: rng.range(0.0, 5.0),
+            },
+            phases: PhaseShifts {
+                r: rng.range(0.0, 6.3),
+                q: rng.range(0.0, 6.3),
+                f: rng.range(0.0, 6.3),
+                d0: rng.range(0.0, 6.3),
+                d1: rng.range(0.0, 6.3),
+            },
+        })
+        .collect();
+    Batch::new(
+        sc,
+        pdesync::Grid::new(m, 1e-3, t_end).unwrap(),
+        instances,
+        None,
+        false,
+    )
+    .unwrap()
+}

@@ -19,6 +19,8 @@ use crate::error::{Error, Result};
 use crate::metrics::{FieldSample, Inputs, InstanceMetrics, Snapshot, Sups, Trace};
 use crate::model::Instance;
 use crate::signals::{Signal, Term};
+use crate::theory::check::{Observation, TheoremCheck};
+use crate::theory::{BoundData, Constants, InitialNorms, InputMeasures};
 
 /// One travelling-wave term A amp sin(kappa x + omega t + phase) of some f_i, with its spatial
 /// parts precomputed: sin(kx + th) = sin kx cos th + cos kx sin th.
@@ -56,6 +58,11 @@ pub(crate) struct Shared<R> {
     init_u: Vec<Vec<f64>>,
     init_w: Vec<Vec<f64>>,
     init_qh: Vec<Vec<f64>>,
+    /// Norms of the initial data for the theorems' bounds.
+    initial_norms: InitialNorms,
+    lambda: f64,
+    l: f64,
+    h: f64,
 }
 
 impl<R: Real> Shared<R> {
@@ -108,7 +115,7 @@ impl<R: Real> Shared<R> {
             .zip(&init_u)
             .map(|(v, u)| u.iter().zip(on_grid(v)).map(|(a, b)| a - b).collect())
             .collect();
-        Shared {
+        let mut shared = Shared {
             n: sys.n_agents,
             m,
             dt: R::of(grid.dt),
@@ -130,7 +137,20 @@ impl<R: Real> Shared<R> {
             init_u,
             init_w,
             init_qh: sc.initial.qh.iter().map(on_grid).collect(),
-        }
+            initial_norms: InitialNorms::default(),
+            lambda: sys.lambda,
+            l: sys.l,
+            h: ops.h,
+        };
+        let v: Vec<Vec<f64>> = shared
+            .init_u
+            .iter()
+            .zip(&shared.init_w)
+            .map(|(u, w)| u.iter().zip(w).map(|(a, b)| a - b).collect())
+            .collect();
+        shared.initial_norms =
+            InitialNorms::new(&shared.init_u, &v, &shared.init_qh, &shared.init_uref);
+        shared
     }
 }
 
@@ -258,6 +278,10 @@ struct LaneInputs<R> {
     f: Vec<R>,
     d0: Vec<R>,
     d1: Vec<R>,
+    /// max_{i,j} of |f_i - f_j| (over nodes), |d0_i - d0_j|, |d1_i - d1_j|, per lane
+    f_spread: Vec<R>,
+    d0_spread: Vec<R>,
+    d1_spread: Vec<R>,
 }
 
 impl<R: Real> LaneInputs<R> {
@@ -277,6 +301,41 @@ impl<R: Real> LaneInputs<R> {
             d1: pick(&self.d1),
         }
     }
+
+    /// The running sups of one lane as the theorems' bounds use them.
+    fn measures(&self, lane: usize, lanes: usize, out: &mut InputMeasures) {
+        let n = out.f.len();
+        out.r = self.r[lane].f64();
+        out.f_max = 0.0;
+        out.d0_max = 0.0;
+        out.d1_max = 0.0;
+        for i in 0..n {
+            let k = i * lanes + lane;
+            out.f[i] = self.f[k].f64();
+            out.q[i] = self.q[k].f64();
+            out.f_max = out.f_max.max(out.f[i]);
+            out.d0_max = out.d0_max.max(self.d0[k].f64());
+            out.d1_max = out.d1_max.max(self.d1[k].f64());
+        }
+        out.f_spread = self.f_spread[lane].f64();
+        out.d0_spread = self.d0_spread[lane].f64();
+        out.d1_spread = self.d1_spread[lane].f64();
+    }
+}
+
+/// max_i v_i - min_i v_i per lane, for a per-agent array (index i * L + lane).
+#[inline(always)]
+fn spread<R: Real, const L: usize>(v: &[R]) -> [R; L] {
+    let mut hi: [R; L] = v[..L].try_into().expect("one pack");
+    let mut lo = hi;
+    for c in v.chunks_exact(L) {
+        let c: &[R; L] = c.try_into().expect("one pack");
+        for lane in 0..L {
+            hi[lane] = max(hi[lane], c[lane]);
+            lo[lane] = min(lo[lane], c[lane]);
+        }
+    }
+    std::array::from_fn(|lane| hi[lane] - lo[lane])
 }
 
 /// The state and scratch of L instances. Every array is flat and lane-fastest: a per-agent
@@ -303,6 +362,8 @@ struct Chunk<'a, R: Real, const L: usize> {
     /// f_i at the current node, then max_j |f_i| of the step.
     src: Vec<R>,
     f_max: Vec<R>,
+    /// max over nodes of max_i f_i - min_i f_i in this step, per lane.
+    f_spread: Vec<R>,
     has_f: bool,
     // controls and the boundary cycle
     u0: Vec<R>,
@@ -533,7 +594,11 @@ impl<'a, R: Real, const L: usize> Chunk<'a, R, L> {
                 f: zeros(n),
                 d0: zeros(n),
                 d1: zeros(n),
+                f_spread: zeros(1),
+                d0_spread: zeros(1),
+                d1_spread: zeros(1),
             },
+            f_spread: zeros(1),
             snap: Snapshot::zeros(n),
         }
     }
@@ -585,11 +650,14 @@ impl<'a, R: Real, const L: usize> Chunk<'a, R, L> {
             self.src[i * L..(i + 1) * L].copy_from_slice(&acc);
         }
         fold_abs(&mut self.f_max, &self.src);
+        let sp = spread::<R, L>(&self.src);
+        fold_max(&mut self.f_spread, &sp);
     }
 
     /// max_j |f_i(x_j)| over the whole grid (t = 0 only; steps fuse it into the sweep).
     fn f_max_on_grid(&mut self) {
         self.f_max.fill(R::ZERO);
+        self.f_spread.fill(R::ZERO);
         if self.has_f {
             for j in 0..=self.sh.m {
                 self.source_at(j);
@@ -608,6 +676,7 @@ impl<'a, R: Real, const L: usize> Chunk<'a, R, L> {
         self.dr[L..L + nl].copy_from_slice(&self.q);
         self.dr[L + nl..row].copy_from_slice(&self.q);
         self.f_max.fill(R::ZERO);
+        self.f_spread.fill(R::ZERO);
         if self.has_f {
             self.source_at(0);
         }
@@ -776,6 +845,9 @@ impl<'a, R: Real, const L: usize> Chunk<'a, R, L> {
         fold_max(&mut inp.f, &self.f_max);
         fold_abs(&mut inp.d0, &self.d0);
         fold_abs(&mut inp.d1, &self.d1);
+        fold_max(&mut inp.f_spread, &self.f_spread);
+        fold_max(&mut inp.d0_spread, &spread::<R, L>(&self.d0));
+        fold_max(&mut inp.d1_spread, &spread::<R, L>(&self.d1));
     }
 
     /// One step n -> n+1 at t' = t_{n+1}.
@@ -854,6 +926,7 @@ pub(crate) fn run_chunk<R: Real, const L: usize>(
     count: usize,
 ) -> Result<ChunkOutput> {
     debug_assert!(count >= 1 && count <= L);
+    let n = sh.n;
     let steps = batch.grid.steps;
     let mut chunk = Chunk::<R, L>::new(sh, batch, first, count);
     let tr = &batch.trace;
@@ -873,6 +946,30 @@ pub(crate) fn run_chunk<R: Real, const L: usize>(
         })
         .collect();
 
+    // the theorem check: one state per instance (gains differ), shared scratch buffers
+    let spec = batch.theorems.as_ref();
+    let mut checks: Vec<Option<TheoremCheck>> = (0..count)
+        .map(|lane| {
+            let spec = spec?;
+            let gains = &batch.instances[first + lane].gains;
+            let constants = Constants::new(gains, sh.l, true).ok()?;
+            let data = BoundData {
+                lambda: sh.lambda,
+                l: sh.l,
+                constants,
+                initial: sh.initial_norms.clone(),
+            };
+            Some(TheoremCheck::new(data, sh.h, spec.sigma.sigma.len()))
+        })
+        .collect();
+    let mut decay = vec![0.0; spec.map_or(0, |s| s.sigma.sigma.len())];
+    let mut measures = InputMeasures {
+        f: vec![0.0; n],
+        q: vec![0.0; n],
+        ..Default::default()
+    };
+    let (mut est, mut track, mut closed_loop) = (vec![0.0; n], vec![0.0; n], vec![0.0; n]);
+
     for step in 0..=steps {
         let t = step as f64 * sh.t0_dt;
         if step == 0 {
@@ -890,6 +987,32 @@ pub(crate) fn run_chunk<R: Real, const L: usize>(
             }
         }
         chunk.absorb(step >= batch.settle_step);
+        // the theorems hold for t > 0; at t = 0 the given data need not satisfy the
+        // compatibility conditions (eq. `CC`), so est(0) = |q(0) - qh0(0)| is not bounded by them
+        if let Some(spec) = spec.filter(|_| step > 0) {
+            for (d, &sigma) in decay.iter_mut().zip(&spec.sigma.sigma) {
+                *d = (-sigma * t).exp();
+            }
+            for (lane, check) in checks.iter_mut().enumerate() {
+                let Some(check) = check else { continue };
+                chunk.inputs.measures(lane, L, &mut measures);
+                let o = &chunk.obs;
+                for i in 0..n {
+                    est[i] = o.est[i * L + lane].f64();
+                    track[i] = o.track[i * L + lane].f64();
+                    closed_loop[i] = o.closed_loop[i * L + lane].f64();
+                }
+                let obs = Observation {
+                    t,
+                    est: &est,
+                    track: &track,
+                    sync: o.sync[lane].f64(),
+                    closed_loop: &closed_loop,
+                    inputs: &measures,
+                };
+                check.observe(spec, &decay, &obs);
+            }
+        }
         if !traced.is_empty() && step % tr.every == 0 {
             for &(lane, k) in &traced {
                 chunk.snapshot(lane, t);
@@ -904,11 +1027,24 @@ pub(crate) fn run_chunk<R: Real, const L: usize>(
     let metrics = (0..count)
         .map(|lane| {
             chunk.snapshot(lane, steps as f64 * sh.t0_dt);
+            let settled = chunk.settled.lane(lane, L);
+            let theorems = checks[lane].take().map(|check| {
+                chunk.inputs.measures(lane, L, &mut measures);
+                check.finish(
+                    spec.expect("a check exists only with a spec"),
+                    &settled.est,
+                    &settled.track,
+                    settled.sync,
+                    &settled.closed_loop,
+                    &measures,
+                )
+            });
             InstanceMetrics {
                 sup: chunk.sup.lane(lane, L),
-                settled: chunk.settled.lane(lane, L),
+                settled,
                 inputs: chunk.inputs.lane(lane, L),
                 last: chunk.snap.clone(),
+                theorems,
             }
         })
         .collect();
