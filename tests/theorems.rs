@@ -96,9 +96,10 @@ fn worst_ratio_is_observed_over_the_sigma_minimised_bound() {
         }
     }
     let sigma = &batch.theorems.as_ref().unwrap().sigma.sigma;
+    let lambda = sc.system.lambda;
     let bound = sigma
         .iter()
-        .map(|&sg| data.theorem4(i, sg, (-sg * at.t).exp(), &inp))
+        .map(|&sg| data.theorem4(i, 1.0 / (lambda - sg), (-sg * at.t).exp(), &inp))
         .fold(f64::INFINITY, f64::min);
     let ratio = at.closed_loop[i] / bound;
     assert!(

@@ -68,20 +68,21 @@ pub struct TheoremOutcome {
 }
 
 impl TheoremOutcome {
+    /// Folds in one comparison. Ratios are compared by multiplication and divided only when
+    /// they set a new worst (this runs for every agent of every instance at every step).
+    #[inline]
     fn record(&mut self, observed: f64, bound: f64, tol: f64, t: f64, agent: Option<usize>) {
-        if bound + tol > 0.0 && observed / (bound + tol) > self.worst_ratio_with_tol {
-            self.worst_ratio_with_tol = observed / (bound + tol);
+        let slack = bound + tol;
+        if slack > 0.0 && observed > self.worst_ratio_with_tol * slack {
+            self.worst_ratio_with_tol = observed / slack;
             self.worst_t_with_tol = t;
         }
-        let ratio = if bound > 0.0 {
-            observed / bound
-        } else if observed > 0.0 {
-            f64::INFINITY
-        } else {
-            0.0
-        };
-        if ratio > self.worst_ratio {
-            self.worst_ratio = ratio;
+        if observed > self.worst_ratio * bound {
+            self.worst_ratio = if bound > 0.0 {
+                observed / bound
+            } else {
+                f64::INFINITY
+            };
             self.worst_t = t;
             self.worst_agent = agent;
         }
@@ -157,7 +158,7 @@ impl TheoremCheck {
     /// Folds one step in. `decay[k] = exp(-sigma_k t)` for the grid's sigma values.
     pub fn observe(&mut self, spec: &CheckSpec, decay: &[f64], obs: &Observation) {
         let n = self.data.constants.n();
-        let sigma = &spec.sigma.sigma;
+        let g = &spec.sigma.inv_gap;
         let scale = spec.bound_scale;
         let tol = spec.tol.unwrap_or_else(|| self.default_tol(obs.inputs));
         let inp = obs.inputs;
@@ -166,14 +167,14 @@ impl TheoremCheck {
 
         for i in 0..n {
             let b = scale
-                * descend(&mut self.argmin[i], sigma.len(), |k| {
-                    d.theorem1(i, sigma[k], decay[k], inp)
+                * descend(&mut self.argmin[i], g.len(), |k| {
+                    d.theorem1(i, g[k], decay[k], inp)
                 });
             self.outcomes[0].record(obs.est[i], b, tol, obs.t, Some(i + 1));
             violated[0] |= obs.est[i] > b + tol;
         }
-        let factor = descend(&mut self.argmin[n], sigma.len(), |k| {
-            d.theorem2_factor(sigma[k], decay[k], inp)
+        let factor = descend(&mut self.argmin[n], g.len(), |k| {
+            d.theorem2_factor(g[k], decay[k], inp)
         });
         for i in 0..n {
             let b = scale * d.constants.c_tilde[i] * factor;
@@ -181,11 +182,10 @@ impl TheoremCheck {
             violated[1] |= obs.track[i] > b + tol;
         }
         let pairs = &self.pairs;
-        let ini = &d.initial;
         let b3 = scale
-            * descend(&mut self.argmin[n + 1], sigma.len(), |k| {
-                let a = d.d_tilde(sigma[k], inp) + decay[k] * (ini.sync_max + ini.q_tilde_sync_max);
-                let b = d.theorem2_factor(sigma[k], decay[k], inp);
+            * descend(&mut self.argmin[n + 1], g.len(), |k| {
+                let a = d.theorem3_pair_factor(g[k], decay[k], inp);
+                let b = d.theorem2_factor(g[k], decay[k], inp);
                 pairs
                     .iter()
                     .map(|&(ca, cb)| ca * a + cb * b)
@@ -195,8 +195,8 @@ impl TheoremCheck {
         violated[2] |= obs.sync > b3 + tol;
         for i in 0..n {
             let b = scale
-                * descend(&mut self.argmin[n + 2 + i], sigma.len(), |k| {
-                    d.theorem4(i, sigma[k], decay[k], inp)
+                * descend(&mut self.argmin[n + 2 + i], g.len(), |k| {
+                    d.theorem4(i, g[k], decay[k], inp)
                 });
             self.outcomes[3].record(obs.closed_loop[i], b, tol, obs.t, Some(i + 1));
             violated[3] |= obs.closed_loop[i] > b + tol;
@@ -252,8 +252,9 @@ impl TheoremCheck {
         let d = &self.data;
         let c = &d.constants;
         let n = c.n();
-        let d0 = d.d(0.0, inp);
-        let dt0 = d.d_tilde(0.0, inp);
+        // sigma -> 0: g = 1/lambda
+        let d0 = d.d(1.0 / d.lambda, inp);
+        let dt0 = d.d_tilde(1.0 / d.lambda, inp);
         let make = |observed: Vec<f64>, bound: Vec<f64>| {
             let ratio = observed
                 .iter()

@@ -150,11 +150,15 @@ pub fn coupling_matrix(gains: &[f64], l: f64) -> nalgebra::DMatrix<f64> {
     b
 }
 
-/// The sigma values over which every bound is minimised: `points` values evenly inside
+/// The sigma values over which every bound is minimised (with g = 1/(lambda - sigma)):
+/// `points` values evenly inside
 /// (0, lambda), sigma_k = lambda (k + 1) / (points + 1).
 #[derive(Clone, Debug, PartialEq, Serialize)]
 pub struct SigmaGrid {
     pub sigma: Vec<f64>,
+    /// 1 / (lambda - sigma_k), the weight of the in-domain disturbance in every bound.
+    #[serde(skip)]
+    pub inv_gap: Vec<f64>,
 }
 
 impl SigmaGrid {
@@ -184,7 +188,8 @@ impl SigmaGrid {
         }
         sigma.sort_by(f64::total_cmp);
         sigma.dedup();
-        Ok(SigmaGrid { sigma })
+        let inv_gap = sigma.iter().map(|s| 1.0 / (lambda - s)).collect();
+        Ok(SigmaGrid { sigma, inv_gap })
     }
 }
 
@@ -268,50 +273,55 @@ pub struct BoundData {
 }
 
 impl BoundData {
-    /// D(t) = 2/(lambda - sigma) max_i ||f_i|| + max_i ||d0_i|| + (1/l) max_i ||d1_i||
-    pub fn d(&self, sigma: f64, inp: &InputMeasures) -> f64 {
-        2.0 / (self.lambda - sigma) * inp.f_max + inp.d0_max + inp.d1_max / self.l
+    /// D(t) = 2/(lambda - sigma) max_i ||f_i|| + max_i ||d0_i|| + (1/l) max_i ||d1_i||.
+    /// Every bound takes sigma through `g = 1 / (lambda - sigma)` and `decay = e^{-sigma t}`.
+    pub fn d(&self, g: f64, inp: &InputMeasures) -> f64 {
+        2.0 * g * inp.f_max + inp.d0_max + inp.d1_max / self.l
     }
 
     /// D̃(t): the same with the pairwise differences.
-    pub fn d_tilde(&self, sigma: f64, inp: &InputMeasures) -> f64 {
-        2.0 / (self.lambda - sigma) * inp.f_spread + inp.d0_spread + inp.d1_spread / self.l
+    pub fn d_tilde(&self, g: f64, inp: &InputMeasures) -> f64 {
+        2.0 * g * inp.f_spread + inp.d0_spread + inp.d1_spread / self.l
     }
 
     /// Theorem 1: |q_i - qh_i(0,t)| <= e^{-sigma t} ||u0_i - v0_i - qh0_i|| + ||f_i|| / (lambda - sigma).
-    pub fn theorem1(&self, i: usize, sigma: f64, decay: f64, inp: &InputMeasures) -> f64 {
-        decay * self.initial.q_tilde[i] + inp.f[i] / (self.lambda - sigma)
+    pub fn theorem1(&self, i: usize, g: f64, decay: f64, inp: &InputMeasures) -> f64 {
+        decay * self.initial.q_tilde[i] + inp.f[i] * g
     }
 
     /// Theorem 2: ||u_i - u_ref|| <= C̃_i D(t) + C̃_i e^{-sigma t}(max ||ũ0|| + max ||q~0||).
-    pub fn theorem2(&self, i: usize, sigma: f64, decay: f64, inp: &InputMeasures) -> f64 {
-        self.constants.c_tilde[i] * self.theorem2_factor(sigma, decay, inp)
+    pub fn theorem2(&self, i: usize, g: f64, decay: f64, inp: &InputMeasures) -> f64 {
+        self.constants.c_tilde[i] * self.theorem2_factor(g, decay, inp)
     }
 
     /// D(t) + e^{-sigma t}(max ||ũ0|| + max ||q~0||), the agent-independent factor of Theorem 2.
-    pub fn theorem2_factor(&self, sigma: f64, decay: f64, inp: &InputMeasures) -> f64 {
-        self.d(sigma, inp) + decay * (self.initial.track_max + self.initial.q_tilde_max)
+    pub fn theorem2_factor(&self, g: f64, decay: f64, inp: &InputMeasures) -> f64 {
+        self.d(g, inp) + decay * (self.initial.track_max + self.initial.q_tilde_max)
     }
 
     /// Theorem 3 for the pair (i, j): ||u_i - u_j|| <= C̃_j D̃ + C̃_j e^{-sigma t}(max ||ũ0^{ij}||
     /// + max ||q~0^{ij}||) + H̃_ij C̃_i {D + e^{-sigma t}(max ||ũ0|| + max ||q~0||)}.
-    pub fn theorem3(&self, i: usize, j: usize, sigma: f64, decay: f64, inp: &InputMeasures) -> f64 {
+    pub fn theorem3(&self, i: usize, j: usize, g: f64, decay: f64, inp: &InputMeasures) -> f64 {
         let c = &self.constants;
-        let a = self.d_tilde(sigma, inp)
-            + decay * (self.initial.sync_max + self.initial.q_tilde_sync_max);
-        c.c_tilde[j] * a + c.h_tilde[i][j] * c.c_tilde[i] * self.theorem2_factor(sigma, decay, inp)
+        c.c_tilde[j] * self.theorem3_pair_factor(g, decay, inp)
+            + c.h_tilde[i][j] * c.c_tilde[i] * self.theorem2_factor(g, decay, inp)
+    }
+
+    /// D̃ + e^{-sigma t}(max ||ũ0^{ij}|| + max ||q~0^{ij}||), the factor of C̃_j in Theorem 3.
+    pub fn theorem3_pair_factor(&self, g: f64, decay: f64, inp: &InputMeasures) -> f64 {
+        self.d_tilde(g, inp) + decay * (self.initial.sync_max + self.initial.q_tilde_sync_max)
     }
 
     /// Theorem 4: J_i(t) <= (1 + 2C̃_i) e^{-sigma t}(2 max ||u0|| + ||uref0||)
     /// + (4 + 2C̃_i) e^{-sigma t}(max ||v0|| + max ||qh0||) + 3||r|| + 2||q_i|| + (1 + 2C̃_i) D(t).
-    pub fn theorem4(&self, i: usize, sigma: f64, decay: f64, inp: &InputMeasures) -> f64 {
+    pub fn theorem4(&self, i: usize, g: f64, decay: f64, inp: &InputMeasures) -> f64 {
         let ct = self.constants.c_tilde[i];
         let ini = &self.initial;
         (1.0 + 2.0 * ct) * decay * (2.0 * ini.u_max + ini.uref)
             + (4.0 + 2.0 * ct) * decay * (ini.v_max + ini.qh_max)
             + 3.0 * inp.r
             + 2.0 * inp.q[i]
-            + (1.0 + 2.0 * ct) * self.d(sigma, inp)
+            + (1.0 + 2.0 * ct) * self.d(g, inp)
     }
 }
 
