@@ -4,6 +4,7 @@
 mod common;
 
 use common::{paper_batch, random_batch};
+use pdesync::theory::check::CheckSpec;
 use pdesync::theory::{BoundData, Constants, InitialNorms, InputMeasures};
 use pdesync::{Amplitudes, Precision, simulate};
 use std::process::Command;
@@ -51,10 +52,12 @@ fn shrunken_bounds_are_violated() {
 
 #[test]
 fn worst_ratio_is_observed_over_the_sigma_minimised_bound() {
-    // Disturbance-free paper scenario, traced every step. Theorem 4's bound is nearly attained
-    // there (J_i ~ 3||r|| + 2||q_i||). Recompute its bound at the worst time independently:
-    // brute force over the whole sigma grid, input sups from the trace.
-    let batch = paper_batch(Amplitudes::default(), 50, 1e-3, 4.0, 1e-3);
+    // Disturbance-free paper scenario, traced every step with the field profiles. Theorem 4's
+    // bound is nearly attained there (J_i ~ 3||r|| + 2||q_i||). Recompute its bound at the worst
+    // time independently: brute force over the whole sigma grid, initial norms from the traced
+    // state at t0, input sups from the trace.
+    let mut batch = paper_batch(Amplitudes::default(), 50, 1e-3, 4.0, 1e-3);
+    batch.trace.fields = true;
     let res = simulate(&batch, Precision::F64, None).unwrap();
     let th = res.metrics[0].theorems.as_ref().unwrap();
     let t4 = &th.outcomes[3];
@@ -63,22 +66,22 @@ fn worst_ratio_is_observed_over_the_sigma_minimised_bound() {
     let i = t4.worst_agent.unwrap() - 1;
 
     let sc = &batch.scenario;
-    let grid = &batch.grid;
-    let on_grid = |p: &pdesync::signals::Signal| {
-        (0..=grid.m)
-            .map(|j| p.eval(grid.x(j), 0.0, 0.0))
-            .collect::<Vec<f64>>()
-    };
-    let u: Vec<Vec<f64>> = sc.initial.u.iter().map(on_grid).collect();
-    let v: Vec<Vec<f64>> = sc.initial.v.iter().map(on_grid).collect();
-    let qh: Vec<Vec<f64>> = sc.initial.qh.iter().map(on_grid).collect();
+    let (m, n) = (batch.grid.m, 5);
+    let start = CheckSpec::default_start_step(batch.grid.h(), sc.system.alpha, batch.grid.dt);
+    assert_eq!(start, 10, "25 h^2 / alpha = 0.01 = 10 dt at M = 50");
+    let tr = &res.traces[0];
+    let state = &tr.fields[start].fields;
+    let field = |k: usize| state[k * (m + 1)..(k + 1) * (m + 1)].to_vec();
+    let u: Vec<Vec<f64>> = (0..n).map(|k| field(1 + k)).collect();
+    let v: Vec<Vec<f64>> = (0..n).map(|k| field(1 + n + k)).collect();
+    let qh: Vec<Vec<f64>> = (0..n).map(|k| field(1 + 2 * n + k)).collect();
     let data = BoundData {
         lambda: sc.system.lambda,
         l: sc.system.l,
         constants: Constants::new(&batch.instances[0].gains, sc.system.l, false).unwrap(),
-        initial: InitialNorms::new(&u, &v, &qh, &on_grid(&sc.initial.u_ref)),
+        initial: InitialNorms::new(&u, &v, &qh, &field(0)),
     };
-    let upto: Vec<_> = res.traces[0]
+    let upto: Vec<_> = tr
         .samples
         .iter()
         .filter(|s| s.t <= t4.worst_t + 1e-12)
@@ -95,11 +98,12 @@ fn worst_ratio_is_observed_over_the_sigma_minimised_bound() {
             inp.q[k] = inp.q[k].max(s.inputs.q[k]);
         }
     }
+    let t0 = tr.samples[start].t;
     let sigma = &batch.theorems.as_ref().unwrap().sigma.sigma;
     let lambda = sc.system.lambda;
     let bound = sigma
         .iter()
-        .map(|&sg| data.theorem4(i, 1.0 / (lambda - sg), (-sg * at.t).exp(), &inp))
+        .map(|&sg| data.theorem4(i, 1.0 / (lambda - sg), (-sg * (at.t - t0)).exp(), &inp))
         .fold(f64::INFINITY, f64::min);
     let ratio = at.closed_loop[i] / bound;
     assert!(

@@ -4,6 +4,7 @@
 mod bench;
 pub mod constants;
 mod run;
+pub mod sweep;
 
 use crate::error::{Error, Result};
 use crate::model::{Amplitudes, Instance, PhaseShifts, Scenario};
@@ -31,6 +32,8 @@ pub enum Command {
     Run(run::RunArgs),
     /// Measure throughput on a batch of instances.
     Bench(bench::BenchArgs),
+    /// Monte Carlo sweep over amplitudes, gains and phases from a TOML spec.
+    Sweep(sweep::SweepArgs),
     /// Print the constants of Theorems 2-3 (calN, M_i, C_i, C~_i, H~) for given gains.
     Constants(constants::ConstantsArgs),
 }
@@ -109,6 +112,10 @@ pub struct SystemArgs {
     /// Skip the theorem check.
     #[arg(long)]
     pub no_theorems: bool,
+    /// Apply the theorems from step K >= 1 on, with the state at t0 = K dt as initial data
+    /// (default: t0 = max(2 dt, 25 h^2 / alpha), see docs/theorems.md).
+    #[arg(long, value_name = "K")]
+    pub check_from_step: Option<usize>,
 }
 
 impl SystemArgs {
@@ -166,7 +173,11 @@ impl SystemArgs {
             Some(values) => SigmaGrid::from_values(values.clone(), lambda)?,
             None => SigmaGrid::even(lambda, self.sigma_points)?,
         };
-        let spec = CheckSpec::new(sigma, self.tol)?;
+        let mut spec = CheckSpec::new(sigma, self.tol)?;
+        if self.check_from_step == Some(0) {
+            return Err(Error::input("--check-from-step must be at least 1"));
+        }
+        spec.start_step = self.check_from_step;
         Ok((!self.no_theorems).then_some(spec))
     }
 }
@@ -200,6 +211,7 @@ pub fn main_with_args(args: impl IntoIterator<Item = std::ffi::OsString>) -> i32
         Command::Run(a) => run::run(&a),
         Command::Bench(a) => bench::bench(&a),
         Command::Constants(a) => constants::constants(&a),
+        Command::Sweep(a) => sweep::sweep(&a),
     };
     match outcome {
         Ok(()) => 0,

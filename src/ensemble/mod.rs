@@ -4,6 +4,9 @@
 //! gains, amplitudes and phase shifts. Memory is O(B N M) for the running states of the chunks
 //! in flight plus O(B N) for the metrics: no trajectory is stored beyond the requested traces.
 
+pub mod rng;
+pub mod sweep;
+
 use crate::backend::{self, Precision};
 use crate::discretisation::{Grid, steps_in};
 use crate::error::{Error, Result};

@@ -30,10 +30,24 @@ pub struct CheckSpec {
     pub tol: Option<f64>,
     /// Multiplies every bound. 1 except in tests that show the check can fail.
     pub bound_scale: f64,
+    /// The step t0 = start_step dt from which the theorems are applied, with the state at t0
+    /// as initial data (>= 1); `None` for [`CheckSpec::default_start_step`].
+    pub start_step: Option<usize>,
 }
 
 impl CheckSpec {
     pub const DEFAULT_TOL_H2: f64 = 20.0;
+    /// The default first checked step: t0 = max(2 dt, 25 h^2 / alpha). The theorems assume
+    /// compatible initial data (eq. `CC`); the scheme imposes the boundary values from the first
+    /// step on, so the state at any t0 >= dt is compatible and the theorems hold from t0 with it
+    /// as initial data (the system is autonomous). Incompatible data (the paper's) leave a
+    /// boundary layer of width sqrt(alpha t) at x = 0, across which the one-sided output
+    /// derivative is not consistent while it spans only a few cells; from 25 h^2 / alpha on it
+    /// spans 5 cells (measured: no violation after that in 1000 random paper instances at
+    /// M = 60, while starting at 2 dt left excesses of 6e-4 relative at t = 3 dt).
+    pub fn default_start_step(h: f64, alpha: f64, dt: f64) -> usize {
+        ((25.0 * h * h / alpha / dt - 1e-9).ceil() as usize).max(2)
+    }
 
     pub fn new(sigma: SigmaGrid, tol: Option<f64>) -> crate::Result<CheckSpec> {
         if let Some(t) = tol
@@ -47,6 +61,7 @@ impl CheckSpec {
             sigma,
             tol,
             bound_scale: 1.0,
+            start_step: None,
         })
     }
 }
@@ -144,6 +159,11 @@ impl TheoremCheck {
 
     pub fn data(&self) -> &BoundData {
         &self.data
+    }
+
+    /// Replaces the initial-data norms (the check restarts the theorems at t0 = dt).
+    pub fn set_initial(&mut self, initial: super::InitialNorms) {
+        self.data.initial = initial;
     }
 
     /// The default tolerance at the current input sups.

@@ -19,7 +19,7 @@ use crate::error::{Error, Result};
 use crate::metrics::{FieldSample, Inputs, InstanceMetrics, Snapshot, Sups, Trace};
 use crate::model::Instance;
 use crate::signals::{Signal, Term};
-use crate::theory::check::{Observation, TheoremCheck};
+use crate::theory::check::{CheckSpec, Observation, TheoremCheck};
 use crate::theory::{BoundData, Constants, InitialNorms, InputMeasures};
 
 /// One travelling-wave term A amp sin(kappa x + omega t + phase) of some f_i, with its spatial
@@ -61,6 +61,7 @@ pub(crate) struct Shared<R> {
     /// Norms of the initial data for the theorems' bounds.
     initial_norms: InitialNorms,
     lambda: f64,
+    alpha: f64,
     l: f64,
     h: f64,
 }
@@ -139,6 +140,7 @@ impl<R: Real> Shared<R> {
             init_qh: sc.initial.qh.iter().map(on_grid).collect(),
             initial_norms: InitialNorms::default(),
             lambda: sys.lambda,
+            alpha: sys.alpha,
             l: sys.l,
             h: ops.h,
         };
@@ -897,6 +899,17 @@ impl<'a, R: Real, const L: usize> Chunk<'a, R, L> {
         }
     }
 
+    /// The norms of one lane's current state, as initial data of the theorems' bounds.
+    fn initial_norms(&self, lane: usize) -> InitialNorms {
+        let (n, m) = (self.sh.n, self.sh.m);
+        let f = self.field_sample(lane, 0.0).fields;
+        let field = |k: usize| f[k * (m + 1)..(k + 1) * (m + 1)].to_vec();
+        let u: Vec<Vec<f64>> = (0..n).map(|i| field(1 + i)).collect();
+        let v: Vec<Vec<f64>> = (0..n).map(|i| field(1 + n + i)).collect();
+        let qh: Vec<Vec<f64>> = (0..n).map(|i| field(1 + 2 * n + i)).collect();
+        InitialNorms::new(&u, &v, &qh, &field(0))
+    }
+
     /// Profiles of u_ref, u_i, v_i = u_i - w_i and qh_i of one lane.
     fn field_sample(&self, lane: usize, t: f64) -> FieldSample {
         let (n, m) = (self.sh.n, self.sh.m);
@@ -963,6 +976,11 @@ pub(crate) fn run_chunk<R: Real, const L: usize>(
         })
         .collect();
     let mut decay = vec![0.0; spec.map_or(0, |s| s.sigma.sigma.len())];
+    let start_step = spec.map_or(1, |s| {
+        s.start_step
+            .unwrap_or_else(|| CheckSpec::default_start_step(sh.h, sh.alpha, sh.t0_dt))
+            .max(1)
+    });
     let mut measures = InputMeasures {
         f: vec![0.0; n],
         q: vec![0.0; n],
@@ -987,14 +1005,20 @@ pub(crate) fn run_chunk<R: Real, const L: usize>(
             }
         }
         chunk.absorb(step >= batch.settle_step);
-        // the theorems hold for t > 0; at t = 0 the given data need not satisfy the
-        // compatibility conditions (eq. `CC`), so est(0) = |q(0) - qh0(0)| is not bounded by them
-        if let Some(spec) = spec.filter(|_| step > 0) {
+        // The theorems assume compatible initial data (eq. `CC`); the given data need not be,
+        // and the scheme imposes the boundary values from the first step on. So each theorem
+        // is applied to the trajectory from t0 = dt, with the state at t0 as its initial data
+        // (the system is autonomous: a bound from t0 holds for every t >= t0).
+        if let Some(spec) = spec.filter(|_| step >= start_step) {
+            let t0 = start_step as f64 * sh.t0_dt;
             for (d, &sigma) in decay.iter_mut().zip(&spec.sigma.sigma) {
-                *d = (-sigma * t).exp();
+                *d = (-sigma * (t - t0)).exp();
             }
             for (lane, check) in checks.iter_mut().enumerate() {
                 let Some(check) = check else { continue };
+                if step == start_step {
+                    check.set_initial(chunk.initial_norms(lane));
+                }
                 chunk.inputs.measures(lane, L, &mut measures);
                 let o = &chunk.obs;
                 for i in 0..n {

@@ -1,0 +1,403 @@
+//! `pdesync sweep SPEC.toml`: Monte Carlo over amplitudes, gains and phases, chunk by chunk.
+//!
+//! Layout of the run directory:
+//! - `manifest.json` — the resolved spec (seed as a string), version, git id, backend, timings;
+//!   written first, so that `--resume` can check it is continuing the same sweep;
+//! - `chunks/part-NNNNNN.csv` — one file per chunk of instances, each written atomically, so an
+//!   interrupted sweep (Ctrl-C, SIGKILL) loses at most the chunks in flight;
+//! - `instances.csv` — all rows in instance order, assembled from the parts at the end;
+//! - `summary.json` — count, mean, std, min, q05, q50, q95, max of every column; violations.
+
+use crate::Grid;
+use crate::backend::cpu;
+use crate::ensemble::sweep::SweepSpec;
+use crate::ensemble::{Batch, simulate};
+use crate::error::{Error, Result};
+use crate::metrics::{InstanceMetrics, max_of};
+use crate::model::Instance;
+use crate::reports;
+use crate::theory::SigmaGrid;
+use crate::theory::check::CheckSpec;
+use clap::Args;
+use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
+use serde_json::{Value, json};
+use std::io::IsTerminal;
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+#[derive(Args, Debug)]
+pub struct SweepArgs {
+    /// The sweep specification (TOML).
+    pub spec: PathBuf,
+    /// Override a key of the spec: --set instances=1000 --set amplitudes.A='{dist="fixed",value=2}'.
+    #[arg(long = "set", value_name = "KEY=VALUE")]
+    pub sets: Vec<String>,
+    /// Run directory (default: out/<spec name>).
+    #[arg(long)]
+    pub out: Option<PathBuf>,
+    /// Continue an interrupted sweep in --out: finished chunks are kept, the rest run.
+    #[arg(long)]
+    pub resume: bool,
+    /// Print nothing but errors.
+    #[arg(long, short)]
+    pub quiet: bool,
+    /// Print the final summary as JSON on stdout.
+    #[arg(long)]
+    pub json: bool,
+}
+
+/// The per-instance table's columns for N agents.
+pub fn columns(n: usize) -> Vec<String> {
+    let mut c: Vec<String> = ["instance", "D0", "D1", "A", "A0", "A1"]
+        .map(String::from)
+        .to_vec();
+    c.extend((1..=n).map(|i| format!("k_{i}")));
+    c.extend(["phase_r", "phase_q", "phase_f", "phase_d0", "phase_d1"].map(String::from));
+    c.extend((1..=n).map(|i| format!("C_tilde_{i}")));
+    for w in ["sup", "settled", "final"] {
+        c.extend(["track_max", "est_max", "sync", "J"].map(|m| format!("{m}_{w}")));
+    }
+    c.extend((1..=n).map(|i| format!("track_{i}_settled")));
+    c.extend((1..=n).map(|i| format!("est_{i}_settled")));
+    c.extend(["r_sup", "q_sup", "f_sup", "d0_sup", "d1_sup", "D_measure"].map(String::from));
+    for k in 1..=4 {
+        c.extend(
+            [
+                "worst_ratio",
+                "worst_ratio_with_tol",
+                "worst_t",
+                "violations",
+                "asymptotic_ratio",
+            ]
+            .map(|m| format!("t{k}_{m}")),
+        );
+    }
+    c
+}
+
+/// One row of the table (NaN where a value does not exist, written as an empty field).
+fn row(b: u64, inst: &Instance, m: &InstanceMetrics, lambda: f64, l: f64) -> Vec<f64> {
+    let mut r = vec![b as f64];
+    let a = &inst.amplitudes;
+    r.extend([a.D0, a.D1, a.A, a.A0, a.A1]);
+    r.extend(&inst.gains);
+    let p = &inst.phases;
+    r.extend([p.r, p.q, p.f, p.d0, p.d1]);
+    let n = inst.gains.len();
+    match &m.theorems {
+        Some(th) => r.extend(th.asymptotic[1].theorem_gain.clone().unwrap_or_default()),
+        None => r.extend(vec![f64::NAN; n]),
+    }
+    for s in [&m.sup, &m.settled] {
+        r.extend([max_of(&s.track), max_of(&s.est), s.sync, s.j]);
+    }
+    r.extend([m.last.track_max(), m.last.est_max(), m.last.sync, m.last.j]);
+    r.extend(&m.settled.track);
+    r.extend(&m.settled.est);
+    let inp = &m.inputs;
+    let (f, d0, d1) = (max_of(&inp.f), max_of(&inp.d0), max_of(&inp.d1));
+    r.extend([
+        inp.r,
+        max_of(&inp.q),
+        f,
+        d0,
+        d1,
+        2.0 / lambda * f + d0 + d1 / l,
+    ]);
+    for k in 0..4 {
+        match &m.theorems {
+            Some(th) => {
+                let o = &th.outcomes[k];
+                let asym = th.asymptotic[k]
+                    .ratio
+                    .iter()
+                    .flatten()
+                    .copied()
+                    .fold(f64::NAN, f64::max);
+                r.extend([
+                    o.worst_ratio,
+                    o.worst_ratio_with_tol,
+                    o.worst_t,
+                    o.violations as f64,
+                    asym,
+                ]);
+            }
+            None => r.extend([f64::NAN; 5]),
+        }
+    }
+    r
+}
+
+fn field(v: f64) -> String {
+    if v.is_nan() {
+        String::new()
+    } else {
+        v.to_string()
+    }
+}
+
+fn part_path(dir: &Path, c: u64) -> PathBuf {
+    dir.join("chunks").join(format!("part-{c:06}.csv"))
+}
+
+/// Statistics of one column: count (non-empty), mean, std (population), min, q05, q50, q95, max.
+fn stats(mut v: Vec<f64>) -> Value {
+    v.retain(|x| !x.is_nan());
+    if v.is_empty() {
+        return json!({ "count": 0 });
+    }
+    v.sort_by(f64::total_cmp);
+    let n = v.len() as f64;
+    let mean = v.iter().sum::<f64>() / n;
+    let std = (v.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / n).sqrt();
+    // linear interpolation between closest ranks (NumPy's default)
+    let q = |p: f64| {
+        let pos = p * (v.len() - 1) as f64;
+        let (lo, hi) = (pos.floor() as usize, pos.ceil() as usize);
+        v[lo] + (v[hi] - v[lo]) * (pos - lo as f64)
+    };
+    let num = |x: f64| if x.is_finite() { json!(x) } else { Value::Null };
+    json!({
+        "count": v.len(),
+        "mean": num(mean),
+        "std": num(std),
+        "min": num(v[0]),
+        "q05": num(q(0.05)),
+        "q50": num(q(0.5)),
+        "q95": num(q(0.95)),
+        "max": num(v[v.len() - 1]),
+    })
+}
+
+fn read_json(path: &Path) -> Result<Value> {
+    let bytes = std::fs::read(path).map_err(|e| Error::io(path, e))?;
+    serde_json::from_slice(&bytes).map_err(|e| Error::input(format!("{}: {e}", path.display())))
+}
+
+pub fn sweep(a: &SweepArgs) -> Result<()> {
+    let started = Instant::now();
+    let origin = a.spec.display().to_string();
+    let text = std::fs::read_to_string(&a.spec)
+        .map_err(|e| Error::input(format!("cannot read spec '{origin}': {e}")))?;
+    let spec = SweepSpec::parse(&text, &a.sets, &origin)?;
+    let sc = spec.scenario()?;
+    let grid = Grid::new(spec.grid, spec.dt, spec.t_end)?;
+    let check = spec
+        .theorems
+        .enabled
+        .then(|| -> Result<CheckSpec> {
+            let mut c = CheckSpec::new(
+                SigmaGrid::even(sc.system.lambda, spec.theorems.sigma_points)?,
+                spec.theorems.tol,
+            )?;
+            c.start_step = spec.theorems.from_step;
+            Ok(c)
+        })
+        .transpose()?;
+    // validate the batch settings once on instance 0 (t_settle, gains of fixed distributions)
+    Batch::new(
+        sc.clone(),
+        grid,
+        vec![spec.instance(&sc, 0)],
+        spec.t_settle,
+        spec.allow_unproven,
+    )?;
+
+    let dir = a.out.clone().unwrap_or_else(|| {
+        PathBuf::from("out").join(
+            a.spec
+                .file_stem()
+                .map(|s| s.to_os_string())
+                .unwrap_or_else(|| "sweep".into()),
+        )
+    });
+    let manifest_path = dir.join("manifest.json");
+    let spec_json = serde_json::to_value(&spec).expect("the spec serialises");
+    if a.resume {
+        let old = read_json(&manifest_path).map_err(|_| {
+            Error::input(format!(
+                "--resume: no sweep to resume in '{}'",
+                dir.display()
+            ))
+        })?;
+        if old["spec"] != spec_json {
+            let differs = spec_json
+                .as_object()
+                .and_then(|o| {
+                    o.iter()
+                        .find(|(k, v)| old["spec"].get(k.as_str()) != Some(v))
+                        .map(|(k, _)| k.clone())
+                })
+                .unwrap_or_else(|| "?".into());
+            return Err(Error::input(format!(
+                "--resume: '{}' holds a sweep with a different spec ('{differs}' differs); nothing was changed",
+                manifest_path.display()
+            )));
+        }
+    } else if manifest_path.exists() {
+        return Err(Error::input(format!(
+            "'{}' already holds a sweep; pass --resume to continue it or choose another --out",
+            dir.display()
+        )));
+    }
+    reports::prepare_dir(&dir.join("chunks"))?;
+    let mut manifest = json!({
+        "pdesync_version": env!("CARGO_PKG_VERSION"),
+        "git": env!("PDESYNC_GIT_ID"),
+        "command": "sweep",
+        "spec_file": origin,
+        "seed": spec.seed.to_string(),
+        "spec": spec_json,
+        "backend": "cpu",
+        "cpu": { "isa": cpu::isa(), "threads": rayon::current_num_threads() },
+        "complete": false,
+    });
+    if !a.resume {
+        reports::write_json(&manifest_path, &manifest)?;
+    }
+
+    let n = sc.system.n_agents;
+    let header = columns(n);
+    let chunks = spec.chunks();
+    let bar = if a.quiet || !std::io::stderr().is_terminal() {
+        ProgressBar::hidden()
+    } else {
+        ProgressBar::with_draw_target(Some(spec.instances), ProgressDrawTarget::stderr())
+    };
+    bar.set_style(
+        ProgressStyle::with_template("{bar:40} {pos}/{len} instances  {per_sec}  ETA {eta}")
+            .expect("a valid template"),
+    );
+    let (mut ran, mut skipped, mut simulate_s) = (0u64, 0u64, 0.0);
+    for c in 0..chunks {
+        let first = c * spec.chunk;
+        let count = spec.chunk.min(spec.instances - first);
+        let path = part_path(&dir, c);
+        if a.resume && path.exists() {
+            skipped += 1;
+            bar.inc(count);
+            continue;
+        }
+        let instances: Vec<Instance> = (first..first + count)
+            .map(|b| spec.instance(&sc, b))
+            .collect();
+        let mut batch = Batch::new(
+            sc.clone(),
+            grid,
+            instances,
+            spec.t_settle,
+            spec.allow_unproven,
+        )?;
+        batch.theorems = check.clone();
+        let progress = |k: usize| bar.inc(k as u64);
+        let res = simulate(&batch, spec.precision, Some(&progress)).map_err(|e| match e {
+            Error::NonFinite { instance, t, step } => Error::NonFinite {
+                instance: instance + first as usize,
+                t,
+                step,
+            },
+            other => other,
+        })?;
+        simulate_s += res.wall_s;
+        let mut w = csv::Writer::from_writer(Vec::new());
+        let enc = |e: csv::Error| Error::Encode {
+            path: path.clone(),
+            message: e.to_string(),
+        };
+        w.write_record(&header).map_err(enc)?;
+        for (k, m) in res.metrics.iter().enumerate() {
+            let r = row(
+                first + k as u64,
+                &batch.instances[k],
+                m,
+                sc.system.lambda,
+                sc.system.l,
+            );
+            w.write_record(r.iter().map(|&v| field(v))).map_err(enc)?;
+        }
+        let bytes = w.into_inner().map_err(|e| Error::Encode {
+            path: path.clone(),
+            message: e.to_string(),
+        })?;
+        reports::write_atomic(&path, &bytes)?;
+        ran += 1;
+    }
+    bar.finish_and_clear();
+
+    // assemble instances.csv from the parts (streaming) and gather the columns for the summary
+    let mut table = Vec::new();
+    let mut columns_data: Vec<Vec<f64>> = vec![Vec::new(); header.len()];
+    table.extend_from_slice(header.join(",").as_bytes());
+    table.push(b'\n');
+    for c in 0..chunks {
+        let path = part_path(&dir, c);
+        let mut rd = csv::Reader::from_path(&path)
+            .map_err(|e| Error::input(format!("{}: {e}", path.display())))?;
+        for rec in rd.records() {
+            let rec = rec.map_err(|e| Error::input(format!("{}: {e}", path.display())))?;
+            for (k, v) in rec.iter().enumerate() {
+                columns_data[k].push(if v.is_empty() {
+                    f64::NAN
+                } else {
+                    v.parse().unwrap_or(f64::NAN)
+                });
+            }
+            table.extend_from_slice(rec.iter().collect::<Vec<_>>().join(",").as_bytes());
+            table.push(b'\n');
+        }
+    }
+    reports::write_atomic(&dir.join("instances.csv"), &table)?;
+    let mut col_stats = serde_json::Map::new();
+    for (name, values) in header.iter().zip(columns_data).skip(1) {
+        col_stats.insert(name.clone(), stats(values));
+    }
+    let violations: Value = (1..=4)
+        .map(|k| {
+            let total = col_stats[&format!("t{k}_violations")]["mean"]
+                .as_f64()
+                .unwrap_or(0.0)
+                * col_stats[&format!("t{k}_violations")]["count"]
+                    .as_f64()
+                    .unwrap_or(0.0);
+            (k.to_string(), json!(total.round() as u64))
+        })
+        .collect::<serde_json::Map<_, _>>()
+        .into();
+    let summary = json!({
+        "instances": spec.instances,
+        "violations": violations,
+        "columns": col_stats,
+    });
+    reports::write_json(&dir.join("summary.json"), &summary)?;
+    manifest["complete"] = json!(true);
+    manifest["timings"] = json!({
+        "chunks": chunks, "chunks_run": ran, "chunks_resumed": skipped,
+        "simulate_s": simulate_s, "total_s": started.elapsed().as_secs_f64(),
+    });
+    reports::write_json(&manifest_path, &manifest)?;
+
+    if a.json {
+        println!("{summary}");
+    } else if !a.quiet {
+        println!(
+            "pdesync sweep: {} instances of '{}' ({} chunks, {} resumed) in {:.2} s -> {}",
+            spec.instances,
+            sc.name,
+            chunks,
+            skipped,
+            started.elapsed().as_secs_f64(),
+            dir.display()
+        );
+        for k in 1..=4 {
+            let s = &summary["columns"][format!("t{k}_worst_ratio_with_tol")];
+            println!(
+                "  theorem {k}: {} violations; observed/(bound+tol) q50 {} q95 {} max {}",
+                summary["violations"][k.to_string()],
+                s["q50"],
+                s["q95"],
+                s["max"]
+            );
+        }
+    }
+    Ok(())
+}

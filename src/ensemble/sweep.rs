@@ -1,0 +1,557 @@
+//! Monte Carlo sweeps: a TOML spec of distributions over amplitudes, gains and phases, sampled
+//! per instance from Philox4x32-10 so that an instance depends only on (seed, instance id).
+
+use super::rng::uniform;
+use crate::backend::Precision;
+use crate::error::{Error, Result};
+use crate::model::{Amplitudes, Instance, PhaseShifts, Scenario};
+use serde::{Deserialize, Serialize};
+use std::f64::consts::TAU;
+
+/// A distribution of one parameter.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(tag = "dist", rename_all = "snake_case", deny_unknown_fields)]
+pub enum Dist {
+    Fixed {
+        value: f64,
+    },
+    Uniform {
+        low: f64,
+        high: f64,
+    },
+    LogUniform {
+        low: f64,
+        high: f64,
+    },
+    Choice {
+        values: Vec<f64>,
+    },
+    /// `points` evenly spaced values from `low` to `high`; several grids form a Cartesian
+    /// product (the first grid varies fastest with the instance id).
+    Grid {
+        low: f64,
+        high: f64,
+        points: usize,
+    },
+}
+
+impl Dist {
+    fn fixed(value: f64) -> Dist {
+        Dist::Fixed { value }
+    }
+
+    /// Checks the distribution; every value it can produce lies in [lo, hi) or [lo, hi]
+    /// (`open_hi`), with `lo` excluded when `open_lo`.
+    fn validate(&self, key: &str, lo: f64, hi: f64, open_lo: bool, open_hi: bool) -> Result<()> {
+        let bad = |m: String| Err(Error::input(format!("{key}: {m}")));
+        let inside = |v: f64| {
+            v.is_finite()
+                && (if open_lo { v > lo } else { v >= lo })
+                && (if open_hi { v < hi } else { v <= hi })
+        };
+        let range = format!(
+            "{}{lo}, {hi}{}",
+            if open_lo { "(" } else { "[" },
+            if open_hi { ")" } else { "]" }
+        );
+        let (a, b) = match self {
+            Dist::Fixed { value } => (*value, *value),
+            Dist::Uniform { low, high }
+            | Dist::LogUniform { low, high }
+            | Dist::Grid { low, high, .. } => (*low, *high),
+            Dist::Choice { values } => {
+                if values.is_empty() {
+                    return bad("choice needs at least one value".into());
+                }
+                let lo_v = values.iter().copied().fold(f64::INFINITY, f64::min);
+                let hi_v = values.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+                if values.iter().any(|v| !v.is_finite()) {
+                    return bad("values must be finite".into());
+                }
+                (lo_v, hi_v)
+            }
+        };
+        if !a.is_finite() || !b.is_finite() {
+            return bad(format!("bounds must be finite, got {a} and {b}"));
+        }
+        if a > b {
+            return bad(format!("low = {a} is above high = {b}"));
+        }
+        if let Dist::LogUniform { low, .. } = self
+            && *low <= 0.0
+        {
+            return bad(format!("log_uniform needs low > 0, got {low}"));
+        }
+        if let Dist::Grid { points, .. } = self
+            && *points == 0
+        {
+            return bad("grid needs at least one point".into());
+        }
+        if !inside(a) || !inside(b) {
+            return bad(format!("values must lie in {range}, got [{a}, {b}]"));
+        }
+        Ok(())
+    }
+
+    fn grid_points(&self) -> Option<usize> {
+        match self {
+            Dist::Grid { points, .. } => Some(*points),
+            _ => None,
+        }
+    }
+
+    /// The value for uniform draw `u` in [0, 1), or grid index `g`.
+    fn value(&self, u: f64, g: usize) -> f64 {
+        match self {
+            Dist::Fixed { value } => *value,
+            Dist::Uniform { low, high } => low + (high - low) * u,
+            Dist::LogUniform { low, high } => (low.ln() + (high.ln() - low.ln()) * u).exp(),
+            Dist::Choice { values } => {
+                values[((u * values.len() as f64) as usize).min(values.len() - 1)]
+            }
+            Dist::Grid { low, high, points } => {
+                if *points == 1 {
+                    *low
+                } else {
+                    low + (high - low) * g as f64 / (*points - 1) as f64
+                }
+            }
+        }
+    }
+}
+
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+#[allow(non_snake_case)]
+pub struct AmplitudeSpec {
+    #[serde(default = "one")]
+    pub D0: Dist,
+    #[serde(default = "one")]
+    pub D1: Dist,
+    #[serde(default = "zero")]
+    pub A: Dist,
+    #[serde(default = "zero")]
+    pub A0: Dist,
+    #[serde(default = "zero")]
+    pub A1: Dist,
+}
+
+fn one() -> Dist {
+    Dist::fixed(1.0)
+}
+fn zero() -> Dist {
+    Dist::fixed(0.0)
+}
+
+impl Default for AmplitudeSpec {
+    fn default() -> Self {
+        AmplitudeSpec {
+            D0: one(),
+            D1: one(),
+            A: zero(),
+            A0: zero(),
+            A1: zero(),
+        }
+    }
+}
+
+/// Gains: one distribution shared by every agent (drawn independently per agent), or one per
+/// agent; neither = the scenario's gains.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct GainSpec {
+    pub shared: Option<Dist>,
+    pub per_agent: Option<Vec<Dist>>,
+}
+
+/// The theorem check of a sweep.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct CheckSettings {
+    #[serde(default = "sigma_points")]
+    pub sigma_points: usize,
+    pub tol: Option<f64>,
+    #[serde(default = "yes")]
+    pub enabled: bool,
+    /// First checked step (default: t0 = max(2 dt, 25 h^2 / alpha)).
+    pub from_step: Option<usize>,
+}
+
+fn sigma_points() -> usize {
+    crate::theory::SigmaGrid::DEFAULT_POINTS
+}
+fn yes() -> bool {
+    true
+}
+
+impl Default for CheckSettings {
+    fn default() -> Self {
+        CheckSettings {
+            sigma_points: sigma_points(),
+            tol: None,
+            enabled: true,
+            from_step: None,
+        }
+    }
+}
+
+/// A sweep specification (the TOML file, after `--set` overrides).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SweepSpec {
+    #[serde(default = "paper")]
+    pub scenario: String,
+    pub agents: Option<usize>,
+    pub alpha: Option<f64>,
+    pub lambda: Option<f64>,
+    pub l: Option<f64>,
+    pub instances: u64,
+    #[serde(default)]
+    pub seed: u64,
+    #[serde(default = "grid")]
+    pub grid: usize,
+    #[serde(default = "dt")]
+    pub dt: f64,
+    #[serde(default = "t_end")]
+    pub t_end: f64,
+    pub t_settle: Option<f64>,
+    #[serde(default = "f32p")]
+    pub precision: Precision,
+    #[serde(default = "auto")]
+    pub backend: String,
+    /// Instances per chunk: the unit of work, of output files and of resumption.
+    #[serde(default = "chunk")]
+    pub chunk: u64,
+    #[serde(default)]
+    pub amplitudes: AmplitudeSpec,
+    #[serde(default)]
+    pub gains: GainSpec,
+    /// Uniform phase shifts in [0, 2 pi) for every family (else the paper's phases).
+    #[serde(default)]
+    pub random_phases: bool,
+    #[serde(default)]
+    pub allow_unproven: bool,
+    #[serde(default)]
+    pub theorems: CheckSettings,
+}
+
+fn paper() -> String {
+    "paper".into()
+}
+fn grid() -> usize {
+    100
+}
+fn dt() -> f64 {
+    1e-3
+}
+fn t_end() -> f64 {
+    10.0
+}
+fn f32p() -> Precision {
+    Precision::F32
+}
+fn auto() -> String {
+    "auto".into()
+}
+fn chunk() -> u64 {
+    4096
+}
+
+/// Streams of the counter (third word): which parameter a draw is for.
+const STREAM_AMPLITUDE: u32 = 0; // + family 0..5
+const STREAM_GAIN: u32 = 16; // + agent
+const STREAM_PHASE: u32 = 1 << 16; // + family 0..5
+
+impl SweepSpec {
+    /// Parses TOML text with `--set key=value` overrides (dotted keys, TOML values; a value
+    /// that is not valid TOML is taken as a string). `origin` names the file in errors.
+    pub fn parse(text: &str, sets: &[String], origin: &str) -> Result<SweepSpec> {
+        let mut table: toml::Table = text.parse().map_err(|e: toml::de::Error| {
+            Error::input(format!("{origin}: {}", one_line(&e.to_string())))
+        })?;
+        for set in sets {
+            let (key, value) = set
+                .split_once('=')
+                .ok_or_else(|| Error::input(format!("--set {set}: expected key=value")))?;
+            let value: toml::Value = format!("v = {value}")
+                .parse::<toml::Table>()
+                .ok()
+                .and_then(|mut t| t.remove("v"))
+                .unwrap_or_else(|| toml::Value::String(value.to_string()));
+            let parts: Vec<&str> = key.trim().split('.').collect();
+            let mut at = &mut table;
+            for p in &parts[..parts.len() - 1] {
+                at = at
+                    .entry(p.to_string())
+                    .or_insert_with(|| toml::Value::Table(Default::default()))
+                    .as_table_mut()
+                    .ok_or_else(|| Error::input(format!("--set {set}: '{p}' is not a table")))?;
+            }
+            at.insert(parts[parts.len() - 1].to_string(), value);
+        }
+        let spec: SweepSpec =
+            toml::Value::Table(table)
+                .try_into()
+                .map_err(|e: toml::de::Error| {
+                    Error::input(format!("{origin}: {}", one_line(&e.to_string())))
+                })?;
+        Ok(spec)
+    }
+
+    /// The scenario with the spec's overrides, validated along with every distribution.
+    pub fn scenario(&self) -> Result<Scenario> {
+        let mut sc = Scenario::by_name(&self.scenario, self.agents)?;
+        if let Some(a) = self.alpha {
+            sc.system.alpha = a;
+        }
+        if let Some(a) = self.lambda {
+            sc.system.lambda = a;
+        }
+        if let Some(a) = self.l {
+            sc.system.l = a;
+        }
+        sc.validate()?;
+        if self.instances == 0 {
+            return Err(Error::input("instances: must be at least 1"));
+        }
+        if self.chunk == 0 {
+            return Err(Error::input("chunk: must be at least 1"));
+        }
+        if self.theorems.from_step == Some(0) {
+            return Err(Error::input("theorems.from_step: must be at least 1"));
+        }
+        if !["auto", "cpu"].contains(&self.backend.as_str()) {
+            return Err(Error::input(format!(
+                "backend: '{}' is not one of auto, cpu",
+                self.backend
+            )));
+        }
+        let a = &self.amplitudes;
+        for (name, d) in [
+            ("D0", &a.D0),
+            ("D1", &a.D1),
+            ("A", &a.A),
+            ("A0", &a.A0),
+            ("A1", &a.A1),
+        ] {
+            d.validate(&format!("amplitudes.{name}"), 0.0, f64::MAX, false, false)?;
+        }
+        let l = sc.system.l;
+        let (lo, hi) = if self.allow_unproven {
+            (f64::MIN, f64::MAX)
+        } else {
+            (0.0, l)
+        };
+        let open = !self.allow_unproven;
+        if let Some(d) = &self.gains.shared {
+            d.validate("gains.shared", lo, hi, open, open)?;
+        }
+        if let Some(v) = &self.gains.per_agent {
+            if v.len() != sc.system.n_agents {
+                return Err(Error::input(format!(
+                    "gains.per_agent: expected {} distributions (one per agent), got {}",
+                    sc.system.n_agents,
+                    v.len()
+                )));
+            }
+            for (i, d) in v.iter().enumerate() {
+                d.validate(&format!("gains.per_agent[{i}]"), lo, hi, open, open)?;
+            }
+        }
+        if self.gains.shared.is_some() && self.gains.per_agent.is_some() {
+            return Err(Error::input(
+                "gains: give either shared or per_agent, not both",
+            ));
+        }
+        Ok(sc)
+    }
+
+    /// The parameters of instance `b`: a pure function of (seed, b).
+    pub fn instance(&self, sc: &Scenario, b: u64) -> Instance {
+        let n = sc.system.n_agents;
+        let a = &self.amplitudes;
+        let gain_dists: Vec<&Dist> = match (&self.gains.shared, &self.gains.per_agent) {
+            (Some(d), _) => vec![d; n],
+            (None, Some(v)) => v.iter().collect(),
+            (None, None) => vec![],
+        };
+        // grid strides, in the order D0, D1, A, A0, A1, k_1..k_N
+        let dists: Vec<&Dist> = [&a.D0, &a.D1, &a.A, &a.A0, &a.A1]
+            .into_iter()
+            .chain(gain_dists.iter().copied())
+            .collect();
+        let mut stride = 1u64;
+        let grid_index: Vec<usize> = dists
+            .iter()
+            .map(|d| match d.grid_points() {
+                Some(p) => {
+                    let g = ((b / stride) % p as u64) as usize;
+                    stride = stride.saturating_mul(p as u64);
+                    g
+                }
+                None => 0,
+            })
+            .collect();
+        let draw = |stream: u32, d: &Dist, g: usize| d.value(uniform(self.seed, b, stream, 0), g);
+        let amp = |f: usize| draw(STREAM_AMPLITUDE + f as u32, dists[f], grid_index[f]);
+        let gains = if gain_dists.is_empty() {
+            sc.gains.clone()
+        } else {
+            (0..n)
+                .map(|i| draw(STREAM_GAIN + i as u32, dists[5 + i], grid_index[5 + i]))
+                .collect()
+        };
+        let phase = |f: u32| {
+            if self.random_phases {
+                TAU * uniform(self.seed, b, STREAM_PHASE + f, 0)
+            } else {
+                0.0
+            }
+        };
+        Instance {
+            gains,
+            amplitudes: Amplitudes {
+                D0: amp(0),
+                D1: amp(1),
+                A: amp(2),
+                A0: amp(3),
+                A1: amp(4),
+            },
+            phases: PhaseShifts {
+                r: phase(0),
+                q: phase(1),
+                f: phase(2),
+                d0: phase(3),
+                d1: phase(4),
+            },
+        }
+    }
+
+    pub fn chunks(&self) -> u64 {
+        self.instances.div_ceil(self.chunk)
+    }
+}
+
+/// The first line of a (possibly multi-line) message, with its line/column note if any.
+fn one_line(msg: &str) -> String {
+    let mut lines = msg.lines().filter(|l| !l.trim().is_empty());
+    let first = lines.next().unwrap_or("invalid spec").trim().to_string();
+    let last = msg
+        .lines()
+        .rev()
+        .find(|l| !l.trim().is_empty() && !l.trim_start().starts_with('|') && !l.contains("-->"))
+        .unwrap_or("")
+        .trim();
+    if last.is_empty() || last == first {
+        first
+    } else {
+        format!("{first}: {last}")
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn spec(text: &str) -> Result<SweepSpec> {
+        SweepSpec::parse(text, &[], "test.toml")
+    }
+
+    #[test]
+    fn defaults_and_overrides() {
+        let s = spec("instances = 10").unwrap();
+        assert_eq!(s.scenario, "paper");
+        assert_eq!(s.grid, 100);
+        assert_eq!(s.amplitudes.D0, Dist::Fixed { value: 1.0 });
+        let s = SweepSpec::parse(
+            "instances = 10",
+            &[
+                "seed=5".into(),
+                "amplitudes.A={ dist = \"uniform\", low = 0, high = 4 }".into(),
+            ],
+            "x",
+        )
+        .unwrap();
+        assert_eq!(s.seed, 5);
+        assert_eq!(
+            s.amplitudes.A,
+            Dist::Uniform {
+                low: 0.0,
+                high: 4.0
+            }
+        );
+    }
+
+    #[test]
+    fn bad_specs_name_the_key() {
+        for (text, key) in [
+            ("instances = 10\nbogus = 1", "bogus"),
+            (
+                "instances = 10\n[amplitudes]\nD1 = { dist = \"uniform\", low = 3, high = 1 }",
+                "amplitudes.D1",
+            ),
+            (
+                "instances = 10\n[amplitudes]\nA = { dist = \"fixed\", value = -1 }",
+                "amplitudes.A",
+            ),
+            (
+                "instances = 10\n[gains]\nshared = { dist = \"uniform\", low = 0.1, high = 1.5 }",
+                "gains.shared",
+            ),
+            ("instances = 0", "instances"),
+            (
+                "instances = 10\n[amplitudes]\nA = { dist = \"uniform\", low = 0, hgh = 1 }",
+                "hgh",
+            ),
+        ] {
+            let e = spec(text)
+                .and_then(|s| s.scenario().map(|_| ()))
+                .unwrap_err()
+                .to_string();
+            assert!(e.contains(key), "{text:?}: {e}");
+            assert_eq!(e.lines().count(), 1, "{e}");
+        }
+    }
+
+    #[test]
+    fn instances_depend_only_on_seed_and_id() {
+        let s = spec(
+            "instances = 100\nseed = 9\nrandom_phases = true\n[amplitudes]\nD1 = { dist = \"uniform\", low = 0, high = 5 }\n[gains]\nshared = { dist = \"uniform\", low = 0.05, high = 0.95 }",
+        )
+        .unwrap();
+        let sc = s.scenario().unwrap();
+        let a = s.instance(&sc, 37);
+        let mut other = s.clone();
+        other.instances = 5;
+        other.chunk = 3;
+        assert_eq!(other.instance(&sc, 37), a);
+        assert_ne!(s.instance(&sc, 38), a);
+        assert!(a.gains.iter().all(|&k| k > 0.05 && k < 0.95));
+    }
+
+    #[test]
+    fn grids_form_a_cartesian_product() {
+        let s = spec(
+            "instances = 6\n[amplitudes]\nA = { dist = \"grid\", low = 0, high = 4, points = 3 }\nA0 = { dist = \"grid\", low = 0, high = 5, points = 2 }",
+        )
+        .unwrap();
+        let sc = s.scenario().unwrap();
+        let pts: Vec<(f64, f64)> = (0..6)
+            .map(|b| {
+                let i = s.instance(&sc, b);
+                (i.amplitudes.A, i.amplitudes.A0)
+            })
+            .collect();
+        assert_eq!(
+            pts,
+            vec![
+                (0.0, 0.0),
+                (2.0, 0.0),
+                (4.0, 0.0),
+                (0.0, 5.0),
+                (2.0, 5.0),
+                (4.0, 5.0)
+            ]
+        );
+    }
+}
