@@ -241,6 +241,16 @@ pub fn sweep(a: &SweepArgs) -> Result<()> {
         )));
     }
     reports::prepare_dir(&dir.join("chunks"))?;
+    if a.resume {
+        // temporaries of parts that were being written when the sweep was interrupted
+        if let Ok(entries) = std::fs::read_dir(dir.join("chunks")) {
+            for e in entries.flatten() {
+                if e.file_name().to_string_lossy().contains(".csv.tmp") {
+                    let _ = std::fs::remove_file(e.path());
+                }
+            }
+        }
+    }
     let mut manifest = json!({
         "pdesync_version": env!("CARGO_PKG_VERSION"),
         "git": env!("PDESYNC_GIT_ID"),

@@ -1,0 +1,258 @@
+//! `pdesync sweep`: determinism across chunking and threads, resumption after an interruption,
+//! and bad specs that leave existing results untouched.
+
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+const SPEC: &str = r#"
+scenario = "paper"
+instances = 40
+seed = 11
+grid = 24
+dt = 1e-3
+t_end = 0.3
+random_phases = true
+
+[amplitudes]
+D1 = { dist = "uniform", low = 0, high = 5 }
+A = { dist = "log_uniform", low = 0.1, high = 4 }
+A0 = { dist = "choice", values = [0, 3, 5] }
+
+[gains]
+shared = { dist = "uniform", low = 0.05, high = 0.95 }
+"#;
+
+fn dir(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("pdesync-sweep-{}-{name}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+fn sweep(spec: &Path, out: &Path, extra: &[&str], threads: Option<&str>) -> Output {
+    let mut cmd = Command::new(env!("CARGO_BIN_EXE_pdesync"));
+    cmd.arg("sweep")
+        .arg(spec)
+        .arg("--out")
+        .arg(out)
+        .arg("--quiet")
+        .args(extra);
+    if let Some(t) = threads {
+        cmd.env("RAYON_NUM_THREADS", t);
+    }
+    cmd.output().unwrap()
+}
+
+fn write_spec(d: &Path, text: &str) -> PathBuf {
+    write_named(d, "spec.toml", text)
+}
+
+fn write_named(d: &Path, name: &str, text: &str) -> PathBuf {
+    let p = d.join(name);
+    std::fs::write(&p, text).unwrap();
+    p
+}
+
+/// Every file under a directory with its bytes.
+fn snapshot(d: &Path) -> BTreeMap<PathBuf, Vec<u8>> {
+    let mut out = BTreeMap::new();
+    let mut stack = vec![d.to_path_buf()];
+    while let Some(p) = stack.pop() {
+        for e in std::fs::read_dir(&p).unwrap() {
+            let e = e.unwrap().path();
+            if e.is_dir() {
+                stack.push(e);
+            } else {
+                out.insert(
+                    e.strip_prefix(d).unwrap().to_path_buf(),
+                    std::fs::read(&e).unwrap(),
+                );
+            }
+        }
+    }
+    out
+}
+
+fn ok(o: &Output) {
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+}
+
+#[test]
+fn results_do_not_depend_on_chunking_or_threads() {
+    let d = dir("determinism");
+    let spec = write_spec(&d, SPEC);
+    let runs = [
+        ("c7", &["--set", "chunk=7"][..], Some("2")),
+        ("c64", &["--set", "chunk=64"][..], Some("1")),
+        ("c1", &["--set", "chunk=1"][..], Some("2")),
+    ];
+    let mut tables = Vec::new();
+    for (name, extra, threads) in runs {
+        let out = d.join(name);
+        ok(&sweep(&spec, &out, extra, threads));
+        tables.push(std::fs::read(out.join("instances.csv")).unwrap());
+        let s: serde_json::Value =
+            serde_json::from_slice(&std::fs::read(out.join("summary.json")).unwrap()).unwrap();
+        assert_eq!(s["instances"], 40);
+        assert_eq!(s["columns"]["D1"]["count"], 40);
+        for k in ["1", "2", "3", "4"] {
+            assert_eq!(s["violations"][k], 0, "theorem {k}");
+        }
+    }
+    assert_eq!(tables[0], tables[1]);
+    assert_eq!(tables[0], tables[2]);
+    let text = String::from_utf8(tables[0].clone()).unwrap();
+    assert_eq!(text.lines().count(), 41);
+    assert!(text.starts_with("instance,D0,D1,A,A0,A1,k_1,"));
+    // a prefix of a longer sweep is the same instances
+    let out = d.join("longer");
+    ok(&sweep(&spec, &out, &["--set", "instances=50"], None));
+    let longer = String::from_utf8(std::fs::read(out.join("instances.csv")).unwrap()).unwrap();
+    assert!(longer.starts_with(&text));
+}
+
+#[test]
+fn an_interrupted_sweep_resumes_to_the_same_tables() {
+    let d = dir("resume");
+    // 30 chunks of about 10 ms each on one thread: the kill lands mid-sweep
+    let spec = write_spec(
+        &d,
+        &SPEC
+            .replace("instances = 40", "instances = 240")
+            .replace("t_end = 0.3", "t_end = 2"),
+    );
+    let whole = d.join("whole");
+    ok(&sweep(&spec, &whole, &["--set", "chunk=8"], None));
+
+    // SIGKILL once some chunks are written
+    let cut = d.join("cut");
+    let mut child = Command::new(env!("CARGO_BIN_EXE_pdesync"))
+        .arg("sweep")
+        .arg(&spec)
+        .arg("--out")
+        .arg(&cut)
+        .args(["--quiet", "--set", "chunk=8"])
+        .env("RAYON_NUM_THREADS", "1")
+        .spawn()
+        .unwrap();
+    let parts = cut.join("chunks");
+    let t0 = std::time::Instant::now();
+    loop {
+        let n = std::fs::read_dir(&parts)
+            .map(|r| {
+                r.filter(|e| {
+                    e.as_ref()
+                        .unwrap()
+                        .path()
+                        .extension()
+                        .is_some_and(|x| x == "csv")
+                })
+                .count()
+            })
+            .unwrap_or(0);
+        if n >= 3 || t0.elapsed().as_secs() > 60 {
+            break;
+        }
+        std::thread::sleep(std::time::Duration::from_millis(5));
+    }
+    child.kill().unwrap();
+    child.wait().unwrap();
+    assert!(
+        !cut.join("instances.csv").exists(),
+        "the sweep finished before it was killed"
+    );
+    // no half-written part survives: every part file parses to 8 rows
+    for e in std::fs::read_dir(&parts).unwrap() {
+        let p = e.unwrap().path();
+        if p.extension().is_some_and(|x| x == "csv") {
+            assert_eq!(
+                std::fs::read_to_string(&p).unwrap().lines().count(),
+                9,
+                "{}",
+                p.display()
+            );
+        }
+    }
+    // a fresh run into the same directory is refused; --resume continues
+    let again = sweep(&spec, &cut, &["--set", "chunk=8"], None);
+    assert_eq!(again.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&again.stderr).contains("--resume"));
+    ok(&sweep(&spec, &cut, &["--set", "chunk=8", "--resume"], None));
+    assert_eq!(
+        std::fs::read(cut.join("instances.csv")).unwrap(),
+        std::fs::read(whole.join("instances.csv")).unwrap()
+    );
+    assert_eq!(
+        std::fs::read(cut.join("summary.json")).unwrap(),
+        std::fs::read(whole.join("summary.json")).unwrap()
+    );
+    let m: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(cut.join("manifest.json")).unwrap()).unwrap();
+    assert_eq!(m["complete"], true);
+    assert_eq!(m["seed"], "11");
+    assert!(m["timings"]["chunks_resumed"].as_u64().unwrap() >= 3);
+}
+
+#[test]
+fn bad_specs_are_refused_and_leave_results_untouched() {
+    let d = dir("bad");
+    let spec = write_spec(&d, SPEC);
+    let out = d.join("run");
+    ok(&sweep(&spec, &out, &[], None));
+    let before = snapshot(&out);
+    let cases: &[(&str, &str)] = &[
+        ("bogus = 1", "bogus"),
+        (
+            "[amplitudes]\nD0 = { dist = \"fixed\", value = -1 }",
+            "amplitudes.D0",
+        ),
+        (
+            "[amplitudes]\nD0 = { dist = \"uniform\", low = 3, high = 1 }",
+            "amplitudes.D0",
+        ),
+        (
+            "[gains]\nper_agent = [{ dist = \"fixed\", value = 0.1 }]",
+            "gains.per_agent",
+        ),
+    ];
+    for (extra, key) in cases {
+        // each case appended to a spec without the sections it redefines
+        let base = SPEC.split("[amplitudes]").next().unwrap();
+        let bad = write_named(&d, "bad.toml", &format!("{base}\n{extra}\n"));
+        for resume in [false, true] {
+            let args: &[&str] = if resume { &["--resume"] } else { &[] };
+            let o = sweep(&bad, &out, args, None);
+            let stderr = String::from_utf8_lossy(&o.stderr);
+            assert_eq!(o.status.code(), Some(2), "{extra}: {stderr}");
+            assert_eq!(stderr.trim_end().lines().count(), 1, "{stderr}");
+            assert!(
+                stderr.contains(key),
+                "{extra}: expected '{key}' in {stderr}"
+            );
+        }
+    }
+    for (set, key) in [
+        ("instances=0", "instances"),
+        (
+            "gains.shared={dist=\"uniform\",low=0.5,high=1.5}",
+            "gains.shared",
+        ),
+    ] {
+        let o = sweep(&spec, &d.join("other"), &["--set", set], None);
+        assert_eq!(o.status.code(), Some(2));
+        assert!(String::from_utf8_lossy(&o.stderr).contains(key));
+    }
+    // resume against a different (valid) spec
+    let o = sweep(&spec, &out, &["--resume", "--set", "seed=12"], None);
+    let stderr = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(
+        stderr.contains("different spec") && stderr.contains("seed"),
+        "{stderr}"
+    );
+    // a missing spec file names the file
+    let o = sweep(&d.join("nope.toml"), &out, &[], None);
+    assert!(String::from_utf8_lossy(&o.stderr).contains("nope.toml"));
+    assert_eq!(snapshot(&out), before, "existing results were changed");
+}
