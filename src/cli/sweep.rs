@@ -21,7 +21,7 @@ use crate::theory::check::CheckSpec;
 use clap::Args;
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 use serde_json::{Value, json};
-use std::io::IsTerminal;
+use std::io::{IsTerminal, Write};
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
@@ -334,29 +334,38 @@ pub fn sweep(a: &SweepArgs) -> Result<()> {
     }
     bar.finish_and_clear();
 
-    // assemble instances.csv from the parts (streaming) and gather the columns for the summary
-    let mut table = Vec::new();
+    // assemble instances.csv from the parts, streaming to a temporary file renamed at the end,
+    // and gather the columns for the summary (the one O(instances) structure left)
+    let table_path = dir.join("instances.csv");
+    let tmp_path = dir.join(format!("instances.csv.tmp{}", std::process::id()));
     let mut columns_data: Vec<Vec<f64>> = vec![Vec::new(); header.len()];
-    table.extend_from_slice(header.join(",").as_bytes());
-    table.push(b'\n');
-    for c in 0..chunks {
-        let path = part_path(&dir, c);
-        let mut rd = csv::Reader::from_path(&path)
-            .map_err(|e| Error::input(format!("{}: {e}", path.display())))?;
-        for rec in rd.records() {
-            let rec = rec.map_err(|e| Error::input(format!("{}: {e}", path.display())))?;
-            for (k, v) in rec.iter().enumerate() {
-                columns_data[k].push(if v.is_empty() {
-                    f64::NAN
-                } else {
-                    v.parse().unwrap_or(f64::NAN)
-                });
+    {
+        let file = std::fs::File::create(&tmp_path).map_err(|e| Error::io(&tmp_path, e))?;
+        let mut out = std::io::BufWriter::new(file);
+        let io = |e: std::io::Error| Error::io(&table_path, e);
+        writeln!(out, "{}", header.join(",")).map_err(io)?;
+        for c in 0..chunks {
+            let path = part_path(&dir, c);
+            let bad = |e: csv::Error| Error::input(format!("{}: {e}", path.display()));
+            let mut rd = csv::Reader::from_path(&path).map_err(bad)?;
+            for rec in rd.records() {
+                let rec = rec.map_err(bad)?;
+                for (k, v) in rec.iter().enumerate() {
+                    columns_data[k].push(if v.is_empty() {
+                        f64::NAN
+                    } else {
+                        v.parse().unwrap_or(f64::NAN)
+                    });
+                }
+                writeln!(out, "{}", rec.iter().collect::<Vec<_>>().join(",")).map_err(io)?;
             }
-            table.extend_from_slice(rec.iter().collect::<Vec<_>>().join(",").as_bytes());
-            table.push(b'\n');
         }
+        let file = out
+            .into_inner()
+            .map_err(|e| Error::io(&table_path, e.into_error()))?;
+        file.sync_all().map_err(io)?;
     }
-    reports::write_atomic(&dir.join("instances.csv"), &table)?;
+    std::fs::rename(&tmp_path, &table_path).map_err(|e| Error::io(&table_path, e))?;
     let mut col_stats = serde_json::Map::new();
     for (name, values) in header.iter().zip(columns_data).skip(1) {
         col_stats.insert(name.clone(), stats(values));
