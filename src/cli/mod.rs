@@ -3,6 +3,7 @@
 
 mod bench;
 pub mod constants;
+mod figures;
 mod run;
 pub mod sweep;
 
@@ -32,6 +33,8 @@ pub enum Command {
     Run(run::RunArgs),
     /// Measure throughput on a batch of instances.
     Bench(bench::BenchArgs),
+    /// Regenerate the paper's Section 6 figures (PNG, SVG, CSV and an index).
+    Figures(figures::FiguresArgs),
     /// Monte Carlo sweep over amplitudes, gains and phases from a TOML spec.
     Sweep(sweep::SweepArgs),
     /// Print the constants of Theorems 2-3 (calN, M_i, C_i, C~_i, H~) for given gains.
@@ -212,6 +215,7 @@ pub fn main_with_args(args: impl IntoIterator<Item = std::ffi::OsString>) -> i32
         Command::Bench(a) => bench::bench(&a),
         Command::Constants(a) => constants::constants(&a),
         Command::Sweep(a) => sweep::sweep(&a),
+        Command::Figures(a) => figures::figures(&a),
     };
     match outcome {
         Ok(()) => 0,

@@ -2,6 +2,9 @@
 //! Every file is written to a temporary name and renamed into place, so a reader never sees a
 //! half-written file and an interrupted run never leaves one.
 
+pub mod figures;
+pub mod plots;
+
 use crate::error::{Error, Result};
 use crate::metrics::{InstanceMetrics, Snapshot, Sups, Trace, max_of};
 use crate::theory::check::TheoremReport;

@@ -1,0 +1,171 @@
+//! `pdesync figures`: every file of every figure exists, the CSVs hold the simulation's numbers,
+//! and the PNGs have the expected size and are not blank.
+
+use pdesync::reports::figures::{CASES, FigureSettings, d_cases, f_cases};
+use pdesync::{Batch, Grid, Instance, PhaseShifts, Precision, Scenario, simulate};
+use std::path::Path;
+use std::process::Command;
+
+fn png_info(path: &Path) -> (u32, u32, f64) {
+    let decoder = png::Decoder::new(std::io::BufReader::new(std::fs::File::open(path).unwrap()));
+    let mut reader = decoder.read_info().unwrap();
+    let mut buf = vec![0; reader.output_buffer_size().unwrap()];
+    let info = reader.next_frame(&mut buf).unwrap();
+    let bytes = &buf[..info.buffer_size()];
+    let mean = bytes.iter().map(|&b| b as f64).sum::<f64>() / bytes.len() as f64;
+    let var = bytes
+        .iter()
+        .map(|&b| (b as f64 - mean).powi(2))
+        .sum::<f64>()
+        / bytes.len() as f64;
+    (info.width, info.height, var)
+}
+
+#[test]
+fn figures_are_complete_and_hold_the_simulated_numbers() {
+    let dir = std::env::temp_dir().join(format!("pdesync-figures-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    let out = Command::new(env!("CARGO_BIN_EXE_pdesync"))
+        .args([
+            "figures",
+            dir.to_str().unwrap(),
+            "--grid",
+            "20",
+            "--dt",
+            "0.002",
+            "--t-end",
+            "1",
+            "--sample-every",
+            "0.01",
+            "--surface-every",
+            "0.02",
+            "-q",
+        ])
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+
+    let panels = [
+        ("fig1", 2),
+        ("fig2", 3),
+        ("fig5", 5),
+        ("fig6", 2),
+        ("fig7", 2),
+        ("fig8", 2),
+    ];
+    for (label, n) in panels {
+        let (w, h, var) = png_info(&dir.join(format!("{label}.png")));
+        assert_eq!((w, h), (900, 330 * n), "{label}");
+        assert!(
+            var > 100.0,
+            "{label}.png looks blank (pixel variance {var})"
+        );
+        let svg = std::fs::read_to_string(dir.join(format!("{label}.svg"))).unwrap();
+        assert!(
+            svg.starts_with("<svg") && svg.contains("</svg>") && svg.len() > 10_000,
+            "{label}.svg"
+        );
+    }
+    for f in [
+        "fig1_surface.csv",
+        "fig1_norm.csv",
+        "fig2.csv",
+        "fig5.csv",
+        "fig6.csv",
+        "fig7.csv",
+        "fig8.csv",
+        "index.md",
+    ] {
+        assert!(dir.join(f).exists(), "{f}");
+    }
+    let index = std::fs::read_to_string(dir.join("index.md")).unwrap();
+    for (label, _) in panels {
+        assert!(index.contains(&format!("`{label}`")) && index.contains(&format!("({label}.png)")));
+    }
+    assert!(index.contains("| A0=A1=5 | 1 | 1 | 0 | 5 | 5 |"));
+
+    // the same simulations through the library
+    let s = FigureSettings {
+        grid: 20,
+        dt: 0.002,
+        t_end: 1.0,
+        sample_every: 0.01,
+        surface_every: 0.02,
+    };
+    let sc = Scenario::paper(5).unwrap();
+    let run = |c: usize| {
+        let inst = Instance {
+            gains: sc.gains.clone(),
+            amplitudes: CASES[c].amplitudes,
+            phases: PhaseShifts::default(),
+        };
+        let b = Batch::new(
+            sc.clone(),
+            Grid::new(s.grid, s.dt, s.t_end).unwrap(),
+            vec![inst],
+            None,
+            false,
+        )
+        .unwrap()
+        .with_trace(vec![0], s.sample_every, false)
+        .unwrap();
+        simulate(&b, Precision::F64, None)
+            .unwrap()
+            .traces
+            .remove(0)
+            .samples
+    };
+    let read = |f: &str| {
+        let mut rd = csv::Reader::from_path(dir.join(f)).unwrap();
+        let header: Vec<String> = rd.headers().unwrap().iter().map(String::from).collect();
+        let rows: Vec<Vec<f64>> = rd
+            .records()
+            .map(|r| r.unwrap().iter().map(|v| v.parse().unwrap()).collect())
+            .collect();
+        (header, rows)
+    };
+    let (h6, r6) = read("fig6.csv");
+    for &c in f_cases().iter().chain(&d_cases()[1..]) {
+        let col = h6
+            .iter()
+            .position(|x| x == &format!("{}:track_max", CASES[c].name))
+            .unwrap();
+        let samples = run(c);
+        assert_eq!(r6.len(), samples.len());
+        for (row, snap) in r6.iter().zip(&samples) {
+            assert_eq!(row[0], snap.t);
+            assert_eq!(
+                row[col],
+                snap.track_max(),
+                "fig6 {} at t = {}",
+                CASES[c].name,
+                snap.t
+            );
+        }
+    }
+    let (h2, r2) = read("fig2.csv");
+    let c = f_cases()[2];
+    let samples = run(c);
+    for i in 0..5 {
+        let col = h2
+            .iter()
+            .position(|x| x == &format!("{}:est_{}", CASES[c].name, i + 1))
+            .unwrap();
+        for (row, snap) in r2.iter().zip(&samples) {
+            assert_eq!(row[col], snap.est[i]);
+        }
+    }
+    let (h8, r8) = read("fig8.csv");
+    let col = h8
+        .iter()
+        .position(|x| x.ends_with(":J") && x.starts_with("all inputs 0"))
+        .unwrap();
+    let samples = run(pdesync::reports::figures::j_input_cases()[0]);
+    for (row, snap) in r8.iter().zip(&samples) {
+        assert_eq!(row[col], snap.j);
+    }
+}
