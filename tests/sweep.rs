@@ -102,6 +102,31 @@ fn results_do_not_depend_on_chunking_or_threads() {
     }
     assert_eq!(tables[0], tables[1]);
     assert_eq!(tables[0], tables[2]);
+    // the sweep drew its plots
+    for f in [
+        "track_vs_D.png",
+        "gain_empirical_vs_theorem.png",
+        "tightness.png",
+        "tightness.svg",
+        "index.md",
+    ] {
+        let p = d.join("c7").join("plots").join(f);
+        let min = if f.ends_with(".md") { 200 } else { 5000 };
+        assert!(
+            std::fs::metadata(&p)
+                .map(|m| m.len() > min)
+                .unwrap_or(false),
+            "{}",
+            p.display()
+        );
+    }
+    let o = Command::new(env!("CARGO_BIN_EXE_pdesync"))
+        .args(["plot"])
+        .arg(&d)
+        .output()
+        .unwrap();
+    assert_eq!(o.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("no instances.csv"));
     let text = String::from_utf8(tables[0].clone()).unwrap();
     assert_eq!(text.lines().count(), 41);
     assert!(text.starts_with("instance,D0,D1,A,A0,A1,k_1,"));

@@ -4,6 +4,7 @@
 mod bench;
 pub mod constants;
 mod figures;
+mod plot;
 mod run;
 pub mod sweep;
 
@@ -35,6 +36,8 @@ pub enum Command {
     Bench(bench::BenchArgs),
     /// Regenerate the paper's Section 6 figures (PNG, SVG, CSV and an index).
     Figures(figures::FiguresArgs),
+    /// Plot a finished sweep: tracking error against D, empirical vs theorem gain, tightness.
+    Plot(plot::PlotArgs),
     /// Monte Carlo sweep over amplitudes, gains and phases from a TOML spec.
     Sweep(sweep::SweepArgs),
     /// Print the constants of Theorems 2-3 (calN, M_i, C_i, C~_i, H~) for given gains.
@@ -216,6 +219,7 @@ pub fn main_with_args(args: impl IntoIterator<Item = std::ffi::OsString>) -> i32
         Command::Constants(a) => constants::constants(&a),
         Command::Sweep(a) => sweep::sweep(&a),
         Command::Figures(a) => figures::figures(&a),
+        Command::Plot(a) => plot::plot(&a),
     };
     match outcome {
         Ok(()) => 0,

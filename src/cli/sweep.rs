@@ -44,6 +44,9 @@ pub struct SweepArgs {
     /// Print the final summary as JSON on stdout.
     #[arg(long)]
     pub json: bool,
+    /// Do not draw the plots (pdesync plot DIR draws them later).
+    #[arg(long)]
+    pub no_plot: bool,
 }
 
 /// The per-instance table's columns for N agents.
@@ -394,6 +397,9 @@ pub fn sweep(a: &SweepArgs) -> Result<()> {
         "simulate_s": simulate_s, "total_s": started.elapsed().as_secs_f64(),
     });
     reports::write_json(&manifest_path, &manifest)?;
+    if !a.no_plot {
+        crate::reports::sweep_plots::write_sweep_plots(&dir)?;
+    }
 
     if a.json {
         println!("{summary}");

@@ -4,6 +4,7 @@
 
 pub mod figures;
 pub mod plots;
+pub mod sweep_plots;
 
 use crate::error::{Error, Result};
 use crate::metrics::{InstanceMetrics, Snapshot, Sups, Trace, max_of};
