@@ -127,18 +127,7 @@ pub struct SystemArgs {
 impl SystemArgs {
     /// The scenario with the flag overrides applied, and validated.
     pub fn scenario(&self) -> Result<Scenario> {
-        let mut sc = Scenario::by_name(&self.scenario, self.agents)?;
-        if let Some(a) = self.alpha {
-            sc.system.alpha = a;
-        }
-        if let Some(a) = self.lambda {
-            sc.system.lambda = a;
-        }
-        if let Some(a) = self.l {
-            sc.system.l = a;
-        }
-        sc.validate()?;
-        Ok(sc)
+        Scenario::with_overrides(&self.scenario, self.agents, self.alpha, self.lambda, self.l)
     }
 
     pub fn amplitudes(&self) -> Amplitudes {

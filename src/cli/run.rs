@@ -163,23 +163,14 @@ pub fn run(a: &RunArgs) -> Result<()> {
             ];
             for (k, name) in names.iter().enumerate() {
                 let o = &th.outcomes[k];
-                let asym = th.asymptotic[k]
-                    .ratio
-                    .iter()
-                    .flatten()
-                    .copied()
-                    .fold(f64::NAN, f64::max);
+                let asym = th.asymptotic[k].max_ratio();
                 println!(
                     "  {name:<24}{:>14.4e}{:>10.3}{:>16.4e}{:>12}{:>14}",
                     o.worst_ratio,
                     o.worst_t,
                     o.worst_ratio_with_tol,
                     o.violations,
-                    if asym.is_nan() {
-                        "-".to_string()
-                    } else {
-                        format!("{asym:.4e}")
-                    }
+                    asym.map_or("-".to_string(), |a| format!("{a:.4e}"))
                 );
             }
         }

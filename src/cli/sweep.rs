@@ -111,12 +111,7 @@ fn row(b: u64, inst: &Instance, m: &InstanceMetrics, lambda: f64, l: f64) -> Vec
         match &m.theorems {
             Some(th) => {
                 let o = &th.outcomes[k];
-                let asym = th.asymptotic[k]
-                    .ratio
-                    .iter()
-                    .flatten()
-                    .copied()
-                    .fold(f64::NAN, f64::max);
+                let asym = th.asymptotic[k].max_ratio().unwrap_or(f64::NAN);
                 r.extend([
                     o.worst_ratio,
                     o.worst_ratio_with_tol,

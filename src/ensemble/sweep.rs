@@ -300,17 +300,8 @@ impl SweepSpec {
 
     /// The scenario with the spec's overrides, validated along with every distribution.
     pub fn scenario(&self) -> Result<Scenario> {
-        let mut sc = Scenario::by_name(&self.scenario, self.agents)?;
-        if let Some(a) = self.alpha {
-            sc.system.alpha = a;
-        }
-        if let Some(a) = self.lambda {
-            sc.system.lambda = a;
-        }
-        if let Some(a) = self.l {
-            sc.system.l = a;
-        }
-        sc.validate()?;
+        let sc =
+            Scenario::with_overrides(&self.scenario, self.agents, self.alpha, self.lambda, self.l)?;
         if self.instances == 0 {
             return Err(Error::input("instances: must be at least 1"));
         }

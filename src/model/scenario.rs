@@ -55,6 +55,28 @@ impl Scenario {
         }
     }
 
+    /// A built-in scenario with optional overrides of N, alpha, lambda and l, validated.
+    pub fn with_overrides(
+        name: &str,
+        n_agents: Option<usize>,
+        alpha: Option<f64>,
+        lambda: Option<f64>,
+        l: Option<f64>,
+    ) -> Result<Scenario> {
+        let mut sc = Scenario::by_name(name, n_agents)?;
+        if let Some(a) = alpha {
+            sc.system.alpha = a;
+        }
+        if let Some(a) = lambda {
+            sc.system.lambda = a;
+        }
+        if let Some(a) = l {
+            sc.system.l = a;
+        }
+        sc.validate()?;
+        Ok(sc)
+    }
+
     /// The paper's Section 6: N = 5, alpha = 1, lambda = 5, l = 1, k = (0.1, .., 0.5), with its
     /// signals and initial data. For other N the five agents' data repeat cyclically (agent i
     /// takes the paper's agent ((i-1) mod 5) + 1); N = 5 is exactly the paper.

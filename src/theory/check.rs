@@ -245,6 +245,13 @@ pub struct Asymptotic {
     pub theorem_gain: Option<Vec<f64>>,
 }
 
+impl Asymptotic {
+    /// The largest observed / bound over the agents (None where no bound is positive).
+    pub fn max_ratio(&self) -> Option<f64> {
+        self.ratio.iter().flatten().copied().reduce(f64::max)
+    }
+}
+
 fn div(a: f64, b: f64) -> Option<f64> {
     (b > 0.0).then(|| a / b)
 }
