@@ -364,22 +364,17 @@ pub fn sweep(a: &SweepArgs) -> Result<()> {
         file.sync_all().map_err(io)?;
     }
     std::fs::rename(&tmp_path, &table_path).map_err(|e| Error::io(&table_path, e))?;
+    // total violations per theorem: steps with a violation, summed over the instances
+    let mut violations = serde_json::Map::new();
+    for k in 1..=4 {
+        let col = header.iter().position(|h| *h == format!("t{k}_violations")).expect("a table column");
+        let total: f64 = columns_data[col].iter().filter(|v| v.is_finite()).sum();
+        violations.insert(k.to_string(), json!(total as u64));
+    }
     let mut col_stats = serde_json::Map::new();
     for (name, values) in header.iter().zip(columns_data).skip(1) {
         col_stats.insert(name.clone(), stats(values));
     }
-    let violations: Value = (1..=4)
-        .map(|k| {
-            let total = col_stats[&format!("t{k}_violations")]["mean"]
-                .as_f64()
-                .unwrap_or(0.0)
-                * col_stats[&format!("t{k}_violations")]["count"]
-                    .as_f64()
-                    .unwrap_or(0.0);
-            (k.to_string(), json!(total.round() as u64))
-        })
-        .collect::<serde_json::Map<_, _>>()
-        .into();
     let summary = json!({
         "instances": spec.instances,
         "violations": violations,
