@@ -83,7 +83,7 @@ fn results_do_not_depend_on_chunking_or_threads() {
     let d = dir("determinism");
     let spec = write_spec(&d, SPEC);
     let runs = [
-        ("c7", &["--set", "chunk=7"][..], Some("2")),
+        ("c7", &["--set", "chunk=7", "--jsonl"][..], Some("2")),
         ("c64", &["--set", "chunk=64"][..], Some("1")),
         ("c1", &["--set", "chunk=1"][..], Some("2")),
     ];
@@ -102,6 +102,21 @@ fn results_do_not_depend_on_chunking_or_threads() {
     }
     assert_eq!(tables[0], tables[1]);
     assert_eq!(tables[0], tables[2]);
+    // JSON Lines: one object per row of the CSV, with the same numbers
+    let jsonl = std::fs::read_to_string(d.join("c7").join("instances.jsonl")).unwrap();
+    let mut rd = csv::Reader::from_reader(tables[0].as_slice());
+    let header: Vec<String> = rd.headers().unwrap().iter().map(String::from).collect();
+    let rows: Vec<csv::StringRecord> = rd.records().map(|r| r.unwrap()).collect();
+    assert_eq!(jsonl.lines().count(), rows.len());
+    for (line, row) in jsonl.lines().zip(&rows) {
+        let v: serde_json::Value = serde_json::from_str(line).unwrap();
+        for (h, field) in header.iter().zip(row.iter()) {
+            match field.parse::<f64>() {
+                Ok(x) => assert_eq!(v[h].as_f64().unwrap(), x, "{h}"),
+                Err(_) => assert!(v[h].is_null(), "{h}"),
+            }
+        }
+    }
     // the sweep drew its plots
     for f in [
         "track_vs_D.png",

@@ -47,6 +47,9 @@ pub struct SweepArgs {
     /// Do not draw the plots (pdesync plot DIR draws them later).
     #[arg(long)]
     pub no_plot: bool,
+    /// Also write the table as JSON Lines (instances.jsonl, one object per instance).
+    #[arg(long)]
+    pub jsonl: bool,
 }
 
 /// The per-instance table's columns for N agents.
@@ -336,10 +339,18 @@ pub fn sweep(a: &SweepArgs) -> Result<()> {
     // and gather the columns for the summary (the one O(instances) structure left)
     let table_path = dir.join("instances.csv");
     let tmp_path = dir.join(format!("instances.csv.tmp{}", std::process::id()));
+    let jsonl_path = dir.join("instances.jsonl");
+    let jsonl_tmp = dir.join(format!("instances.jsonl.tmp{}", std::process::id()));
     let mut columns_data: Vec<Vec<f64>> = vec![Vec::new(); header.len()];
     {
         let file = std::fs::File::create(&tmp_path).map_err(|e| Error::io(&tmp_path, e))?;
         let mut out = std::io::BufWriter::new(file);
+        let mut lines = if a.jsonl {
+            let f = std::fs::File::create(&jsonl_tmp).map_err(|e| Error::io(&jsonl_tmp, e))?;
+            Some(std::io::BufWriter::new(f))
+        } else {
+            None
+        };
         let io = |e: std::io::Error| Error::io(&table_path, e);
         writeln!(out, "{}", header.join(",")).map_err(io)?;
         for c in 0..chunks {
@@ -356,7 +367,30 @@ pub fn sweep(a: &SweepArgs) -> Result<()> {
                     });
                 }
                 writeln!(out, "{}", rec.iter().collect::<Vec<_>>().join(",")).map_err(io)?;
+                if let Some(lines) = lines.as_mut() {
+                    // one object per instance; empty fields (values that do not exist) are null
+                    let obj: serde_json::Map<String, Value> = header
+                        .iter()
+                        .zip(rec.iter())
+                        .map(|(h, v)| {
+                            let value = match v.parse::<f64>() {
+                                Ok(x) if x.is_finite() => json!(x),
+                                _ => Value::Null,
+                            };
+                            (h.clone(), value)
+                        })
+                        .collect();
+                    writeln!(lines, "{}", Value::Object(obj))
+                        .map_err(|e| Error::io(&jsonl_path, e))?;
+                }
             }
+        }
+        if let Some(lines) = lines {
+            let f = lines
+                .into_inner()
+                .map_err(|e| Error::io(&jsonl_path, e.into_error()))?;
+            f.sync_all().map_err(|e| Error::io(&jsonl_path, e))?;
+            std::fs::rename(&jsonl_tmp, &jsonl_path).map_err(|e| Error::io(&jsonl_path, e))?;
         }
         let file = out
             .into_inner()
@@ -367,7 +401,10 @@ pub fn sweep(a: &SweepArgs) -> Result<()> {
     // total violations per theorem: steps with a violation, summed over the instances
     let mut violations = serde_json::Map::new();
     for k in 1..=4 {
-        let col = header.iter().position(|h| *h == format!("t{k}_violations")).expect("a table column");
+        let col = header
+            .iter()
+            .position(|h| *h == format!("t{k}_violations"))
+            .expect("a table column");
         let total: f64 = columns_data[col].iter().filter(|v| v.is_finite()).sum();
         violations.insert(k.to_string(), json!(total as u64));
     }
