@@ -296,3 +296,98 @@ fn bad_specs_are_refused_and_leave_results_untouched() {
     assert!(String::from_utf8_lossy(&o.stderr).contains("nope.toml"));
     assert_eq!(snapshot(&out), before, "existing results were changed");
 }
+
+#[test]
+fn shards_merge_to_the_unsharded_tables() {
+    let d = dir("shards");
+    let spec = write_spec(&d, SPEC);
+    let whole = d.join("whole");
+    ok(&sweep(
+        &spec,
+        &whole,
+        &["--set", "chunk=6", "--no-plot"],
+        None,
+    ));
+    let split = d.join("split");
+    // shard 0 from the flag, shard 2 from a Slurm job array's environment
+    ok(&sweep(
+        &spec,
+        &split,
+        &["--set", "chunk=6", "--shard", "0/3"],
+        None,
+    ));
+    let merge = |extra: &[&str]| {
+        Command::new(env!("CARGO_BIN_EXE_pdesync"))
+            .arg("merge")
+            .arg(&split)
+            .arg("--quiet")
+            .args(extra)
+            .output()
+            .unwrap()
+    };
+    // a shard is missing: refused, nothing merged
+    let o = merge(&[]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(
+        String::from_utf8_lossy(&o.stderr).contains("shard 1/3 is missing"),
+        "{}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+    assert!(!split.join("instances.csv").exists());
+    ok(&Command::new(env!("CARGO_BIN_EXE_pdesync"))
+        .arg("sweep")
+        .arg(&spec)
+        .arg("--out")
+        .arg(&split)
+        .args(["--quiet", "--set", "chunk=6"])
+        .env("SLURM_ARRAY_TASK_ID", "2")
+        .env("SLURM_ARRAY_TASK_COUNT", "3")
+        .output()
+        .unwrap());
+    ok(&sweep(
+        &spec,
+        &split,
+        &["--set", "chunk=6", "--shard", "1/3"],
+        None,
+    ));
+    ok(&merge(&["--no-plot"]));
+    assert_eq!(
+        std::fs::read(split.join("instances.csv")).unwrap(),
+        std::fs::read(whole.join("instances.csv")).unwrap()
+    );
+    assert_eq!(
+        std::fs::read(split.join("summary.json")).unwrap(),
+        std::fs::read(whole.join("summary.json")).unwrap()
+    );
+    let m: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(split.join("manifest.json")).unwrap()).unwrap();
+    assert_eq!(m["shards"], 3);
+    assert_eq!(m["complete"], true);
+
+    // a shard index at or above the count, and a shard with another spec
+    for shard in ["3/3", "1/0", "x"] {
+        let o = sweep(&spec, &d.join("bad"), &["--shard", shard], None);
+        assert_eq!(o.status.code(), Some(2), "{shard}");
+        assert!(String::from_utf8_lossy(&o.stderr).contains("--shard"));
+    }
+    let other = d.join("other");
+    ok(&sweep(
+        &spec,
+        &other,
+        &["--set", "chunk=6", "--shard", "0/2"],
+        None,
+    ));
+    ok(&sweep(
+        &spec,
+        &other,
+        &["--set", "chunk=6", "--set", "seed=99", "--shard", "1/2"],
+        None,
+    ));
+    let o = Command::new(env!("CARGO_BIN_EXE_pdesync"))
+        .arg("merge")
+        .arg(&other)
+        .output()
+        .unwrap();
+    assert_eq!(o.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("disagrees"));
+}

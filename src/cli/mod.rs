@@ -36,6 +36,8 @@ pub enum Command {
     Bench(bench::BenchArgs),
     /// Regenerate the paper's Section 6 figures (PNG, SVG, CSV and an index).
     Figures(figures::FiguresArgs),
+    /// Assemble a sharded sweep (every shard must have finished with the same spec).
+    Merge(sweep::MergeArgs),
     /// Plot a finished sweep: tracking error against D, empirical vs theorem gain, tightness.
     Plot(plot::PlotArgs),
     /// Monte Carlo sweep over amplitudes, gains and phases from a TOML spec.
@@ -209,6 +211,7 @@ pub fn main_with_args(args: impl IntoIterator<Item = std::ffi::OsString>) -> i32
         Command::Sweep(a) => sweep::sweep(&a),
         Command::Figures(a) => figures::figures(&a),
         Command::Plot(a) => plot::plot(&a),
+        Command::Merge(a) => sweep::merge(&a),
     };
     match outcome {
         Ok(()) => 0,

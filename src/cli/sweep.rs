@@ -50,6 +50,41 @@ pub struct SweepArgs {
     /// Also write the table as JSON Lines (instances.jsonl, one object per instance).
     #[arg(long)]
     pub jsonl: bool,
+    /// Run only shard i of N (chunks c with c mod N = i); `pdesync merge DIR` assembles the
+    /// shards. Default: SLURM_ARRAY_TASK_ID / SLURM_ARRAY_TASK_COUNT when both are set.
+    #[arg(long, value_name = "i/N")]
+    pub shard: Option<String>,
+}
+
+/// The shard of this process: from --shard, else from a Slurm job array's environment.
+fn shard_of(arg: &Option<String>) -> Result<Option<(u64, u64)>> {
+    let text = match arg {
+        Some(s) => s.clone(),
+        None => match (
+            std::env::var("SLURM_ARRAY_TASK_ID"),
+            std::env::var("SLURM_ARRAY_TASK_COUNT"),
+        ) {
+            (Ok(i), Ok(n)) => format!("{i}/{n}"),
+            _ => return Ok(None),
+        },
+    };
+    let bad = || Error::input(format!("--shard {text}: expected i/N with 0 <= i < N"));
+    let (i, n) = text.split_once('/').ok_or_else(bad)?;
+    let (i, n): (u64, u64) = (
+        i.trim().parse().map_err(|_| bad())?,
+        n.trim().parse().map_err(|_| bad())?,
+    );
+    if n == 0 || i >= n {
+        return Err(Error::input(format!(
+            "--shard {text}: the shard index must be below the shard count"
+        )));
+    }
+    Ok(Some((i, n)))
+}
+
+fn shard_manifest(dir: &Path, (i, n): (u64, u64)) -> PathBuf {
+    dir.join("shards")
+        .join(format!("shard-{i:05}-of-{n:05}.json"))
 }
 
 /// The per-instance table's columns for N agents.
@@ -175,166 +210,15 @@ fn read_json(path: &Path) -> Result<Value> {
     serde_json::from_slice(&bytes).map_err(|e| Error::input(format!("{}: {e}", path.display())))
 }
 
-pub fn sweep(a: &SweepArgs) -> Result<()> {
-    let started = Instant::now();
-    let origin = a.spec.display().to_string();
-    let text = std::fs::read_to_string(&a.spec)
-        .map_err(|e| Error::input(format!("cannot read spec '{origin}': {e}")))?;
-    let spec = SweepSpec::parse(&text, &a.sets, &origin)?;
-    let sc = spec.scenario()?;
-    let grid = Grid::new(spec.grid, spec.dt, spec.t_end)?;
-    let check = spec
-        .theorems
-        .enabled
-        .then(|| -> Result<CheckSpec> {
-            let mut c = CheckSpec::new(
-                SigmaGrid::even(sc.system.lambda, spec.theorems.sigma_points)?,
-                spec.theorems.tol,
-            )?;
-            c.start_step = spec.theorems.from_step;
-            Ok(c)
-        })
-        .transpose()?;
-    // validate the batch settings once on instance 0 (t_settle, gains of fixed distributions)
-    Batch::new(
-        sc.clone(),
-        grid,
-        vec![spec.instance(&sc, 0)],
-        spec.t_settle,
-        spec.allow_unproven,
-    )?;
-
-    let dir = a.out.clone().unwrap_or_else(|| {
-        PathBuf::from("out").join(
-            a.spec
-                .file_stem()
-                .map(|s| s.to_os_string())
-                .unwrap_or_else(|| "sweep".into()),
-        )
-    });
-    let manifest_path = dir.join("manifest.json");
-    let spec_json = serde_json::to_value(&spec).expect("the spec serialises");
-    if a.resume {
-        let old = read_json(&manifest_path).map_err(|_| {
-            Error::input(format!(
-                "--resume: no sweep to resume in '{}'",
-                dir.display()
-            ))
-        })?;
-        if old["spec"] != spec_json {
-            let differs = spec_json
-                .as_object()
-                .and_then(|o| {
-                    o.iter()
-                        .find(|(k, v)| old["spec"].get(k.as_str()) != Some(v))
-                        .map(|(k, _)| k.clone())
-                })
-                .unwrap_or_else(|| "?".into());
-            return Err(Error::input(format!(
-                "--resume: '{}' holds a sweep with a different spec ('{differs}' differs); nothing was changed",
-                manifest_path.display()
-            )));
-        }
-    } else if manifest_path.exists() {
-        return Err(Error::input(format!(
-            "'{}' already holds a sweep; pass --resume to continue it or choose another --out",
-            dir.display()
-        )));
-    }
-    reports::prepare_dir(&dir.join("chunks"))?;
-    if a.resume {
-        // temporaries of parts that were being written when the sweep was interrupted
-        if let Ok(entries) = std::fs::read_dir(dir.join("chunks")) {
-            for e in entries.flatten() {
-                if e.file_name().to_string_lossy().contains(".csv.tmp") {
-                    let _ = std::fs::remove_file(e.path());
-                }
-            }
-        }
-    }
-    let mut manifest = json!({
-        "pdesync_version": env!("CARGO_PKG_VERSION"),
-        "git": env!("PDESYNC_GIT_ID"),
-        "command": "sweep",
-        "spec_file": origin,
-        "seed": spec.seed.to_string(),
-        "spec": spec_json,
-        "backend": "cpu",
-        "cpu": { "isa": cpu::isa(), "threads": rayon::current_num_threads() },
-        "complete": false,
-    });
-    if !a.resume {
-        reports::write_json(&manifest_path, &manifest)?;
-    }
-
-    let n = sc.system.n_agents;
-    let header = columns(n);
-    let chunks = spec.chunks();
-    let bar = if a.quiet || !std::io::stderr().is_terminal() {
-        ProgressBar::hidden()
-    } else {
-        ProgressBar::with_draw_target(Some(spec.instances), ProgressDrawTarget::stderr())
-    };
-    bar.set_style(
-        ProgressStyle::with_template("{bar:40} {pos}/{len} instances  {per_sec}  ETA {eta}")
-            .expect("a valid template"),
-    );
-    let (mut ran, mut skipped, mut simulate_s) = (0u64, 0u64, 0.0);
-    for c in 0..chunks {
-        let first = c * spec.chunk;
-        let count = spec.chunk.min(spec.instances - first);
-        let path = part_path(&dir, c);
-        if a.resume && path.exists() {
-            skipped += 1;
-            bar.inc(count);
-            continue;
-        }
-        let instances: Vec<Instance> = (first..first + count)
-            .map(|b| spec.instance(&sc, b))
-            .collect();
-        let mut batch = Batch::new(
-            sc.clone(),
-            grid,
-            instances,
-            spec.t_settle,
-            spec.allow_unproven,
-        )?;
-        batch.theorems = check.clone();
-        let progress = |k: usize| bar.inc(k as u64);
-        let res = simulate(&batch, spec.precision, Some(&progress)).map_err(|e| match e {
-            Error::NonFinite { instance, t, step } => Error::NonFinite {
-                instance: instance + first as usize,
-                t,
-                step,
-            },
-            other => other,
-        })?;
-        simulate_s += res.wall_s;
-        let mut w = csv::Writer::from_writer(Vec::new());
-        let enc = |e: csv::Error| Error::Encode {
-            path: path.clone(),
-            message: e.to_string(),
-        };
-        w.write_record(&header).map_err(enc)?;
-        for (k, m) in res.metrics.iter().enumerate() {
-            let r = row(
-                first + k as u64,
-                &batch.instances[k],
-                m,
-                sc.system.lambda,
-                sc.system.l,
-            );
-            w.write_record(r.iter().map(|&v| field(v))).map_err(enc)?;
-        }
-        let bytes = w.into_inner().map_err(|e| Error::Encode {
-            path: path.clone(),
-            message: e.to_string(),
-        })?;
-        reports::write_atomic(&path, &bytes)?;
-        ran += 1;
-    }
-    bar.finish_and_clear();
-
+/// Assembles `instances.csv` (and `instances.jsonl`) from the part files of `chunks` chunks,
+/// streaming, and returns the summary (also written to `summary.json`).
+fn assemble(
+    dir: &Path,
+    chunks: u64,
+    instances: u64,
+    header: &[String],
+    jsonl: bool,
+) -> Result<Value> {
     // assemble instances.csv from the parts, streaming to a temporary file renamed at the end,
     // and gather the columns for the summary (the one O(instances) structure left)
     let table_path = dir.join("instances.csv");
@@ -345,7 +229,7 @@ pub fn sweep(a: &SweepArgs) -> Result<()> {
     {
         let file = std::fs::File::create(&tmp_path).map_err(|e| Error::io(&tmp_path, e))?;
         let mut out = std::io::BufWriter::new(file);
-        let mut lines = if a.jsonl {
+        let mut lines = if jsonl {
             let f = std::fs::File::create(&jsonl_tmp).map_err(|e| Error::io(&jsonl_tmp, e))?;
             Some(std::io::BufWriter::new(f))
         } else {
@@ -413,17 +297,209 @@ pub fn sweep(a: &SweepArgs) -> Result<()> {
         col_stats.insert(name.clone(), stats(values));
     }
     let summary = json!({
-        "instances": spec.instances,
+        "instances": instances,
         "violations": violations,
         "columns": col_stats,
     });
     reports::write_json(&dir.join("summary.json"), &summary)?;
+    Ok(summary)
+}
+
+pub fn sweep(a: &SweepArgs) -> Result<()> {
+    let started = Instant::now();
+    let origin = a.spec.display().to_string();
+    let text = std::fs::read_to_string(&a.spec)
+        .map_err(|e| Error::input(format!("cannot read spec '{origin}': {e}")))?;
+    let spec = SweepSpec::parse(&text, &a.sets, &origin)?;
+    let sc = spec.scenario()?;
+    let grid = Grid::new(spec.grid, spec.dt, spec.t_end)?;
+    let check = spec
+        .theorems
+        .enabled
+        .then(|| -> Result<CheckSpec> {
+            let mut c = CheckSpec::new(
+                SigmaGrid::even(sc.system.lambda, spec.theorems.sigma_points)?,
+                spec.theorems.tol,
+            )?;
+            c.start_step = spec.theorems.from_step;
+            Ok(c)
+        })
+        .transpose()?;
+    // validate the batch settings once on instance 0 (t_settle, gains of fixed distributions)
+    Batch::new(
+        sc.clone(),
+        grid,
+        vec![spec.instance(&sc, 0)],
+        spec.t_settle,
+        spec.allow_unproven,
+    )?;
+
+    let dir = a.out.clone().unwrap_or_else(|| {
+        PathBuf::from("out").join(
+            a.spec
+                .file_stem()
+                .map(|s| s.to_os_string())
+                .unwrap_or_else(|| "sweep".into()),
+        )
+    });
+    let shard = shard_of(&a.shard)?;
+    let manifest_path = match shard {
+        Some(sh) => shard_manifest(&dir, sh),
+        None => dir.join("manifest.json"),
+    };
+    let spec_json = serde_json::to_value(&spec).expect("the spec serialises");
+    if a.resume {
+        let old = read_json(&manifest_path).map_err(|_| {
+            Error::input(format!(
+                "--resume: no sweep to resume in '{}'",
+                dir.display()
+            ))
+        })?;
+        if old["spec"] != spec_json {
+            let differs = spec_json
+                .as_object()
+                .and_then(|o| {
+                    o.iter()
+                        .find(|(k, v)| old["spec"].get(k.as_str()) != Some(v))
+                        .map(|(k, _)| k.clone())
+                })
+                .unwrap_or_else(|| "?".into());
+            return Err(Error::input(format!(
+                "--resume: '{}' holds a sweep with a different spec ('{differs}' differs); nothing was changed",
+                manifest_path.display()
+            )));
+        }
+    } else if manifest_path.exists() {
+        return Err(Error::input(format!(
+            "'{}' already holds a sweep; pass --resume to continue it or choose another --out",
+            dir.display()
+        )));
+    }
+    reports::prepare_dir(&dir.join("chunks"))?;
+    if shard.is_some() {
+        reports::prepare_dir(&dir.join("shards"))?;
+    }
+    if a.resume {
+        // temporaries of parts that were being written when the sweep was interrupted
+        if let Ok(entries) = std::fs::read_dir(dir.join("chunks")) {
+            for e in entries.flatten() {
+                if e.file_name().to_string_lossy().contains(".csv.tmp") {
+                    let _ = std::fs::remove_file(e.path());
+                }
+            }
+        }
+    }
+    let mut manifest = json!({
+        "pdesync_version": env!("CARGO_PKG_VERSION"),
+        "git": env!("PDESYNC_GIT_ID"),
+        "command": "sweep",
+        "spec_file": origin,
+        "seed": spec.seed.to_string(),
+        "spec": spec_json,
+        "backend": "cpu",
+        "cpu": { "isa": cpu::isa(), "threads": rayon::current_num_threads() },
+        "shard": shard.map(|(i, n)| json!({ "index": i, "count": n })),
+        "complete": false,
+    });
+    if !a.resume {
+        reports::write_json(&manifest_path, &manifest)?;
+    }
+
+    let n = sc.system.n_agents;
+    let header = columns(n);
+    let chunks = spec.chunks();
+    let bar = if a.quiet || !std::io::stderr().is_terminal() {
+        ProgressBar::hidden()
+    } else {
+        ProgressBar::with_draw_target(Some(spec.instances), ProgressDrawTarget::stderr())
+    };
+    bar.set_style(
+        ProgressStyle::with_template("{bar:40} {pos}/{len} instances  {per_sec}  ETA {eta}")
+            .expect("a valid template"),
+    );
+    let (mut ran, mut skipped, mut simulate_s) = (0u64, 0u64, 0.0);
+    for c in 0..chunks {
+        let first = c * spec.chunk;
+        let count = spec.chunk.min(spec.instances - first);
+        if let Some((i, n)) = shard
+            && c % n != i
+        {
+            continue;
+        }
+        let path = part_path(&dir, c);
+        if a.resume && path.exists() {
+            skipped += 1;
+            bar.inc(count);
+            continue;
+        }
+        let instances: Vec<Instance> = (first..first + count)
+            .map(|b| spec.instance(&sc, b))
+            .collect();
+        let mut batch = Batch::new(
+            sc.clone(),
+            grid,
+            instances,
+            spec.t_settle,
+            spec.allow_unproven,
+        )?;
+        batch.theorems = check.clone();
+        let progress = |k: usize| bar.inc(k as u64);
+        let res = simulate(&batch, spec.precision, Some(&progress)).map_err(|e| match e {
+            Error::NonFinite { instance, t, step } => Error::NonFinite {
+                instance: instance + first as usize,
+                t,
+                step,
+            },
+            other => other,
+        })?;
+        simulate_s += res.wall_s;
+        let mut w = csv::Writer::from_writer(Vec::new());
+        let enc = |e: csv::Error| Error::Encode {
+            path: path.clone(),
+            message: e.to_string(),
+        };
+        w.write_record(&header).map_err(enc)?;
+        for (k, m) in res.metrics.iter().enumerate() {
+            let r = row(
+                first + k as u64,
+                &batch.instances[k],
+                m,
+                sc.system.lambda,
+                sc.system.l,
+            );
+            w.write_record(r.iter().map(|&v| field(v))).map_err(enc)?;
+        }
+        let bytes = w.into_inner().map_err(|e| Error::Encode {
+            path: path.clone(),
+            message: e.to_string(),
+        })?;
+        reports::write_atomic(&path, &bytes)?;
+        ran += 1;
+    }
+    bar.finish_and_clear();
+
+    let summary = if shard.is_some() {
+        Value::Null
+    } else {
+        assemble(&dir, chunks, spec.instances, &header, a.jsonl)?
+    };
     manifest["complete"] = json!(true);
     manifest["timings"] = json!({
         "chunks": chunks, "chunks_run": ran, "chunks_resumed": skipped,
         "simulate_s": simulate_s, "total_s": started.elapsed().as_secs_f64(),
     });
     reports::write_json(&manifest_path, &manifest)?;
+    if let Some((i, n)) = shard {
+        if !a.quiet {
+            println!(
+                "pdesync sweep: shard {i}/{n} of '{}' done ({ran} chunks run, {skipped} resumed) in {:.2} s; assemble with: pdesync merge {}",
+                sc.name,
+                started.elapsed().as_secs_f64(),
+                dir.display()
+            );
+        }
+        return Ok(());
+    }
     if !a.no_plot {
         crate::reports::sweep_plots::write_sweep_plots(&dir)?;
     }
@@ -450,6 +526,114 @@ pub fn sweep(a: &SweepArgs) -> Result<()> {
                 s["max"]
             );
         }
+    }
+    Ok(())
+}
+
+#[derive(Args, Debug)]
+pub struct MergeArgs {
+    /// The run directory the shards wrote into.
+    pub dir: PathBuf,
+    /// Also write instances.jsonl.
+    #[arg(long)]
+    pub jsonl: bool,
+    /// Do not draw the plots.
+    #[arg(long)]
+    pub no_plot: bool,
+    /// Print nothing on success.
+    #[arg(long, short)]
+    pub quiet: bool,
+}
+
+/// `pdesync merge DIR`: checks that every shard of a sharded sweep finished with the same spec,
+/// then assembles the tables, the summary and the plots, and writes `manifest.json`.
+pub fn merge(a: &MergeArgs) -> Result<()> {
+    let started = Instant::now();
+    let shards_dir = a.dir.join("shards");
+    let mut manifests: Vec<(PathBuf, Value)> = Vec::new();
+    let entries = std::fs::read_dir(&shards_dir).map_err(|e| {
+        Error::input(format!(
+            "'{}': no shards to merge ({e})",
+            shards_dir.display()
+        ))
+    })?;
+    for e in entries.flatten() {
+        let p = e.path();
+        if p.extension().is_some_and(|x| x == "json") {
+            let v = read_json(&p)?;
+            manifests.push((p, v));
+        }
+    }
+    manifests.sort_by(|x, y| x.0.cmp(&y.0));
+    let Some((first_path, first)) = manifests.first().cloned() else {
+        return Err(Error::input(format!(
+            "'{}' holds no shard manifests",
+            shards_dir.display()
+        )));
+    };
+    let count = first["shard"]["count"]
+        .as_u64()
+        .ok_or_else(|| Error::input(format!("{}: not a shard manifest", first_path.display())))?;
+    let mut seen = vec![false; count as usize];
+    for (p, m) in &manifests {
+        if m["spec"] != first["spec"] || m["shard"]["count"] != first["shard"]["count"] {
+            return Err(Error::input(format!(
+                "{} disagrees with {} (spec or shard count); nothing was merged",
+                p.display(),
+                first_path.display()
+            )));
+        }
+        let i = m["shard"]["index"].as_u64().unwrap_or(u64::MAX);
+        if i >= count {
+            return Err(Error::input(format!(
+                "{}: shard index {i} is not below {count}",
+                p.display()
+            )));
+        }
+        if m["complete"] != true {
+            return Err(Error::input(format!(
+                "{}: shard {i} has not finished (rerun it with --resume)",
+                p.display()
+            )));
+        }
+        seen[i as usize] = true;
+    }
+    if let Some(missing) = seen.iter().position(|s| !s) {
+        return Err(Error::input(format!(
+            "shard {missing}/{count} is missing from '{}'; nothing was merged",
+            shards_dir.display()
+        )));
+    }
+    let spec: SweepSpec = serde_json::from_value(first["spec"].clone())
+        .map_err(|e| Error::input(format!("{}: {e}", first_path.display())))?;
+    let sc = spec.scenario()?;
+    let chunks = spec.chunks();
+    if let Some(c) = (0..chunks).find(|&c| !part_path(&a.dir, c).exists()) {
+        return Err(Error::input(format!(
+            "{} is missing; nothing was merged",
+            part_path(&a.dir, c).display()
+        )));
+    }
+    let header = columns(sc.system.n_agents);
+    let summary = assemble(&a.dir, chunks, spec.instances, &header, a.jsonl)?;
+    let mut manifest = first.clone();
+    manifest["shard"] = Value::Null;
+    manifest["shards"] = json!(count);
+    manifest["command"] = json!("sweep + merge");
+    manifest["complete"] = json!(true);
+    manifest["merge_s"] = json!(started.elapsed().as_secs_f64());
+    manifest.as_object_mut().map(|o| o.remove("timings"));
+    reports::write_json(&a.dir.join("manifest.json"), &manifest)?;
+    if !a.no_plot {
+        crate::reports::sweep_plots::write_sweep_plots(&a.dir)?;
+    }
+    if !a.quiet {
+        println!(
+            "pdesync merge: {count} shards, {} instances -> {}; violations {}",
+            spec.instances,
+            a.dir.display(),
+            summary["violations"]
+        );
     }
     Ok(())
 }
