@@ -4,7 +4,8 @@
 #   bash examples/sweeps/slurm.sbatch      # submits the array, then the merge (afterok)
 #
 # Every shard writes its chunks into the same run directory (a shared filesystem), picks its
-# shard from SLURM_ARRAY_TASK_ID / SLURM_ARRAY_TASK_COUNT, and can be resubmitted with --resume.
+# shard from SLURM_ARRAY_TASK_ID / SLURM_ARRAY_TASK_COUNT; after a failure, RESUME=1 bash ...
+# resubmits and every shard continues where it stopped.
 #SBATCH --job-name=pdesync-shards
 #SBATCH --array=0-7
 #SBATCH --cpus-per-task=2
@@ -16,10 +17,10 @@ BIN=${BIN:-target/release/pdesync}
 
 if [ -z "${SLURM_ARRAY_TASK_ID:-}" ]; then
   # submitted without an array (e.g. `bash slurm.sbatch`): submit the array and the merge
-  array=$(sbatch --parsable "$0")
+  array=$(sbatch --parsable --export=ALL "$0")
   sbatch --dependency=afterok:"$array" --job-name=pdesync-merge --output=pdesync-merge.log \
     --wrap="$BIN merge $OUT"
   exit 0
 fi
 # inside the array: one shard (from SLURM_ARRAY_TASK_ID / SLURM_ARRAY_TASK_COUNT)
-"$BIN" sweep "$SPEC" --out "$OUT" --quiet
+"$BIN" sweep "$SPEC" --out "$OUT" --quiet ${RESUME:+--resume}
