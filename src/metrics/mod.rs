@@ -24,19 +24,6 @@ impl Inputs {
             d1: vec![0.0; n],
         }
     }
-
-    /// Running sup: `self = max(self, other)` entry by entry.
-    pub fn absorb(&mut self, other: &Inputs) {
-        self.r = self.r.max(other.r);
-        for (a, b) in [
-            (&mut self.q, &other.q),
-            (&mut self.f, &other.f),
-            (&mut self.d0, &other.d0),
-            (&mut self.d1, &other.d1),
-        ] {
-            max_into(a, b);
-        }
-    }
 }
 
 /// The observables of one instance at one time t.
@@ -95,26 +82,6 @@ pub struct Sups {
     pub j: f64,
 }
 
-impl Sups {
-    pub fn zeros(n: usize) -> Self {
-        Sups {
-            track: vec![0.0; n],
-            est: vec![0.0; n],
-            closed_loop: vec![0.0; n],
-            sync: 0.0,
-            j: 0.0,
-        }
-    }
-
-    pub fn absorb(&mut self, s: &Snapshot) {
-        max_into(&mut self.track, &s.track);
-        max_into(&mut self.est, &s.est);
-        max_into(&mut self.closed_loop, &s.closed_loop);
-        self.sync = self.sync.max(s.sync);
-        self.j = self.j.max(s.j);
-    }
-}
-
 /// Everything kept of one instance after a run.
 #[derive(Clone, Debug, PartialEq, Serialize)]
 pub struct InstanceMetrics {
@@ -128,33 +95,6 @@ pub struct InstanceMetrics {
     pub last: Snapshot,
     /// The empirical check of Theorems 1-4 (None when not requested or not applicable).
     pub theorems: Option<crate::theory::check::TheoremReport>,
-}
-
-impl InstanceMetrics {
-    pub fn new(n: usize) -> Self {
-        InstanceMetrics {
-            sup: Sups::zeros(n),
-            settled: Sups::zeros(n),
-            inputs: Inputs::zeros(n),
-            last: Snapshot::zeros(n),
-            theorems: None,
-        }
-    }
-
-    /// Folds in the snapshot of one step; `settled` says whether t >= t_settle.
-    pub fn absorb(&mut self, s: &Snapshot, settled: bool) {
-        self.sup.absorb(s);
-        if settled {
-            self.settled.absorb(s);
-        }
-        self.inputs.absorb(&s.inputs);
-    }
-}
-
-fn max_into(acc: &mut [f64], v: &[f64]) {
-    for (a, &b) in acc.iter_mut().zip(v) {
-        *a = a.max(b);
-    }
 }
 
 /// Largest entry of a slice (0 for an empty one; entries are norms, so >= 0).
