@@ -145,6 +145,14 @@ fn results_do_not_depend_on_chunking_or_threads() {
     let text = String::from_utf8(tables[0].clone()).unwrap();
     assert_eq!(text.lines().count(), 41);
     assert!(text.starts_with("instance,D0,D1,A,A0,A1,k_1,"));
+    // --json prints the summary that summary.json holds
+    let out = d.join("json");
+    let o = sweep(&spec, &out, &["--json", "--no-plot"], None);
+    ok(&o);
+    let printed: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    let written: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(out.join("summary.json")).unwrap()).unwrap();
+    assert_eq!(printed, written);
     // a prefix of a longer sweep is the same instances
     let out = d.join("longer");
     ok(&sweep(&spec, &out, &["--set", "instances=50"], None));

@@ -175,6 +175,7 @@ fn bad_check_settings_are_refused() {
         (&["--sigma", "1,nan"][..], "outside (0, lambda)"),
         (&["--tol", "-1"][..], "tol must be"),
         (&["--tol", "inf"][..], "tol must be"),
+        (&["--check-from-step", "0"][..], "at least 1"),
     ] {
         let mut all = vec![
             "run",
@@ -190,5 +191,42 @@ fn bad_check_settings_are_refused() {
         assert_eq!(out.status.code(), Some(2), "{args:?}: {stderr}");
         assert_eq!(stderr.trim_end().lines().count(), 1);
         assert!(stderr.contains(msg), "{args:?}: {stderr}");
+    }
+}
+
+#[test]
+fn the_check_can_be_turned_off_or_started_later() {
+    let dir = std::env::temp_dir().join(format!("pdesync-theorems-off-{}", std::process::id()));
+    let run = |extra: &[&str]| {
+        let mut args = vec![
+            "run",
+            "--t-end",
+            "0.2",
+            "--grid",
+            "20",
+            "-q",
+            "--out",
+            dir.to_str().unwrap(),
+        ];
+        args.extend_from_slice(extra);
+        let out = pdesync(&args);
+        assert!(
+            out.status.success(),
+            "{}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        let s: serde_json::Value =
+            serde_json::from_slice(&std::fs::read(dir.join("summary.json")).unwrap()).unwrap();
+        s
+    };
+    assert!(run(&["--no-theorems"])["theorems"].is_null());
+    // starting at step 150 of 200: the worst times lie in [0.15, 0.2]
+    let s = run(&["--check-from-step", "150"]);
+    for k in ["1", "2", "3", "4"] {
+        let t = s["theorems"][k]["worst_t"].as_f64().unwrap();
+        assert!(
+            (0.15 - 1e-12..=0.2 + 1e-12).contains(&t),
+            "theorem {k}: worst_t {t}"
+        );
     }
 }
