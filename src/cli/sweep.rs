@@ -176,42 +176,15 @@ fn part_path(dir: &Path, c: u64) -> PathBuf {
     dir.join("chunks").join(format!("part-{c:06}.csv"))
 }
 
-/// Statistics of one column: count (non-empty), mean, std (population), min, q05, q50, q95, max.
-fn stats(mut v: Vec<f64>) -> Value {
-    v.retain(|x| !x.is_nan());
-    if v.is_empty() {
-        return json!({ "count": 0 });
-    }
-    v.sort_by(f64::total_cmp);
-    let n = v.len() as f64;
-    let mean = v.iter().sum::<f64>() / n;
-    let std = (v.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / n).sqrt();
-    // linear interpolation between closest ranks (NumPy's default)
-    let q = |p: f64| {
-        let pos = p * (v.len() - 1) as f64;
-        let (lo, hi) = (pos.floor() as usize, pos.ceil() as usize);
-        v[lo] + (v[hi] - v[lo]) * (pos - lo as f64)
-    };
-    let num = |x: f64| if x.is_finite() { json!(x) } else { Value::Null };
-    json!({
-        "count": v.len(),
-        "mean": num(mean),
-        "std": num(std),
-        "min": num(v[0]),
-        "q05": num(q(0.05)),
-        "q50": num(q(0.5)),
-        "q95": num(q(0.95)),
-        "max": num(v[v.len() - 1]),
-    })
-}
-
 fn read_json(path: &Path) -> Result<Value> {
     let bytes = std::fs::read(path).map_err(|e| Error::io(path, e))?;
     serde_json::from_slice(&bytes).map_err(|e| Error::input(format!("{}: {e}", path.display())))
 }
 
 /// Assembles `instances.csv` (and `instances.jsonl`) from the part files of `chunks` chunks,
-/// streaming, and returns the summary (also written to `summary.json`).
+/// streaming, and returns the summary (also written to `summary.json`). Memory does not grow
+/// with the number of instances: the tables stream, and the statistics come from a few more
+/// streaming passes over the parts (`reports::stats`).
 fn assemble(
     dir: &Path,
     chunks: u64,
@@ -219,13 +192,11 @@ fn assemble(
     header: &[String],
     jsonl: bool,
 ) -> Result<Value> {
-    // assemble instances.csv from the parts, streaming to a temporary file renamed at the end,
-    // and gather the columns for the summary (the one O(instances) structure left)
+    // assemble instances.csv from the parts, streaming to a temporary file renamed at the end
     let table_path = dir.join("instances.csv");
     let tmp_path = dir.join(format!("instances.csv.tmp{}", std::process::id()));
     let jsonl_path = dir.join("instances.jsonl");
     let jsonl_tmp = dir.join(format!("instances.jsonl.tmp{}", std::process::id()));
-    let mut columns_data: Vec<Vec<f64>> = vec![Vec::new(); header.len()];
     {
         let file = std::fs::File::create(&tmp_path).map_err(|e| Error::io(&tmp_path, e))?;
         let mut out = std::io::BufWriter::new(file);
@@ -243,13 +214,6 @@ fn assemble(
             let mut rd = csv::Reader::from_path(&path).map_err(bad)?;
             for rec in rd.records() {
                 let rec = rec.map_err(bad)?;
-                for (k, v) in rec.iter().enumerate() {
-                    columns_data[k].push(if v.is_empty() {
-                        f64::NAN
-                    } else {
-                        v.parse().unwrap_or(f64::NAN)
-                    });
-                }
                 writeln!(out, "{}", rec.iter().collect::<Vec<_>>().join(",")).map_err(io)?;
                 if let Some(lines) = lines.as_mut() {
                     // one object per instance; empty fields (values that do not exist) are null
@@ -282,6 +246,38 @@ fn assemble(
         file.sync_all().map_err(io)?;
     }
     std::fs::rename(&tmp_path, &table_path).map_err(|e| Error::io(&table_path, e))?;
+    // the column statistics, exact, from a few streaming passes over the parts
+    let mut rows = |f: &mut dyn FnMut(&[f64])| -> Result<()> {
+        let mut row = vec![0.0; header.len()];
+        for c in 0..chunks {
+            let path = part_path(dir, c);
+            let bad = |e: csv::Error| Error::input(format!("{}: {e}", path.display()));
+            let mut rd = csv::Reader::from_path(&path).map_err(bad)?;
+            for rec in rd.records() {
+                let rec = rec.map_err(bad)?;
+                for (x, v) in row.iter_mut().zip(rec.iter()) {
+                    *x = v.parse().unwrap_or(f64::NAN);
+                }
+                f(&row);
+            }
+        }
+        Ok(())
+    };
+    let summaries = crate::reports::stats::summarize(header.len(), &[0.05, 0.5, 0.95], &mut rows)?;
+    let num = |x: f64| if x.is_finite() { json!(x) } else { Value::Null };
+    let mut col_stats = serde_json::Map::new();
+    for (name, c) in header.iter().zip(&summaries).skip(1) {
+        let v = if c.count == 0 {
+            json!({ "count": 0 })
+        } else {
+            json!({
+                "count": c.count, "mean": num(c.mean), "std": num(c.std), "min": num(c.min),
+                "q05": num(c.quantiles[0]), "q50": num(c.quantiles[1]), "q95": num(c.quantiles[2]),
+                "max": num(c.max),
+            })
+        };
+        col_stats.insert(name.clone(), v);
+    }
     // total violations per theorem: steps with a violation, summed over the instances
     let mut violations = serde_json::Map::new();
     for k in 1..=4 {
@@ -289,12 +285,7 @@ fn assemble(
             .iter()
             .position(|h| *h == format!("t{k}_violations"))
             .expect("a table column");
-        let total: f64 = columns_data[col].iter().filter(|v| v.is_finite()).sum();
-        violations.insert(k.to_string(), json!(total as u64));
-    }
-    let mut col_stats = serde_json::Map::new();
-    for (name, values) in header.iter().zip(columns_data).skip(1) {
-        col_stats.insert(name.clone(), stats(values));
+        violations.insert(k.to_string(), json!(summaries[col].sum as u64));
     }
     let summary = json!({
         "instances": instances,

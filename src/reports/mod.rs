@@ -4,6 +4,7 @@
 
 pub mod figures;
 pub mod plots;
+pub mod stats;
 pub mod sweep_plots;
 
 use crate::error::{Error, Result};
