@@ -268,10 +268,10 @@ fn assemble(
     let mut col_stats = serde_json::Map::new();
     for (name, c) in header.iter().zip(&summaries).skip(1) {
         let v = if c.count == 0 {
-            json!({ "count": 0 })
+            json!({ "count": 0, "infinite": c.infinite })
         } else {
             json!({
-                "count": c.count, "mean": num(c.mean), "std": num(c.std), "min": num(c.min),
+                "count": c.count, "infinite": c.infinite, "mean": num(c.mean), "std": num(c.std), "min": num(c.min),
                 "q05": num(c.quantiles[0]), "q50": num(c.quantiles[1]), "q95": num(c.quantiles[2]),
                 "max": num(c.max),
             })

@@ -14,10 +14,11 @@ use crate::error::Result;
 const COLLECT_CAP: u64 = 1 << 16;
 const BINS: usize = 512;
 
-/// Streaming moments of one column (NaN values are skipped).
+/// Streaming moments of one column (NaN and infinite values are left out; infinities counted).
 #[derive(Clone, Debug, Default)]
 struct Moments {
     count: u64,
+    infinite: u64,
     sum: f64,
     mean: f64,
     m2: f64,
@@ -27,7 +28,8 @@ struct Moments {
 
 impl Moments {
     fn push(&mut self, x: f64) {
-        if x.is_nan() {
+        if !x.is_finite() {
+            self.infinite += x.is_infinite() as u64;
             return;
         }
         if self.count == 0 {
@@ -58,7 +60,10 @@ struct Search {
 /// The statistics of one column.
 #[derive(Clone, Debug, PartialEq)]
 pub struct ColumnSummary {
+    /// Finite values (the statistics are over these).
     pub count: u64,
+    /// Infinite values (e.g. a ratio to a zero bound), left out of the statistics.
+    pub infinite: u64,
     /// Plain sum in row order (exact for integer columns below 2^53).
     pub sum: f64,
     pub mean: f64,
@@ -221,6 +226,7 @@ pub fn summarize(
                 .collect();
             ColumnSummary {
                 count: m.count,
+                infinite: m.infinite,
                 sum: m.sum,
                 mean: if m.count > 0 { m.mean } else { f64::NAN },
                 std: if m.count > 0 {
@@ -257,9 +263,12 @@ mod tests {
                 .wrapping_add(1442695040888963407);
             (state >> 11) as f64 / (1u64 << 53) as f64
         };
-        // uniform; heavy-tailed (forces refinement past the first histogram); many ties; constant
+        // uniform with a few infinities; heavy-tailed (forces refinement past the first
+        // histogram); many ties; constant
         let cols: Vec<Vec<f64>> = vec![
-            (0..n).map(|_| rnd()).collect(),
+            (0..n)
+                .map(|i| if i % 1000 == 7 { f64::INFINITY } else { rnd() })
+                .collect(),
             (0..n)
                 .map(|_| {
                     let u = rnd();
@@ -277,7 +286,9 @@ mod tests {
             Ok(())
         };
         let out = summarize(4, &ps, &mut rows).unwrap();
+        assert_eq!(out[0].infinite, 300);
         for (c, col) in cols.iter().enumerate() {
+            let col: Vec<f64> = col.iter().copied().filter(|x| x.is_finite()).collect();
             for (q, &p) in ps.iter().enumerate() {
                 assert_eq!(
                     out[c].quantiles[q],
@@ -285,13 +296,13 @@ mod tests {
                     "column {c}, p {p}"
                 );
             }
-            let mean = col.iter().sum::<f64>() / n as f64;
+            let mean = col.iter().sum::<f64>() / col.len() as f64;
             assert!((out[c].mean - mean).abs() <= 1e-12 * mean.abs().max(1.0));
             assert_eq!(
                 out[c].max,
                 col.iter().copied().fold(f64::NEG_INFINITY, f64::max)
             );
-            assert_eq!(out[c].count, n as u64);
+            assert_eq!(out[c].count, col.len() as u64);
         }
     }
 }
