@@ -159,6 +159,55 @@ fn figures_are_complete_and_hold_the_simulated_numbers() {
             assert_eq!(row[col], snap.est[i]);
         }
     }
+    // surfaces: u_1(x, t) of every fig5 case and u_ref(x, t) of fig1, from traced profiles
+    let surface = |c: usize| {
+        let inst = Instance {
+            gains: sc.gains.clone(),
+            amplitudes: CASES[c].amplitudes,
+            phases: PhaseShifts::default(),
+        };
+        let b = Batch::new(
+            sc.clone(),
+            Grid::new(s.grid, s.dt, s.t_end).unwrap(),
+            vec![inst],
+            None,
+            false,
+        )
+        .unwrap()
+        .with_trace(vec![0], s.surface_every, true)
+        .unwrap();
+        simulate(&b, Precision::F64, None)
+            .unwrap()
+            .traces
+            .remove(0)
+            .fields
+    };
+    let m = s.grid;
+    let mut rd = csv::Reader::from_path(dir.join("fig5.csv")).unwrap();
+    let recs: Vec<csv::StringRecord> = rd.records().map(|r| r.unwrap()).collect();
+    let mut checked = 0;
+    for &c in pdesync::reports::figures::surface_cases().iter() {
+        let fields = surface(c);
+        let rows: Vec<&csv::StringRecord> =
+            recs.iter().filter(|r| &r[0] == CASES[c].name).collect();
+        assert_eq!(rows.len(), fields.len() * (m + 1), "{}", CASES[c].name);
+        for (k, row) in rows.iter().enumerate() {
+            let (sample, j) = (&fields[k / (m + 1)], k % (m + 1));
+            assert_eq!(row[1].parse::<f64>().unwrap(), sample.t);
+            assert_eq!(
+                row[3].parse::<f64>().unwrap(),
+                sample.fields[(m + 1) + j],
+                "u_1"
+            );
+            checked += 1;
+        }
+    }
+    assert!(checked > 0);
+    let (_, r1s) = read("fig1_surface.csv");
+    let fields = surface(0);
+    for (k, row) in r1s.iter().enumerate() {
+        assert_eq!(row[2], fields[k / (m + 1)].fields[k % (m + 1)], "u_ref");
+    }
     let (h8, r8) = read("fig8.csv");
     let col = h8
         .iter()
