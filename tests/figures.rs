@@ -97,28 +97,21 @@ fn figures_are_complete_and_hold_the_simulated_numbers() {
         surface_every: 0.02,
     };
     let sc = Scenario::paper(5).unwrap();
-    let run = |c: usize| {
+    // one case alone, traced every `every` (with the field profiles when `fields`)
+    let traced = |c: usize, every: f64, fields: bool| {
         let inst = Instance {
             gains: sc.gains.clone(),
             amplitudes: CASES[c].amplitudes,
             phases: PhaseShifts::default(),
         };
-        let b = Batch::new(
-            sc.clone(),
-            Grid::new(s.grid, s.dt, s.t_end).unwrap(),
-            vec![inst],
-            None,
-            false,
-        )
-        .unwrap()
-        .with_trace(vec![0], s.sample_every, false)
-        .unwrap();
-        simulate(&b, Precision::F64, None)
+        let grid = Grid::new(s.grid, s.dt, s.t_end).unwrap();
+        let b = Batch::new(sc.clone(), grid, vec![inst], None, false)
             .unwrap()
-            .traces
-            .remove(0)
-            .samples
+            .with_trace(vec![0], every, fields)
+            .unwrap();
+        simulate(&b, Precision::F64, None).unwrap().traces.remove(0)
     };
+    let run = |c: usize| traced(c, s.sample_every, false).samples;
     let read = |f: &str| {
         let mut rd = csv::Reader::from_path(dir.join(f)).unwrap();
         let header: Vec<String> = rd.headers().unwrap().iter().map(String::from).collect();
@@ -160,28 +153,7 @@ fn figures_are_complete_and_hold_the_simulated_numbers() {
         }
     }
     // surfaces: u_1(x, t) of every fig5 case and u_ref(x, t) of fig1, from traced profiles
-    let surface = |c: usize| {
-        let inst = Instance {
-            gains: sc.gains.clone(),
-            amplitudes: CASES[c].amplitudes,
-            phases: PhaseShifts::default(),
-        };
-        let b = Batch::new(
-            sc.clone(),
-            Grid::new(s.grid, s.dt, s.t_end).unwrap(),
-            vec![inst],
-            None,
-            false,
-        )
-        .unwrap()
-        .with_trace(vec![0], s.surface_every, true)
-        .unwrap();
-        simulate(&b, Precision::F64, None)
-            .unwrap()
-            .traces
-            .remove(0)
-            .fields
-    };
+    let surface = |c: usize| traced(c, s.surface_every, true).fields;
     let m = s.grid;
     let mut rd = csv::Reader::from_path(dir.join("fig5.csv")).unwrap();
     let recs: Vec<csv::StringRecord> = rd.records().map(|r| r.unwrap()).collect();

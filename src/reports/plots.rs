@@ -4,6 +4,7 @@
 
 use crate::error::{Error, Result};
 use plotters::coord::Shift;
+use plotters::coord::types::RangedCoordf64;
 use plotters::prelude::*;
 use plotters::style::colors::colormaps::ViridisRGB;
 use std::path::{Path, PathBuf};
@@ -100,6 +101,51 @@ fn draw_err<E: std::fmt::Debug>(e: E) -> Error {
     }
 }
 
+type Chart<'a, DB> = ChartContext<'a, DB, Cartesian2d<RangedCoordf64, RangedCoordf64>>;
+
+/// Draws each series as a line with a legend entry, colours from `PALETTE` starting at `first`.
+fn draw_lines<DB: DrawingBackend>(
+    chart: &mut Chart<'_, DB>,
+    series: &[Series],
+    first: usize,
+) -> Result<()>
+where
+    DB::ErrorType: 'static,
+{
+    for (k, s) in series.iter().enumerate() {
+        let color = PALETTE[(k + first) % PALETTE.len()];
+        chart
+            .draw_series(LineSeries::new(
+                s.x.iter().copied().zip(s.y.iter().copied()),
+                color.stroke_width(2),
+            ))
+            .map_err(draw_err)?
+            .label(s.label.as_str())
+            .legend(move |(x, y)| {
+                PathElement::new(vec![(x, y), (x + 20, y)], color.stroke_width(2))
+            });
+    }
+    Ok(())
+}
+
+/// The legend box.
+fn draw_legend<'a, DB: DrawingBackend + 'a>(
+    chart: &mut Chart<'a, DB>,
+    position: SeriesLabelPosition,
+) -> Result<()>
+where
+    DB::ErrorType: 'static,
+{
+    chart
+        .configure_series_labels()
+        .background_style(WHITE.mix(0.85))
+        .border_style(BLACK)
+        .label_font(("sans-serif", 13))
+        .position(position)
+        .draw()
+        .map_err(draw_err)
+}
+
 fn draw_panel<DB: DrawingBackend>(area: &DrawingArea<DB, Shift>, panel: &Panel) -> Result<()>
 where
     DB::ErrorType: 'static,
@@ -128,27 +174,8 @@ where
                 .label_style(("sans-serif", 13))
                 .draw()
                 .map_err(draw_err)?;
-            for (k, s) in series.iter().enumerate() {
-                let color = PALETTE[k % PALETTE.len()];
-                chart
-                    .draw_series(LineSeries::new(
-                        s.x.iter().copied().zip(s.y.iter().copied()),
-                        color.stroke_width(2),
-                    ))
-                    .map_err(draw_err)?
-                    .label(s.label.as_str())
-                    .legend(move |(x, y)| {
-                        PathElement::new(vec![(x, y), (x + 20, y)], color.stroke_width(2))
-                    });
-            }
-            chart
-                .configure_series_labels()
-                .background_style(WHITE.mix(0.85))
-                .border_style(BLACK)
-                .label_font(("sans-serif", 13))
-                .position(SeriesLabelPosition::UpperRight)
-                .draw()
-                .map_err(draw_err)?;
+            draw_lines(&mut chart, series, 0)?;
+            draw_legend(&mut chart, SeriesLabelPosition::UpperRight)?;
         }
         Panel::Heat {
             title,
@@ -267,27 +294,8 @@ where
                 .map_err(draw_err)?
                 .label(points_label.as_str())
                 .legend(move |(x, y)| Circle::new((x + 10, y), 3, c.filled()));
-            for (k, s) in lines.iter().enumerate() {
-                let color = PALETTE[(k + 3) % PALETTE.len()];
-                chart
-                    .draw_series(LineSeries::new(
-                        s.x.iter().copied().zip(s.y.iter().copied()),
-                        color.stroke_width(2),
-                    ))
-                    .map_err(draw_err)?
-                    .label(s.label.as_str())
-                    .legend(move |(x, y)| {
-                        PathElement::new(vec![(x, y), (x + 20, y)], color.stroke_width(2))
-                    });
-            }
-            chart
-                .configure_series_labels()
-                .background_style(WHITE.mix(0.85))
-                .border_style(BLACK)
-                .label_font(("sans-serif", 13))
-                .position(SeriesLabelPosition::UpperLeft)
-                .draw()
-                .map_err(draw_err)?;
+            draw_lines(&mut chart, lines, 3)?;
+            draw_legend(&mut chart, SeriesLabelPosition::UpperLeft)?;
         }
         Panel::Histogram {
             title,

@@ -256,13 +256,7 @@ impl<R: Real> LaneSups<R> {
     }
 
     fn lane(&self, lane: usize, lanes: usize) -> Sups {
-        let pick = |v: &[R]| {
-            v.iter()
-                .skip(lane)
-                .step_by(lanes)
-                .map(|x| x.f64())
-                .collect()
-        };
+        let pick = |v: &[R]| lane_values(v, lane, lanes);
         Sups {
             track: pick(&self.track),
             est: pick(&self.est),
@@ -271,6 +265,15 @@ impl<R: Real> LaneSups<R> {
             j: self.j[lane].f64(),
         }
     }
+}
+
+/// One lane's entries of a per-agent array (index i * lanes + lane), in f64.
+fn lane_values<R: Real>(v: &[R], lane: usize, lanes: usize) -> Vec<f64> {
+    v.iter()
+        .skip(lane)
+        .step_by(lanes)
+        .map(|x| x.f64())
+        .collect()
 }
 
 /// Running sups of the inputs |r|, |q_i|, max_j |f_i|, |d0_i|, |d1_i|.
@@ -288,13 +291,7 @@ struct LaneInputs<R> {
 
 impl<R: Real> LaneInputs<R> {
     fn lane(&self, lane: usize, lanes: usize) -> Inputs {
-        let pick = |v: &[R]| {
-            v.iter()
-                .skip(lane)
-                .step_by(lanes)
-                .map(|x| x.f64())
-                .collect()
-        };
+        let pick = |v: &[R]| lane_values(v, lane, lanes);
         Inputs {
             r: self.r[lane].f64(),
             q: pick(&self.q),
