@@ -24,6 +24,9 @@ pub enum Error {
         #[source]
         source: std::io::Error,
     },
+    /// The GPU backend could not run: no adapter, out of memory, device lost, a timeout.
+    #[error("gpu: {0}")]
+    Gpu(String),
     /// Serialising an output failed.
     #[error("cannot encode '{}': {message}", path.display())]
     Encode { path: PathBuf, message: String },

@@ -5,40 +5,7 @@ mod common;
 
 use common::*;
 use pdesync::backend::cpu;
-use pdesync::metrics::{InstanceMetrics, Snapshot};
-use pdesync::{
-    Amplitudes, Batch, BatchResult, Instance, PhaseShifts, Precision, Scenario, simulate,
-};
-
-/// Every number of an instance's metrics, in a fixed order.
-fn numbers(m: &InstanceMetrics) -> Vec<f64> {
-    let snap = |s: &Snapshot| {
-        let mut v = vec![s.sync, s.j, s.norm_uref];
-        for x in [
-            &s.track,
-            &s.est,
-            &s.closed_loop,
-            &s.norm_u,
-            &s.norm_v,
-            &s.norm_qh,
-        ] {
-            v.extend(x);
-        }
-        v
-    };
-    let mut v = snap(&m.last);
-    for s in [&m.sup, &m.settled] {
-        v.extend([s.sync, s.j]);
-        for x in [&s.track, &s.est, &s.closed_loop] {
-            v.extend(x);
-        }
-    }
-    v.push(m.inputs.r);
-    for x in [&m.inputs.q, &m.inputs.f, &m.inputs.d0, &m.inputs.d1] {
-        v.extend(x);
-    }
-    v
-}
+use pdesync::{Amplitudes, BatchResult, Precision, simulate};
 
 /// f32 against f64 on every metric. Tolerance: 2e-5 of the instance's scale (its sup of J,
 /// which bounds every state value). f32 rounds each step at about 6e-8 of that scale; the

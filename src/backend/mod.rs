@@ -1,7 +1,9 @@
 //! Backends that advance batches of instances. The CPU backend (rayon across SIMD chunks of
-//! instances) runs f64 as the reference and f32 for parity with the GPU.
+//! instances) runs f64 as the reference and f32 for parity with the GPU backend (WGSL compute
+//! shaders through wgpu, f32).
 
 pub mod cpu;
+pub mod gpu;
 
 use serde::{Deserialize, Serialize};
 use std::fmt::Debug;

@@ -126,6 +126,10 @@ pub struct BatchResult {
     pub isa: &'static str,
     pub threads: usize,
     pub wall_s: f64,
+    /// "cpu" or "gpu".
+    pub backend: &'static str,
+    /// The GPU adapter's name (None on the CPU).
+    pub adapter: Option<String>,
 }
 
 /// Runs a batch on the CPU backend. `progress` is called with the number of instances finished

@@ -150,3 +150,35 @@ pub fn random_batch(b: usize, seed: u64, m: usize, t_end: f64) -> Batch {
     )
     .unwrap()
 }
+
+use pdesync::metrics::{InstanceMetrics, Snapshot};
+
+/// Every number of an instance's metrics, in a fixed order.
+pub fn numbers(m: &InstanceMetrics) -> Vec<f64> {
+    let snap = |s: &Snapshot| {
+        let mut v = vec![s.sync, s.j, s.norm_uref];
+        for x in [
+            &s.track,
+            &s.est,
+            &s.closed_loop,
+            &s.norm_u,
+            &s.norm_v,
+            &s.norm_qh,
+        ] {
+            v.extend(x);
+        }
+        v
+    };
+    let mut v = snap(&m.last);
+    for s in [&m.sup, &m.settled] {
+        v.extend([s.sync, s.j]);
+        for x in [&s.track, &s.est, &s.closed_loop] {
+            v.extend(x);
+        }
+    }
+    v.push(m.inputs.r);
+    for x in [&m.inputs.q, &m.inputs.f, &m.inputs.d0, &m.inputs.d1] {
+        v.extend(x);
+    }
+    v
+}

@@ -24,46 +24,46 @@ use crate::theory::{BoundData, Constants, InitialNorms, InputMeasures};
 
 /// One travelling-wave term A amp sin(kappa x + omega t + phase) of some f_i, with its spatial
 /// parts precomputed: sin(kx + th) = sin kx cos th + cos kx sin th.
-struct Wave<R> {
-    amp: f64,
-    omega: f64,
-    phase: f64,
-    sin_kx: Vec<R>,
-    cos_kx: Vec<R>,
+pub(crate) struct Wave<R> {
+    pub(crate) amp: f64,
+    pub(crate) omega: f64,
+    pub(crate) phase: f64,
+    pub(crate) sin_kx: Vec<R>,
+    pub(crate) cos_kx: Vec<R>,
 }
 
 /// What every chunk of a batch shares, converted once to the kernel's precision.
 pub(crate) struct Shared<R> {
-    n: usize,
-    m: usize,
-    dt: R,
-    t0_dt: f64,
-    two_rh: R,
-    inv_2h: R,
-    dr_m: Vec<R>,
-    dr_p: Vec<R>,
-    dr_s: Vec<R>,
-    nr_m: Vec<R>,
-    nr_p: Vec<R>,
-    nr_s: Vec<R>,
-    phi: Vec<R>,
-    psi: Vec<R>,
+    pub(crate) n: usize,
+    pub(crate) m: usize,
+    pub(crate) dt: R,
+    pub(crate) t0_dt: f64,
+    pub(crate) two_rh: R,
+    pub(crate) inv_2h: R,
+    pub(crate) dr_m: Vec<R>,
+    pub(crate) dr_p: Vec<R>,
+    pub(crate) dr_s: Vec<R>,
+    pub(crate) nr_m: Vec<R>,
+    pub(crate) nr_p: Vec<R>,
+    pub(crate) nr_s: Vec<R>,
+    pub(crate) phi: Vec<R>,
+    pub(crate) psi: Vec<R>,
     /// Waves of all agents; agent i owns `waves[wave_range[i].0..wave_range[i].1]`.
-    waves: Vec<Wave<R>>,
-    wave_range: Vec<(usize, usize)>,
+    pub(crate) waves: Vec<Wave<R>>,
+    pub(crate) wave_range: Vec<(usize, usize)>,
     /// The x-independent terms of each f_i.
-    f_time: Vec<Signal>,
+    pub(crate) f_time: Vec<Signal>,
     /// Initial data on the grid (f64, j = 0..M): u_ref, then u_i, w_i, qh_i per agent.
-    init_uref: Vec<f64>,
-    init_u: Vec<Vec<f64>>,
-    init_w: Vec<Vec<f64>>,
-    init_qh: Vec<Vec<f64>>,
+    pub(crate) init_uref: Vec<f64>,
+    pub(crate) init_u: Vec<Vec<f64>>,
+    pub(crate) init_w: Vec<Vec<f64>>,
+    pub(crate) init_qh: Vec<Vec<f64>>,
     /// Norms of the initial data for the theorems' bounds.
-    initial_norms: InitialNorms,
-    lambda: f64,
-    alpha: f64,
-    l: f64,
-    h: f64,
+    pub(crate) initial_norms: InitialNorms,
+    pub(crate) lambda: f64,
+    pub(crate) alpha: f64,
+    pub(crate) l: f64,
+    pub(crate) h: f64,
 }
 
 impl<R: Real> Shared<R> {

@@ -5,7 +5,7 @@
 //! the best one the processor supports is chosen at run time. All three do the same IEEE
 //! operations in the same order (no fused multiply-add), so they give identical bits.
 
-mod kernel;
+pub(crate) mod kernel;
 mod lane_signals;
 
 use super::{Precision, Real};
@@ -162,5 +162,7 @@ fn run_on<R: Real, const L: usize>(
         isa: isa_name,
         threads: rayon::current_num_threads(),
         wall_s: start.elapsed().as_secs_f64(),
+        backend: "cpu",
+        adapter: None,
     })
 }

@@ -1,0 +1,182 @@
+//! Device setup, kept apart from the work: which adapters wgpu sees, which one to use, and the
+//! device opened on it with the adapter's real limits. Validation errors and device loss are
+//! caught into a slot the driver checks, so a GPU failure is an error, never a panic.
+
+use crate::error::{Error, Result};
+use serde::Serialize;
+use std::sync::{Arc, Mutex};
+
+/// What `pdesync adapters` prints of one adapter.
+#[derive(Clone, Debug, Serialize)]
+pub struct AdapterSummary {
+    pub name: String,
+    pub backend: String,
+    pub device_type: String,
+    pub driver: String,
+    pub driver_info: String,
+    pub max_storage_buffer_binding_size: u64,
+    pub max_buffer_size: u64,
+    pub max_compute_workgroups_per_dimension: u32,
+    pub max_storage_buffers_per_shader_stage: u32,
+}
+
+impl AdapterSummary {
+    fn of(a: &wgpu::Adapter) -> AdapterSummary {
+        let info = a.get_info();
+        let lim = a.limits();
+        AdapterSummary {
+            name: info.name,
+            backend: format!("{:?}", info.backend).to_lowercase(),
+            device_type: device_type_name(info.device_type).to_string(),
+            driver: info.driver,
+            driver_info: info.driver_info,
+            max_storage_buffer_binding_size: lim.max_storage_buffer_binding_size,
+            max_buffer_size: lim.max_buffer_size,
+            max_compute_workgroups_per_dimension: lim.max_compute_workgroups_per_dimension,
+            max_storage_buffers_per_shader_stage: lim.max_storage_buffers_per_shader_stage,
+        }
+    }
+
+    /// A real GPU (discrete, integrated or virtual), not a software rasteriser.
+    pub fn is_hardware(&self) -> bool {
+        matches!(
+            self.device_type.as_str(),
+            "discrete" | "integrated" | "virtual"
+        )
+    }
+}
+
+fn device_type_name(t: wgpu::DeviceType) -> &'static str {
+    match t {
+        wgpu::DeviceType::DiscreteGpu => "discrete",
+        wgpu::DeviceType::IntegratedGpu => "integrated",
+        wgpu::DeviceType::VirtualGpu => "virtual",
+        wgpu::DeviceType::Cpu => "cpu",
+        wgpu::DeviceType::Other => "other",
+    }
+}
+
+/// Preference among adapters: discrete, integrated, virtual, other, software.
+fn rank(t: wgpu::DeviceType) -> u8 {
+    match t {
+        wgpu::DeviceType::DiscreteGpu => 0,
+        wgpu::DeviceType::IntegratedGpu => 1,
+        wgpu::DeviceType::VirtualGpu => 2,
+        wgpu::DeviceType::Other => 3,
+        wgpu::DeviceType::Cpu => 4,
+    }
+}
+
+fn instance() -> wgpu::Instance {
+    wgpu::Instance::new(wgpu::InstanceDescriptor::new_without_display_handle_from_env())
+}
+
+fn enumerate(instance: &wgpu::Instance) -> Vec<wgpu::Adapter> {
+    let mut all = pollster::block_on(instance.enumerate_adapters(wgpu::Backends::all()));
+    // the GL backend duplicates Vulkan adapters and lacks compute on some drivers
+    all.retain(|a| a.get_info().backend != wgpu::Backend::Gl);
+    all.sort_by_key(|a| rank(a.get_info().device_type));
+    all
+}
+
+/// Every adapter wgpu sees, best first.
+pub fn adapters() -> Vec<AdapterSummary> {
+    enumerate(&instance())
+        .iter()
+        .map(AdapterSummary::of)
+        .collect()
+}
+
+/// The adapter name asked for: `--adapter`, else `WGPU_ADAPTER_NAME`.
+pub fn requested_name(flag: Option<&str>) -> Option<String> {
+    flag.map(str::to_string)
+        .or_else(|| std::env::var("WGPU_ADAPTER_NAME").ok())
+        .filter(|s| !s.trim().is_empty())
+}
+
+/// An open device and what the driver must know of it.
+pub struct Gpu {
+    pub device: wgpu::Device,
+    pub queue: wgpu::Queue,
+    pub adapter: AdapterSummary,
+    pub limits: wgpu::Limits,
+    /// The first uncaptured error or device loss, if any.
+    failure: Arc<Mutex<Option<String>>>,
+}
+
+impl Gpu {
+    /// Opens the best adapter, or the first whose name contains `name` (case-insensitive).
+    /// `None` when no adapter is present (or none matches); `software` = accept adapters such
+    /// as llvmpipe when no hardware one is present.
+    pub fn open(name: Option<&str>, software: bool) -> Result<Option<Gpu>> {
+        let inst = instance();
+        let all = enumerate(&inst);
+        let chosen = match name {
+            Some(want) => {
+                let w = want.to_lowercase();
+                match all
+                    .iter()
+                    .find(|a| a.get_info().name.to_lowercase().contains(&w))
+                {
+                    Some(a) => a,
+                    None => {
+                        let names: Vec<String> = all.iter().map(|a| a.get_info().name).collect();
+                        return Err(Error::Gpu(format!(
+                            "no adapter matches '{want}' (found: {})",
+                            if names.is_empty() {
+                                "none".to_string()
+                            } else {
+                                names.join(", ")
+                            }
+                        )));
+                    }
+                }
+            }
+            None => match all.first() {
+                Some(a) if software || AdapterSummary::of(a).is_hardware() => a,
+                _ => return Ok(None),
+            },
+        };
+        let summary = AdapterSummary::of(chosen);
+        let limits = chosen.limits();
+        let desc = wgpu::DeviceDescriptor {
+            label: Some("pdesync"),
+            required_features: wgpu::Features::empty(),
+            required_limits: limits.clone(),
+            ..Default::default()
+        };
+        let (device, queue) = pollster::block_on(chosen.request_device(&desc))
+            .map_err(|e| Error::Gpu(format!("cannot open '{}': {e}", summary.name)))?;
+        let failure = Arc::new(Mutex::new(None));
+        let slot = failure.clone();
+        device.on_uncaptured_error(Arc::new(move |e: wgpu::Error| {
+            let mut f = slot.lock().unwrap_or_else(|p| p.into_inner());
+            f.get_or_insert_with(|| one_line(&e.to_string()));
+        }));
+        let slot = failure.clone();
+        device.set_device_lost_callback(move |reason, msg| {
+            let mut f = slot.lock().unwrap_or_else(|p| p.into_inner());
+            f.get_or_insert_with(|| format!("device lost ({reason:?}): {}", one_line(&msg)));
+        });
+        Ok(Some(Gpu {
+            device,
+            queue,
+            adapter: summary,
+            limits,
+            failure,
+        }))
+    }
+
+    /// The first failure since the device was opened, if any.
+    pub fn failure(&self) -> Option<String> {
+        self.failure
+            .lock()
+            .unwrap_or_else(|p| p.into_inner())
+            .clone()
+    }
+}
+
+/// wgpu's messages span lines; errors here are one line.
+fn one_line(s: &str) -> String {
+    s.split_whitespace().collect::<Vec<_>>().join(" ")
+}

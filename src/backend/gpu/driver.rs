@@ -1,0 +1,841 @@
+//! Runs a batch on an open device: buffers and pipelines created once per run and reused by
+//! every chunk, the shared factors uploaded once, per-instance coefficients once per chunk,
+//! many steps per dispatch (one small table of signal columns per dispatch, no per-step round
+//! trip), and one readback path for the summaries (and the requested traces).
+
+use super::context::Gpu;
+use super::layout::{Dims, Layout};
+use super::signals::SignalProgram;
+use crate::backend::Precision;
+use crate::backend::cpu::kernel::Shared;
+use crate::ensemble::{Batch, BatchResult};
+use crate::error::{Error, Result};
+use crate::metrics::{FieldSample, Inputs, InstanceMetrics, Snapshot, Sups, Trace};
+use crate::theory::check::{CheckSpec, TheoremCheck, TheoremOutcome};
+use crate::theory::{BoundData, Constants, InitialNorms, InputMeasures};
+use std::time::{Duration, Instant};
+use wgpu::util::DeviceExt;
+
+/// Rows of the per-dispatch table, i.e. the most steps one dispatch advances.
+const MAX_STEPS_PER_DISPATCH: u32 = 1024;
+/// Loop iterations one invocation may run on a software adapter (llvmpipe stops at 65535).
+const SOFTWARE_LOOP_BUDGET: u64 = 60_000;
+/// Longest wait for one dispatch before the run is abandoned.
+const DISPATCH_TIMEOUT: Duration = Duration::from_secs(300);
+
+/// Knobs of the GPU driver (the defaults suit every adapter; tests shrink the chunks).
+#[derive(Clone, Copy, Debug, Default)]
+pub struct GpuOptions {
+    /// Upper bound on the instances per chunk (rounded down to the workgroup size).
+    pub max_chunk: Option<usize>,
+    /// Upper bound on the steps one dispatch advances (default: sized to the adapter).
+    pub steps_per_dispatch: Option<usize>,
+}
+
+/// Instances per chunk: every per-instance buffer within the adapter's binding and buffer
+/// limits, the workgroup count within its dispatch limit, a multiple of the workgroup size.
+pub fn chunk_capacity(
+    layout: &Layout,
+    limits: &wgpu::Limits,
+    batch: usize,
+    max: Option<usize>,
+) -> Result<usize> {
+    let wg = layout.wg as u64;
+    let limit = limits.max_storage_buffer_binding_size.min(limits.max_buffer_size);
+    let words = layout.words_per_instance().into_iter().max().unwrap_or(1);
+    let per_instance = 4 * words;
+    let mut cap = limit / per_instance;
+    cap = cap.min(limits.max_compute_workgroups_per_dimension as u64 * wg);
+    if let Some(m) = max {
+        cap = cap.min(m as u64);
+    }
+    cap = cap / wg * wg;
+    if cap == 0 {
+        return Err(Error::Gpu(format!(
+            "one instance needs {per_instance} bytes per buffer; {} instances ({} bytes) exceed the adapter's binding limit of {limit} bytes",
+            wg,
+            per_instance * wg
+        )));
+    }
+    Ok(cap.min((batch as u64).div_ceil(wg) * wg) as usize)
+}
+
+struct Buffers {
+    dims: wgpu::Buffer,
+    table: wgpu::Buffer,
+    coef: wgpu::Buffer,
+    dr: wgpu::Buffer,
+    qh: wgpu::Buffer,
+    acc: wgpu::Buffer,
+    state: wgpu::Buffer,
+    staging: wgpu::Buffer,
+    bind: wgpu::BindGroup,
+}
+
+fn storage(device: &wgpu::Device, label: &str, bytes: u64) -> wgpu::Buffer {
+    device.create_buffer(&wgpu::BufferDescriptor {
+        label: Some(label),
+        size: bytes.max(4),
+        usage: wgpu::BufferUsages::STORAGE
+            | wgpu::BufferUsages::COPY_DST
+            | wgpu::BufferUsages::COPY_SRC,
+        mapped_at_creation: false,
+    })
+}
+
+fn bind_layout(device: &wgpu::Device) -> wgpu::BindGroupLayout {
+    let entry = |binding: u32, ty: wgpu::BufferBindingType| wgpu::BindGroupLayoutEntry {
+        binding,
+        visibility: wgpu::ShaderStages::COMPUTE,
+        ty: wgpu::BindingType::Buffer {
+            ty,
+            has_dynamic_offset: false,
+            min_binding_size: None,
+        },
+        count: None,
+    };
+    let ro = wgpu::BufferBindingType::Storage { read_only: true };
+    let rw = wgpu::BufferBindingType::Storage { read_only: false };
+    device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
+        label: Some("pdesync step"),
+        entries: &[
+            entry(0, wgpu::BufferBindingType::Uniform),
+            entry(1, ro),
+            entry(2, ro),
+            entry(3, ro),
+            entry(4, ro),
+            entry(5, rw),
+            entry(6, rw),
+            entry(7, rw),
+            entry(8, rw),
+        ],
+    })
+}
+
+/// Everything uploaded once per run.
+struct Plan<'a> {
+    batch: &'a Batch,
+    sh: Shared<f32>,
+    program: SignalProgram,
+    layout: Layout,
+    spec: Option<&'a CheckSpec>,
+    check_from: u32,
+    sigma_points: usize,
+}
+
+impl<'a> Plan<'a> {
+    fn new(batch: &'a Batch) -> Plan<'a> {
+        let sh = Shared::<f32>::new(batch);
+        let program = SignalProgram::new(&sh, batch);
+        let spec = batch.theorems.as_ref();
+        let sigma_points = spec.map_or(1, |s| s.sigma.sigma.len());
+        let layout = Layout::new(sh.n, sh.m, program.waves(), sigma_points, program.width());
+        let check_from = spec.map_or(u32::MAX, |s| {
+            s.start_step
+                .unwrap_or_else(|| CheckSpec::default_start_step(sh.h, sh.alpha, sh.t0_dt))
+                .max(1) as u32
+        });
+        Plan {
+            batch,
+            sh,
+            program,
+            layout,
+            spec,
+            check_from,
+            sigma_points,
+        }
+    }
+
+    /// Factors, phi/psi, wave profiles, initial data, 1 / (lambda - sigma_k).
+    fn shared_data(&self) -> Vec<f32> {
+        let sh = &self.sh;
+        let (n, m) = (sh.n, sh.m);
+        let mut v = Vec::with_capacity(self.layout.get("SHARED_LEN") as usize);
+        for f in [
+            &sh.dr_m, &sh.dr_p, &sh.dr_s, &sh.nr_m, &sh.nr_p, &sh.nr_s, &sh.phi, &sh.psi,
+        ] {
+            v.extend_from_slice(f);
+        }
+        for w in &sh.waves {
+            v.extend_from_slice(&w.sin_kx);
+        }
+        for w in &sh.waves {
+            v.extend_from_slice(&w.cos_kx);
+        }
+        for j in 0..=m {
+            v.push(sh.init_uref[j] as f32);
+            v.extend((0..n).map(|i| sh.init_u[i][j] as f32));
+            v.extend((0..n).map(|i| sh.init_w[i][j] as f32));
+        }
+        for j in 0..=m {
+            v.extend((0..n).map(|i| sh.init_qh[i][j] as f32));
+        }
+        match self.spec {
+            Some(s) => v.extend(s.sigma.inv_gap.iter().map(|&g| g as f32)),
+            None => v.push(0.0),
+        }
+        debug_assert_eq!(v.len(), self.layout.get("SHARED_LEN") as usize);
+        v
+    }
+
+    fn index_data(&self) -> Vec<u32> {
+        let mut v = Vec::new();
+        for &(s, l) in &self.program.ranges {
+            v.extend([s, l]);
+        }
+        for &(s, e) in &self.program.wave_range {
+            v.extend([s, e]);
+        }
+        v
+    }
+
+    /// The theorem constants of one instance (None where the check does not apply).
+    fn constants(&self, b: usize) -> Option<Constants> {
+        self.spec?;
+        Constants::new(&self.batch.instances[b].gains, self.sh.l, true).ok()
+    }
+
+    /// Coefficient columns of instances first..first+count, interleaved with `stride`.
+    fn coefficients(&self, first: usize, count: usize, stride: usize) -> Vec<f32> {
+        let l = &self.layout;
+        let n = self.sh.n;
+        let cols = l.get("COEF_COLS") as usize;
+        let mut out = vec![0.0f32; cols * stride];
+        let mut c = Vec::new();
+        let (cg, cct, cpa, cpb, cc) = (
+            l.get("C_GAIN") as usize,
+            l.get("C_C_TILDE") as usize,
+            l.get("C_PAIR_A") as usize,
+            l.get("C_PAIR_B") as usize,
+            l.get("C_CHECK") as usize,
+        );
+        for lane in 0..count {
+            let inst = &self.batch.instances[first + lane];
+            self.program.coefficients(inst, &mut c);
+            for (k, &x) in c.iter().enumerate() {
+                out[k * stride + lane] = x as f32;
+            }
+            for i in 0..n {
+                out[(cg + i) * stride + lane] = inst.gains[i] as f32;
+            }
+            if let Some(k) = self.constants(first + lane) {
+                // every ordered pair (i, j), i != j: (C~_j, H~_ij C~_i); the max over all pairs
+                // equals the CPU's max over the non-dominated ones
+                let mut p = 0;
+                for i in 0..n {
+                    out[(cct + i) * stride + lane] = k.c_tilde[i] as f32;
+                    for j in 0..n {
+                        if i != j {
+                            out[(cpa + p) * stride + lane] = k.c_tilde[j] as f32;
+                            out[(cpb + p) * stride + lane] =
+                                (k.h_tilde[i][j] * k.c_tilde[i]) as f32;
+                            p += 1;
+                        }
+                    }
+                }
+                out[cc * stride + lane] = 1.0;
+            }
+        }
+        out
+    }
+
+    /// Table rows of steps first..first+rows: the signal columns, then exp(-sigma_k (t - t0)).
+    fn table(&self, first: usize, rows: usize, out: &mut Vec<f32>) {
+        let width = self.layout.row_width() as usize;
+        let k = self.program.width();
+        out.clear();
+        out.resize(rows * width, 0.0);
+        let mut row = vec![0.0; k];
+        let dt = self.sh.t0_dt;
+        let t0 = self.check_from as f64 * dt;
+        for r in 0..rows {
+            let t = (first + r) as f64 * dt;
+            self.program.row(t, &mut row);
+            let o = &mut out[r * width..(r + 1) * width];
+            for (a, &b) in o.iter_mut().zip(&row) {
+                *a = b as f32;
+            }
+            if let Some(s) = self.spec {
+                for (a, &sigma) in o[k..].iter_mut().zip(&s.sigma.sigma) {
+                    *a = (-sigma * (t - t0)).exp() as f32;
+                }
+            }
+        }
+    }
+
+    fn dims(&self, stride: usize, first: usize, count: usize) -> Dims {
+        let sh = &self.sh;
+        let b = self.batch;
+        let f_terms = !sh.waves.is_empty() || sh.f_time.iter().any(|s| !s.terms.is_empty());
+        let has_f = f_terms && (first..first + count).any(|i| b.instances[i].amplitudes.A != 0.0);
+        Dims {
+            stride: stride as u32,
+            count: count as u32,
+            first_step: 0,
+            steps: 0,
+            settle_step: b.settle_step.min(u32::MAX as usize) as u32,
+            check_from: self.check_from,
+            has_f: has_f as u32,
+            row_width: self.layout.row_width(),
+            dt: sh.dt,
+            two_rh: sh.two_rh,
+            inv_2h: sh.inv_2h,
+            tol: self.spec.and_then(|s| s.tol).map_or(-1.0, |t| t as f32),
+            tol_h2: (CheckSpec::DEFAULT_TOL_H2 * sh.h * sh.h) as f32,
+            bound_scale: self.spec.map_or(1.0, |s| s.bound_scale as f32),
+            inv_l: (1.0 / sh.l) as f32,
+            sigma_mid: (self.sigma_points / 2) as u32,
+        }
+    }
+}
+
+/// Runs a batch on the GPU (f32).
+pub fn run(
+    gpu: &Gpu,
+    batch: &Batch,
+    options: GpuOptions,
+    progress: Option<&(dyn Fn(usize) + Sync)>,
+) -> Result<BatchResult> {
+    let start = Instant::now();
+    let steps = batch.grid.steps;
+    if steps >= u32::MAX as usize {
+        return Err(Error::input(format!(
+            "{steps} steps are too many for the gpu backend"
+        )));
+    }
+    let plan = Plan::new(batch);
+    let layout = &plan.layout;
+    let device = &gpu.device;
+    let b = batch.instances.len();
+    let mut cap = chunk_capacity(layout, &gpu.limits, b, options.max_chunk)?;
+
+    let shader_scope = device.push_error_scope(wgpu::ErrorFilter::Validation);
+    let module = device.create_shader_module(wgpu::ShaderModuleDescriptor {
+        label: Some("step.wgsl"),
+        source: wgpu::ShaderSource::Wgsl(layout.shader_source().into()),
+    });
+    let bgl = bind_layout(device);
+    let pl = device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
+        label: Some("pdesync step"),
+        bind_group_layouts: &[Some(&bgl)],
+        immediate_size: 0,
+    });
+    let pipeline = |entry: &str| {
+        device.create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
+            label: Some(entry),
+            layout: Some(&pl),
+            module: &module,
+            entry_point: Some(entry),
+            compilation_options: Default::default(),
+            cache: None,
+        })
+    };
+    let init = pipeline("init");
+    let advance = pipeline("advance");
+    if let Some(e) = pollster::block_on(shader_scope.pop()) {
+        return Err(Error::Gpu(format!("the step shader was refused: {e}")));
+    }
+
+    let shared = device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
+        label: Some("shared"),
+        contents: bytemuck::cast_slice(&plan.shared_data()),
+        usage: wgpu::BufferUsages::STORAGE,
+    });
+    let index = device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
+        label: Some("index"),
+        contents: bytemuck::cast_slice(&plan.index_data()),
+        usage: wgpu::BufferUsages::STORAGE,
+    });
+    let traced_fields = batch.trace.fields && batch.trace.every > 0;
+    // buffers at the chunk capacity, halved on out-of-memory
+    let bufs = loop {
+        let scope = device.push_error_scope(wgpu::ErrorFilter::OutOfMemory);
+        let words = layout.words_per_instance();
+        let bytes = |w: u64| 4 * w * cap as u64;
+        let row_bytes = 4 * layout.row_width() as u64;
+        let dims = device.create_buffer(&wgpu::BufferDescriptor {
+            label: Some("dims"),
+            size: std::mem::size_of::<Dims>() as u64,
+            usage: wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST,
+            mapped_at_creation: false,
+        });
+        let table = storage(device, "table", row_bytes * MAX_STEPS_PER_DISPATCH as u64);
+        let dr = storage(device, "dr", bytes(words[0]));
+        let qh = storage(device, "qh", bytes(words[1]));
+        let acc = storage(device, "acc", bytes(words[2]));
+        let state = storage(device, "state", bytes(words[3]));
+        let coef = storage(device, "coef", bytes(words[4]));
+        let staging_words = if traced_fields {
+            words[..4].iter().copied().max().unwrap_or(1)
+        } else {
+            words[2].max(words[3])
+        };
+        let staging = device.create_buffer(&wgpu::BufferDescriptor {
+            label: Some("staging"),
+            size: bytes(staging_words),
+            usage: wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST,
+            mapped_at_creation: false,
+        });
+        let oom = pollster::block_on(scope.pop());
+        match oom {
+            None => {
+                fn entry(binding: u32, buf: &wgpu::Buffer) -> wgpu::BindGroupEntry<'_> {
+                    wgpu::BindGroupEntry {
+                        binding,
+                        resource: buf.as_entire_binding(),
+                    }
+                }
+                let bind = device.create_bind_group(&wgpu::BindGroupDescriptor {
+                    label: Some("pdesync step"),
+                    layout: &bgl,
+                    entries: &[
+                        entry(0, &dims),
+                        entry(1, &shared),
+                        entry(2, &table),
+                        entry(3, &coef),
+                        entry(4, &index),
+                        entry(5, &dr),
+                        entry(6, &qh),
+                        entry(7, &acc),
+                        entry(8, &state),
+                    ],
+                });
+                break Buffers {
+                    dims,
+                    table,
+                    coef,
+                    dr,
+                    qh,
+                    acc,
+                    state,
+                    staging,
+                    bind,
+                };
+            }
+            Some(e) if cap > layout.wg as usize => {
+                let _ = e;
+                cap = (cap / 2).div_ceil(layout.wg as usize) * layout.wg as usize;
+            }
+            Some(e) => {
+                return Err(Error::Gpu(format!(
+                    "out of memory for chunks of {cap} instances: {e}"
+                )));
+            }
+        }
+    };
+
+    let mut run = Runner {
+        gpu,
+        plan: &plan,
+        bufs: &bufs,
+        init: &init,
+        advance: &advance,
+        stride: cap,
+        table: Vec::new(),
+        options,
+    };
+    let mut metrics = Vec::with_capacity(b);
+    let mut traces = Vec::new();
+    let chunks = b.div_ceil(cap);
+    for c in 0..chunks {
+        let first = c * cap;
+        let count = cap.min(b - first);
+        let (m, t) = run.chunk(first, count).map_err(|e| match e {
+            Error::Gpu(msg) => Error::Gpu(format!(
+                "chunk {} of {chunks} (instances {first}..{}): {msg}",
+                c + 1,
+                first + count
+            )),
+            other => other,
+        })?;
+        metrics.extend(m);
+        traces.extend(t);
+        if let Some(p) = progress {
+            p(count);
+        }
+    }
+    Ok(BatchResult {
+        metrics,
+        traces,
+        precision: Precision::F32,
+        lanes: cap,
+        isa: "wgsl",
+        threads: 1,
+        wall_s: start.elapsed().as_secs_f64(),
+        backend: "gpu",
+        adapter: Some(gpu.adapter.name.clone()),
+    })
+}
+
+struct Runner<'a> {
+    gpu: &'a Gpu,
+    plan: &'a Plan<'a>,
+    bufs: &'a Buffers,
+    init: &'a wgpu::ComputePipeline,
+    advance: &'a wgpu::ComputePipeline,
+    stride: usize,
+    table: Vec<f32>,
+    options: GpuOptions,
+}
+
+impl Runner<'_> {
+    fn check(&self) -> Result<()> {
+        match self.gpu.failure() {
+            Some(f) => Err(Error::Gpu(f)),
+            None => Ok(()),
+        }
+    }
+
+    /// Uploads the table and the dims, runs one dispatch of `pipeline`, waits for it.
+    fn dispatch(
+        &mut self,
+        pipeline: &wgpu::ComputePipeline,
+        dims: Dims,
+        rows: usize,
+    ) -> Result<()> {
+        let q = &self.gpu.queue;
+        self.plan
+            .table(dims.first_step as usize, rows.max(1), &mut self.table);
+        q.write_buffer(&self.bufs.table, 0, bytemuck::cast_slice(&self.table));
+        q.write_buffer(&self.bufs.dims, 0, bytemuck::bytes_of(&dims));
+        let mut enc = self
+            .gpu
+            .device
+            .create_command_encoder(&wgpu::CommandEncoderDescriptor { label: None });
+        {
+            let mut pass = enc.begin_compute_pass(&wgpu::ComputePassDescriptor {
+                label: None,
+                timestamp_writes: None,
+            });
+            pass.set_pipeline(pipeline);
+            pass.set_bind_group(0, &self.bufs.bind, &[]);
+            pass.dispatch_workgroups((dims.count).div_ceil(self.plan.layout.wg), 1, 1);
+        }
+        let idx = q.submit([enc.finish()]);
+        self.wait(idx)
+    }
+
+    fn wait(&self, idx: wgpu::SubmissionIndex) -> Result<()> {
+        self.gpu
+            .device
+            .poll(wgpu::PollType::Wait {
+                submission_index: Some(idx),
+                timeout: Some(DISPATCH_TIMEOUT),
+            })
+            .map_err(|e| Error::Gpu(format!("waiting for the device: {e}")))?;
+        self.check()
+    }
+
+    /// Copies the first `words` words of `src` back to the host.
+    fn read<T: bytemuck::Pod>(&self, src: &wgpu::Buffer, words: usize) -> Result<Vec<T>> {
+        let bytes = (4 * words) as u64;
+        let mut enc = self
+            .gpu
+            .device
+            .create_command_encoder(&wgpu::CommandEncoderDescriptor { label: None });
+        enc.copy_buffer_to_buffer(src, 0, &self.bufs.staging, 0, bytes);
+        let idx = self.gpu.queue.submit([enc.finish()]);
+        let slice = self.bufs.staging.slice(..bytes);
+        let (tx, rx) = std::sync::mpsc::channel();
+        slice.map_async(wgpu::MapMode::Read, move |r| {
+            let _ = tx.send(r);
+        });
+        self.wait(idx)?;
+        match rx.recv_timeout(DISPATCH_TIMEOUT) {
+            Ok(Ok(())) => {}
+            Ok(Err(e)) => return Err(Error::Gpu(format!("cannot read results back: {e}"))),
+            Err(_) => return Err(Error::Gpu("results never came back".into())),
+        }
+        let out = {
+            let view = slice
+                .get_mapped_range()
+                .map_err(|e| Error::Gpu(format!("cannot read results back: {e}")))?;
+            bytemuck::cast_slice::<u8, T>(&view).to_vec()
+        };
+        self.bufs.staging.unmap();
+        Ok(out)
+    }
+
+    fn chunk(&mut self, first: usize, count: usize) -> Result<(Vec<InstanceMetrics>, Vec<Trace>)> {
+        let plan = self.plan;
+        let batch = plan.batch;
+        let l = &plan.layout;
+        let stride = self.stride;
+        let q = &self.gpu.queue;
+        q.write_buffer(
+            &self.bufs.coef,
+            0,
+            bytemuck::cast_slice(&plan.coefficients(first, count, stride)),
+        );
+        let base = plan.dims(stride, first, count);
+        let acc_words = l.get("ACC_SLOTS") as usize * stride;
+        let state_words = l.get("STATE_SLOTS") as usize * stride;
+        let tr = &batch.trace;
+        let traced: Vec<usize> = tr
+            .instances
+            .iter()
+            .filter(|&&i| tr.every > 0 && i >= first && i < first + count)
+            .map(|&i| i - first)
+            .collect();
+        let mut traces: Vec<Trace> = traced
+            .iter()
+            .map(|&lane| Trace {
+                instance: first + lane,
+                ..Trace::default()
+            })
+            .collect();
+        self.dispatch(self.init, base, 1)?;
+        if !traced.is_empty() {
+            self.sample(&traced, &mut traces, 0)?;
+        }
+
+        let steps = batch.grid.steps;
+        let m = l.m as u64;
+        let per_step = count as u64 * (3 * l.n as u64 + 1) * m;
+        let target: u64 = if self.gpu.adapter.is_hardware() {
+            2_000_000_000
+        } else {
+            200_000_000
+        };
+        let mut seg = (target / per_step.max(1)).clamp(1, MAX_STEPS_PER_DISPATCH as u64) as usize;
+        if !self.gpu.adapter.is_hardware() {
+            // software adapters: keep an invocation under llvmpipe's 65535 loop iterations
+            seg = seg.min((SOFTWARE_LOOP_BUDGET / l.loop_iterations_per_step()).max(1) as usize);
+        }
+        if let Some(s) = self.options.steps_per_dispatch {
+            seg = seg.min(s.max(1));
+        }
+        let mut step = 1;
+        while step <= steps {
+            let mut rows = seg.min(steps + 1 - step);
+            if !traced.is_empty() {
+                // end the dispatch at the next sampled step
+                let next = step.next_multiple_of(tr.every);
+                rows = rows.min(next + 1 - step);
+            }
+            let dims = Dims {
+                first_step: step as u32,
+                steps: rows as u32,
+                ..base
+            };
+            self.dispatch(self.advance, dims, rows)?;
+            step += rows;
+            let last = step - 1;
+            if !traced.is_empty() && last % tr.every == 0 {
+                self.sample(&traced, &mut traces, last)?;
+            }
+        }
+        let acc: Vec<f32> = self.read(&self.bufs.acc, acc_words)?;
+        let state: Vec<u32> = self.read(&self.bufs.state, state_words)?;
+        let at = |s: &str| l.get(s) as usize;
+        let bad = at("U_BAD_STEP");
+        if let Some(lane) = (0..count).find(|&lane| state[bad * stride + lane] != 0) {
+            let step = state[bad * stride + lane] as usize;
+            return Err(Error::NonFinite {
+                instance: first + lane,
+                t: step as f64 * plan.sh.t0_dt,
+                step,
+            });
+        }
+        let done = at("U_STEPS_DONE");
+        if let Some(lane) = (0..count).find(|&lane| state[done * stride + lane] as usize != steps) {
+            return Err(Error::Gpu(format!(
+                "instance {}: the adapter ran {} of {steps} steps and stopped without an error \
+                 (a driver limit on shader run time or loop iterations); \
+                 try fewer steps per dispatch",
+                first + lane,
+                state[done * stride + lane]
+            )));
+        }
+        let view = AccView {
+            acc: &acc,
+            state: &state,
+            layout: l,
+            stride,
+            n: plan.sh.n,
+        };
+        let t_end = steps as f64 * plan.sh.t0_dt;
+        let metrics = (0..count)
+            .map(|lane| view.metrics(plan, first, lane, t_end))
+            .collect();
+        Ok((metrics, traces))
+    }
+
+    /// Appends the traced instances' snapshot (and profiles) at `step`.
+    fn sample(&self, traced: &[usize], traces: &mut [Trace], step: usize) -> Result<()> {
+        let plan = self.plan;
+        let l = &plan.layout;
+        let stride = self.stride;
+        let acc: Vec<f32> = self.read(&self.bufs.acc, l.get("ACC_SLOTS") as usize * stride)?;
+        let view = AccView {
+            acc: &acc,
+            state: &[],
+            layout: l,
+            stride,
+            n: plan.sh.n,
+        };
+        let t = step as f64 * plan.sh.t0_dt;
+        for (k, &lane) in traced.iter().enumerate() {
+            traces[k].samples.push(view.snapshot(lane, t));
+        }
+        if plan.batch.trace.fields {
+            let (n, nodes) = (plan.sh.n, l.nodes() as usize);
+            let nf = 2 * n + 1;
+            let dr: Vec<f32> = self.read(&self.bufs.dr, nodes * nf * stride)?;
+            let qh: Vec<f32> = self.read(&self.bufs.qh, nodes * n * stride)?;
+            for (k, &lane) in traced.iter().enumerate() {
+                let at = |j: usize, f: usize| dr[(j * nf + f) * stride + lane];
+                let mut fields = Vec::with_capacity((3 * n + 1) * nodes);
+                fields.extend((0..nodes).map(|j| at(j, 0) as f64));
+                for i in 0..n {
+                    fields.extend((0..nodes).map(|j| at(j, 1 + i) as f64));
+                }
+                for i in 0..n {
+                    fields.extend((0..nodes).map(|j| (at(j, 1 + i) - at(j, 1 + n + i)) as f64));
+                }
+                for i in 0..n {
+                    fields.extend((0..nodes).map(|j| qh[(j * n + i) * stride + lane] as f64));
+                }
+                traces[k].fields.push(FieldSample { t, fields });
+            }
+        }
+        Ok(())
+    }
+}
+
+/// Reads one instance's slots out of the accumulator and state arrays.
+struct AccView<'a> {
+    acc: &'a [f32],
+    state: &'a [u32],
+    layout: &'a Layout,
+    stride: usize,
+    n: usize,
+}
+
+impl AccView<'_> {
+    fn f(&self, name: &str, lane: usize) -> f64 {
+        self.acc[self.layout.get(name) as usize * self.stride + lane] as f64
+    }
+    fn fv(&self, name: &str, lane: usize) -> Vec<f64> {
+        let s = self.layout.get(name) as usize;
+        (0..self.n)
+            .map(|i| self.acc[(s + i) * self.stride + lane] as f64)
+            .collect()
+    }
+    fn u(&self, name: &str, k: usize, lane: usize) -> u32 {
+        self.state[(self.layout.get(name) as usize + k) * self.stride + lane]
+    }
+
+    fn snapshot(&self, lane: usize, t: f64) -> Snapshot {
+        Snapshot {
+            t,
+            track: self.fv("A_TRACK", lane),
+            est: self.fv("A_EST", lane),
+            closed_loop: self.fv("A_CLOSED_LOOP", lane),
+            norm_u: self.fv("A_NORM_U", lane),
+            norm_v: self.fv("A_NORM_V", lane),
+            norm_qh: self.fv("A_NORM_QH", lane),
+            norm_uref: self.f("A_NORM_UREF", lane),
+            sync: self.f("A_SYNC", lane),
+            j: self.f("A_J", lane),
+            inputs: Inputs {
+                r: self.f("A_IN_R", lane),
+                q: self.fv("A_IN_Q", lane),
+                f: self.fv("A_IN_F", lane),
+                d0: self.fv("A_IN_D0", lane),
+                d1: self.fv("A_IN_D1", lane),
+            },
+        }
+    }
+
+    fn sups(&self, p: &str, lane: usize) -> Sups {
+        let name = |s: &str| format!("{p}_{s}");
+        Sups {
+            track: self.fv(&name("TRACK"), lane),
+            est: self.fv(&name("EST"), lane),
+            closed_loop: self.fv(&name("CLOSED_LOOP"), lane),
+            sync: self.f(&name("SYNC"), lane),
+            j: self.f(&name("J"), lane),
+        }
+    }
+
+    fn measures(&self, lane: usize) -> InputMeasures {
+        let f = self.fv("I_F", lane);
+        let max = |v: &[f64]| v.iter().copied().fold(0.0, f64::max);
+        InputMeasures {
+            f_max: max(&f),
+            d0_max: max(&self.fv("I_D0", lane)),
+            d1_max: max(&self.fv("I_D1", lane)),
+            f,
+            q: self.fv("I_Q", lane),
+            r: self.f("I_R", lane),
+            f_spread: self.f("I_F_SPREAD", lane),
+            d0_spread: self.f("I_D0_SPREAD", lane),
+            d1_spread: self.f("I_D1_SPREAD", lane),
+        }
+    }
+
+    fn initial_norms(&self, lane: usize) -> InitialNorms {
+        InitialNorms {
+            q_tilde: self.fv("N_Q_TILDE", lane),
+            track_max: self.f("N_TRACK_MAX", lane),
+            q_tilde_max: self.f("N_Q_TILDE_MAX", lane),
+            sync_max: self.f("N_SYNC_MAX", lane),
+            q_tilde_sync_max: self.f("N_Q_TILDE_SYNC_MAX", lane),
+            u_max: self.f("N_U_MAX", lane),
+            uref: self.f("N_UREF", lane),
+            v_max: self.f("N_V_MAX", lane),
+            qh_max: self.f("N_QH_MAX", lane),
+        }
+    }
+
+    fn metrics(&self, plan: &Plan, first: usize, lane: usize, t_end: f64) -> InstanceMetrics {
+        let settled = self.sups("T", lane);
+        let dt = plan.sh.t0_dt;
+        let theorems = plan.constants(first + lane).map(|constants| {
+            let spec = plan.spec.expect("constants exist only with a spec");
+            let data = BoundData {
+                lambda: plan.sh.lambda,
+                l: plan.sh.l,
+                constants,
+                initial: self.initial_norms(lane),
+            };
+            let mut check = TheoremCheck::new(data, plan.sh.h, plan.sigma_points);
+            for (th, o) in check.outcomes.iter_mut().enumerate() {
+                let slot = |s: &str| {
+                    self.acc[(self.layout.get(s) as usize + th) * self.stride + lane] as f64
+                };
+                let agent = self.u("U_WORST_AGENT", th, lane) as usize;
+                *o = TheoremOutcome {
+                    worst_ratio: slot("O_WORST"),
+                    worst_t: self.u("U_WORST_STEP", th, lane) as f64 * dt,
+                    worst_ratio_with_tol: slot("O_WORST_TOL"),
+                    worst_t_with_tol: self.u("U_WORST_STEP_TOL", th, lane) as f64 * dt,
+                    worst_agent: (agent > 0).then_some(agent),
+                    violations: self.u("U_VIOLATIONS", th, lane) as u64,
+                };
+            }
+            check.finish(
+                spec,
+                &settled.est,
+                &settled.track,
+                settled.sync,
+                &settled.closed_loop,
+                &self.measures(lane),
+            )
+        });
+        InstanceMetrics {
+            sup: self.sups("S", lane),
+            settled,
+            inputs: Inputs {
+                r: self.f("I_R", lane),
+                q: self.fv("I_Q", lane),
+                f: self.fv("I_F", lane),
+                d0: self.fv("I_D0", lane),
+                d1: self.fv("I_D1", lane),
+            },
+            last: self.snapshot(lane, t_end),
+            theorems,
+        }
+    }
+}

@@ -1,0 +1,301 @@
+//! The data layout shared by the host and `shaders/step.wgsl`: the `#[repr(C)]` uniform
+//! [`Dims`] (WGSL twin `struct Dims`), and [`Layout`], the offsets of every column, slot and
+//! table, which the host writes into the shader as a header of `const` declarations so that
+//! both sides read them from one place.
+//!
+//! Arrays are instance-fastest: entry `s` of instance `lane` lives at `s * stride + lane`
+//! (field values at `(j * F + field) * stride + lane`), so a warp's accesses are coalesced.
+
+use bytemuck::{Pod, Zeroable};
+
+/// The uniform of every dispatch. Twin of `struct Dims` in `shaders/step.wgsl`.
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Pod, Zeroable)]
+pub struct Dims {
+    /// Instance capacity of the buffers (the interleaving stride).
+    pub stride: u32,
+    /// Instances in this chunk (<= stride).
+    pub count: u32,
+    /// Global step of the dispatch's first step.
+    pub first_step: u32,
+    /// Steps in this dispatch.
+    pub steps: u32,
+    /// First step counted in the settled sups.
+    pub settle_step: u32,
+    /// First checked step t0 / dt (u32::MAX: no check).
+    pub check_from: u32,
+    /// 1 when some instance has an in-domain disturbance.
+    pub has_f: u32,
+    /// Columns per table row (signal columns + sigma points).
+    pub row_width: u32,
+    pub dt: f32,
+    pub two_rh: f32,
+    pub inv_2h: f32,
+    /// Absolute tolerance of the check; < 0 for the default tol_h2 max(1, S(t)).
+    pub tol: f32,
+    /// CheckSpec::DEFAULT_TOL_H2 h^2.
+    pub tol_h2: f32,
+    pub bound_scale: f32,
+    pub inv_l: f32,
+    /// Start of the local descent on the sigma grid.
+    pub sigma_mid: u32,
+}
+
+/// Sizes and offsets for one (N, M, waves, sigma points, signal columns).
+#[derive(Clone, Debug)]
+pub struct Layout {
+    pub n: u32,
+    pub m: u32,
+    pub waves: u32,
+    pub sigma_points: u32,
+    /// Signal columns of a table row (= signal coefficients per instance).
+    pub signal_cols: u32,
+    /// Workgroup size.
+    pub wg: u32,
+    consts: Vec<(&'static str, u32)>,
+    by_name: std::collections::HashMap<&'static str, u32>,
+}
+
+/// Named consecutive ranges: `push("A_TRACK", n)` returns the offset and advances.
+struct Cursor<'a> {
+    at: u32,
+    out: &'a mut Vec<(&'static str, u32)>,
+}
+
+impl Cursor<'_> {
+    fn push(&mut self, name: &'static str, len: u32) -> u32 {
+        let at = self.at;
+        self.out.push((name, at));
+        self.at += len;
+        at
+    }
+}
+
+impl Layout {
+    pub const WORKGROUP: u32 = 64;
+
+    pub fn new(
+        n: usize,
+        m: usize,
+        waves: usize,
+        sigma_points: usize,
+        signal_cols: usize,
+    ) -> Layout {
+        let (n, m, w, p) = (n as u32, m as u32, waves as u32, sigma_points.max(1) as u32);
+        let k = signal_cols as u32;
+        let nodes = m + 1;
+        let mut consts = vec![
+            ("N", n),
+            ("M", m),
+            ("F", 2 * n + 1),
+            ("W", w),
+            ("P", p),
+            ("NOUT", 1 + 4 * n + 2 * w),
+            ("NPAIRS", n * (n - 1)),
+            // signal columns of a table row; the sigma points' decays follow
+            ("K", k),
+            ("WG", Self::WORKGROUP),
+        ];
+        // per-instance coefficient columns
+        let mut c = Cursor {
+            at: 0,
+            out: &mut consts,
+        };
+        c.push("C_SIGNALS", 0);
+        c.at = k;
+        c.push("C_GAIN", n);
+        c.push("C_C_TILDE", n);
+        c.push("C_PAIR_A", n * (n - 1));
+        c.push("C_PAIR_B", n * (n - 1));
+        c.push("C_CHECK", 1);
+        let cols = c.at;
+        consts.push(("COEF_COLS", cols));
+        // the shared buffer
+        let mut c = Cursor {
+            at: 0,
+            out: &mut consts,
+        };
+        for name in [
+            "SH_DR_M", "SH_DR_P", "SH_DR_S", "SH_NR_M", "SH_NR_P", "SH_NR_S", "SH_PHI", "SH_PSI",
+        ] {
+            c.push(name, nodes);
+        }
+        c.push("SH_SIN_KX", w * nodes);
+        c.push("SH_COS_KX", w * nodes);
+        c.push("SH_INIT", nodes * (3 * n + 1));
+        c.push("SH_INV_GAP", p);
+        let sh = c.at;
+        consts.push(("SHARED_LEN", sh));
+        // f32 accumulators
+        let mut c = Cursor {
+            at: 0,
+            out: &mut consts,
+        };
+        for (name, len) in [
+            // the current step's observations and inputs (the snapshot)
+            ("A_TRACK", n),
+            ("A_EST", n),
+            ("A_CLOSED_LOOP", n),
+            ("A_NORM_U", n),
+            ("A_NORM_V", n),
+            ("A_NORM_QH", n),
+            ("A_NORM_UREF", 1),
+            ("A_SYNC", 1),
+            ("A_J", 1),
+            ("A_IN_R", 1),
+            ("A_IN_Q", n),
+            ("A_IN_F", n),
+            ("A_IN_D0", n),
+            ("A_IN_D1", n),
+            // sups over [0, T] and over [t_settle, T]
+            ("S_TRACK", n),
+            ("S_EST", n),
+            ("S_CLOSED_LOOP", n),
+            ("S_SYNC", 1),
+            ("S_J", 1),
+            ("T_TRACK", n),
+            ("T_EST", n),
+            ("T_CLOSED_LOOP", n),
+            ("T_SYNC", 1),
+            ("T_J", 1),
+            // input sups
+            ("I_R", 1),
+            ("I_Q", n),
+            ("I_F", n),
+            ("I_D0", n),
+            ("I_D1", n),
+            ("I_F_SPREAD", 1),
+            ("I_D0_SPREAD", 1),
+            ("I_D1_SPREAD", 1),
+            // the norms of the state at t0
+            ("N_Q_TILDE", n),
+            ("N_TRACK_MAX", 1),
+            ("N_Q_TILDE_MAX", 1),
+            ("N_SYNC_MAX", 1),
+            ("N_Q_TILDE_SYNC_MAX", 1),
+            ("N_U_MAX", 1),
+            ("N_UREF", 1),
+            ("N_V_MAX", 1),
+            ("N_QH_MAX", 1),
+            // the theorems' worst ratios (without, with the tolerance)
+            ("O_WORST", 4),
+            ("O_WORST_TOL", 4),
+        ] {
+            c.push(name, len);
+        }
+        let acc = c.at;
+        consts.push(("ACC_SLOTS", acc));
+        // u32 state
+        let mut c = Cursor {
+            at: 0,
+            out: &mut consts,
+        };
+        c.push("U_ARGMIN", 2 * n + 2);
+        c.push("U_WORST_STEP", 4);
+        c.push("U_WORST_STEP_TOL", 4);
+        c.push("U_WORST_AGENT", 4);
+        c.push("U_VIOLATIONS", 4);
+        c.push("U_BAD_STEP", 1);
+        c.push("U_STEPS_DONE", 1);
+        let st = c.at;
+        consts.push(("STATE_SLOTS", st));
+        Layout {
+            n,
+            m,
+            waves: w,
+            sigma_points: p,
+            signal_cols: k,
+            wg: Self::WORKGROUP,
+            by_name: consts.iter().copied().collect(),
+            consts,
+        }
+    }
+
+    /// The value of a named constant of the header.
+    pub fn get(&self, name: &str) -> u32 {
+        *self
+            .by_name
+            .get(name)
+            .unwrap_or_else(|| panic!("no layout constant {name}"))
+    }
+
+    pub fn nodes(&self) -> u32 {
+        self.m + 1
+    }
+    pub fn fields(&self) -> u32 {
+        2 * self.n + 1
+    }
+    pub fn outputs(&self) -> u32 {
+        self.get("NOUT")
+    }
+    /// Columns of a table row.
+    pub fn row_width(&self) -> u32 {
+        self.signal_cols + self.sigma_points
+    }
+
+    /// 4-byte words per instance of each per-instance buffer: dr, qh, acc, state, coef.
+    pub fn words_per_instance(&self) -> [u64; 5] {
+        let nodes = self.nodes() as u64;
+        [
+            nodes * self.fields() as u64,
+            nodes * self.n as u64,
+            self.get("ACC_SLOTS") as u64,
+            self.get("STATE_SLOTS") as u64,
+            self.get("COEF_COLS") as u64,
+        ]
+    }
+
+    /// An upper bound on the loop iterations of one step (every loop counted as if not
+    /// unrolled), for adapters that cap the iterations of a shader invocation: llvmpipe ends an
+    /// invocation after 65535 loop iterations, silently.
+    pub fn loop_iterations_per_step(&self) -> u64 {
+        let (n, m, f, w) = (
+            self.n as u64,
+            self.m as u64,
+            self.fields() as u64,
+            self.waves as u64,
+        );
+        let nout = self.outputs() as u64;
+        let pairs = n * (n - 1);
+        // sweeps, observer, combine, sources, initial norms; signals; the theorem check
+        (m + 1) * (8 + 3 * f + 4 * n + n * w + n * n)
+            + nout * (1 + self.signal_cols as u64)
+            + (2 * n + 2) * 4 * (2 + pairs)
+            + 64
+    }
+
+    /// The WGSL `const` header.
+    pub fn header(&self) -> String {
+        let mut s = String::from("// generated by src/backend/gpu/layout.rs\n");
+        for (name, v) in &self.consts {
+            s.push_str(&format!("const {name}: u32 = {v}u;\n"));
+        }
+        s
+    }
+
+    /// The complete shader source for this layout.
+    pub fn shader_source(&self) -> String {
+        format!("{}\n{}", self.header(), SHADER)
+    }
+}
+
+/// `shaders/step.wgsl` without its header.
+pub const SHADER: &str = include_str!("../../../shaders/step.wgsl");
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn ranges_are_consecutive_and_disjoint() {
+        let l = Layout::new(5, 100, 2, 64, 40);
+        assert_eq!(l.get("C_GAIN"), 40);
+        assert_eq!(l.get("COEF_COLS"), 40 + 5 + 5 + 20 + 20 + 1);
+        assert_eq!(l.get("SH_DR_P"), 101);
+        assert_eq!(l.get("SH_INIT"), 101 * 12);
+        assert_eq!(l.get("SHARED_LEN"), 101 * (12 + 16) + 64);
+        assert_eq!(l.get("S_TRACK"), 10 * 5 + 4);
+        assert_eq!(l.get("STATE_SLOTS"), 12 + 16 + 2);
+        assert_eq!(std::mem::size_of::<Dims>(), 64);
+    }
+}

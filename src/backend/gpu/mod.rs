@@ -1,0 +1,14 @@
+//! GPU backend: `shaders/step.wgsl` through wgpu, one invocation per instance, f32.
+//!
+//! - [`context`]: which adapters wgpu sees, and the device opened on the chosen one.
+//! - [`layout`]: the `#[repr(C)]` uniform and the offsets shared with the shader.
+//! - [`signals`]: the batch's input signals as per-step columns and per-instance coefficients.
+//! - [`driver`]: buffers, chunks, dispatches and the one readback path.
+
+pub mod context;
+pub mod driver;
+pub mod layout;
+pub mod signals;
+
+pub use context::{AdapterSummary, Gpu, adapters, requested_name};
+pub use driver::{GpuOptions, chunk_capacity, run};
