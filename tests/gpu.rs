@@ -205,3 +205,164 @@ fn gpu_agrees_with_cpu_on_random_instances() {
     let batch = random_batch(256, 21, 40, 1.0);
     assert_parity(gpu, &batch, "256 random instances");
 }
+
+/// Every number of every trace sample (and field profile) of a run.
+fn trace_numbers(r: &BatchResult) -> Vec<f64> {
+    let mut v = Vec::new();
+    for t in &r.traces {
+        for s in &t.samples {
+            v.push(s.t);
+            v.extend([s.sync, s.j, s.norm_uref, s.inputs.r]);
+            for x in [&s.track, &s.est, &s.closed_loop, &s.norm_u, &s.inputs.q] {
+                v.extend(x);
+            }
+        }
+        for f in &t.fields {
+            v.push(f.t);
+            v.extend(&f.fields);
+        }
+    }
+    v
+}
+
+#[test]
+fn gpu_traces_and_profiles_agree_with_cpu() {
+    let Some(gpu) = device() else { return };
+    let mut batch = random_batch(5, 8, 20, 0.5)
+        .with_trace(vec![1, 4], 0.05, true)
+        .unwrap();
+    batch.theorems = None;
+    let g = run_gpu(gpu, &batch, GpuOptions::default());
+    let c = simulate(&batch, Precision::F32, None).unwrap();
+    let (a, b) = (trace_numbers(&g), trace_numbers(&c));
+    assert_eq!(g.traces.len(), 2);
+    assert_eq!(g.traces[1].instance, 4);
+    assert_eq!(g.traces[0].samples.len(), 11, "t = 0, 0.05, ..., 0.5");
+    assert_eq!(a.len(), b.len());
+    let scale = c.metrics.iter().map(|m| m.sup.j).fold(1.0, f64::max);
+    for (k, (x, y)) in a.iter().zip(&b).enumerate() {
+        assert!((x - y).abs() <= TOL_F32 * scale, "trace number {k}: {x} vs {y}");
+    }
+}
+
+#[test]
+fn gpu_results_do_not_depend_on_chunks_or_dispatch_length() {
+    // per instance the same operations in the same order: identical bits for any chunk size
+    // (one partial chunk, several chunks) and any number of steps per dispatch
+    let Some(gpu) = device() else { return };
+    let batch = random_batch(150, 4, 16, 0.2);
+    let base = run_gpu(gpu, &batch, GpuOptions::default());
+    for options in [
+        GpuOptions {
+            max_chunk: Some(64),
+            ..Default::default()
+        },
+        GpuOptions {
+            steps_per_dispatch: Some(7),
+            ..Default::default()
+        },
+    ] {
+        let other = run_gpu(gpu, &batch, options);
+        assert!(options.max_chunk.is_none() || other.lanes == 64);
+        for (b, (x, y)) in base.metrics.iter().zip(&other.metrics).enumerate() {
+            assert_eq!(numbers(x), numbers(y), "instance {b} with {options:?}");
+            assert_eq!(x.theorems, y.theorems, "instance {b} with {options:?}");
+        }
+    }
+}
+
+#[test]
+fn a_million_instances_run_in_chunks_within_the_binding_limit() {
+    let Some(gpu) = device() else { return };
+    let sc = pdesync::Scenario::paper(2).unwrap();
+    let mut rng = TestRng(99);
+    let instances: Vec<pdesync::Instance> = (0..1_000_000)
+        .map(|_| {
+            let mut inst = common::unit_instance(&sc);
+            inst.amplitudes.D0 = rng.range(0.0, 5.0);
+            inst.amplitudes.A1 = rng.range(0.0, 5.0);
+            inst
+        })
+        .collect();
+    let mut batch = Batch::new(
+        sc,
+        pdesync::Grid::new(4, 1e-3, 0.003).unwrap(),
+        instances,
+        None,
+        false,
+    )
+    .unwrap();
+    batch.theorems = None;
+    let res = run_gpu(gpu, &batch, GpuOptions::default());
+    let layout = Layout::new(2, 4, 0, 1, 0);
+    let words = layout.words_per_instance().into_iter().max().unwrap();
+    let limit = gpu.limits.max_storage_buffer_binding_size;
+    eprintln!(
+        "{} instances in chunks of {} ({} bytes per buffer, binding limit {limit})",
+        res.metrics.len(),
+        res.lanes,
+        4 * words * res.lanes as u64
+    );
+    assert_eq!(res.metrics.len(), 1_000_000);
+    assert!(res.lanes < 1_000_000, "more than one chunk");
+    assert!(4 * words * res.lanes as u64 <= limit);
+    // spot checks against the CPU, instance by instance (an instance does not depend on its
+    // batch), in the first, a middle and the last chunk
+    let picks = [0, 1, res.lanes - 1, res.lanes, 500_000, 999_999];
+    let mut alone = batch.clone();
+    alone.instances = picks.iter().map(|&b| batch.instances[b].clone()).collect();
+    let cpu = simulate(&alone, Precision::F32, None).unwrap();
+    for (k, &b) in picks.iter().enumerate() {
+        let scale = cpu.metrics[k].sup.j.max(1.0);
+        for (x, y) in numbers(&res.metrics[b]).iter().zip(numbers(&cpu.metrics[k])) {
+            assert!((x - y).abs() <= TOL_F32 * scale, "instance {b}: {x} vs {y}");
+        }
+    }
+}
+
+#[test]
+fn gpu_reports_a_non_finite_state_like_the_cpu() {
+    let Some(gpu) = device() else { return };
+    let mut batch = random_batch(5, 2, 20, 0.1);
+    // r = 1e39 sin(10 t + phase) overflows f32 on the first step where |r| > 0.34
+    batch.instances[3].amplitudes.D0 = 1e39;
+    let g = gpu::run(gpu, &batch, GpuOptions::default(), None).unwrap_err();
+    let c = simulate(&batch, Precision::F32, None).unwrap_err();
+    match (&g, &c) {
+        (
+            Error::NonFinite {
+                instance: a,
+                step: s,
+                ..
+            },
+            Error::NonFinite {
+                instance: b,
+                step: t,
+                ..
+            },
+        ) => {
+            assert_eq!((a, s), (b, t), "gpu {g} vs cpu {c}");
+            assert_eq!(*a, 3);
+        }
+        _ => panic!("gpu: {g}; cpu: {c}"),
+    }
+}
+
+#[test]
+fn shrunken_bounds_are_violated_on_the_gpu_too() {
+    let Some(gpu) = device() else { return };
+    let mut batch = random_batch(8, 7, 30, 0.5);
+    batch.theorems.as_mut().unwrap().bound_scale = 0.01;
+    let g = run_gpu(gpu, &batch, GpuOptions::default());
+    let c = simulate(&batch, Precision::F32, None).unwrap();
+    for (b, (x, y)) in g.metrics.iter().zip(&c.metrics).enumerate() {
+        let (tx, ty) = (x.theorems.as_ref().unwrap(), y.theorems.as_ref().unwrap());
+        for th in 0..4 {
+            let (ox, oy) = (&tx.outcomes[th], &ty.outcomes[th]);
+            assert!(ox.violations > 0, "instance {b}, theorem {}", th + 1);
+            // steps whose margin is within f32 rounding may count differently
+            let diff = ox.violations.abs_diff(oy.violations);
+            assert!(diff <= 1 + oy.violations / 100, "instance {b}: {ox:?} vs {oy:?}");
+        }
+    }
+}

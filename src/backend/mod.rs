@@ -90,3 +90,116 @@ macro_rules! impl_real {
 }
 impl_real!(f32, Precision::F32);
 impl_real!(f64, Precision::F64);
+
+/// The backend a command asks for.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
+#[serde(rename_all = "lowercase")]
+pub enum BackendChoice {
+    /// A hardware GPU when one is present and the precision is f32, else the CPU.
+    Auto,
+    Cpu,
+    /// Any adapter wgpu finds, software ones (llvmpipe) included.
+    Gpu,
+}
+
+impl BackendChoice {
+    pub fn name(self) -> &'static str {
+        match self {
+            BackendChoice::Auto => "auto",
+            BackendChoice::Cpu => "cpu",
+            BackendChoice::Gpu => "gpu",
+        }
+    }
+
+    pub fn parse(s: &str) -> Option<BackendChoice> {
+        match s {
+            "auto" => Some(BackendChoice::Auto),
+            "cpu" => Some(BackendChoice::Cpu),
+            "gpu" => Some(BackendChoice::Gpu),
+            _ => None,
+        }
+    }
+}
+
+/// A resolved backend, ready to run batches (the GPU device is opened once and reused).
+pub enum Engine {
+    Cpu,
+    Gpu(Box<gpu::Gpu>),
+}
+
+impl Engine {
+    /// Resolves a choice. `auto` opens a hardware adapter only for f32 (the GPU computes in
+    /// f32; the f64 reference always runs on the CPU) and falls back to the CPU with a notice
+    /// (returned) when there is none. `adapter` (or `WGPU_ADAPTER_NAME`) names the adapter.
+    pub fn select(
+        choice: BackendChoice,
+        adapter: Option<&str>,
+        precision: Precision,
+    ) -> crate::Result<(Engine, Option<String>)> {
+        let name = gpu::requested_name(adapter);
+        match choice {
+            BackendChoice::Cpu => Ok((Engine::Cpu, None)),
+            BackendChoice::Gpu => {
+                if precision == Precision::F64 {
+                    return Err(crate::Error::input(
+                        "the gpu backend computes in f32: use --precision f32, or --backend cpu for f64",
+                    ));
+                }
+                match gpu::Gpu::open(name.as_deref(), true)? {
+                    Some(g) => Ok((Engine::Gpu(Box::new(g)), None)),
+                    None => Err(crate::Error::Gpu(
+                        "wgpu finds no adapter (install a Vulkan, Metal or DX12 driver, e.g. \
+                         Debian's mesa-vulkan-drivers), or use --backend cpu"
+                            .into(),
+                    )),
+                }
+            }
+            BackendChoice::Auto if precision == Precision::F64 => Ok((Engine::Cpu, None)),
+            BackendChoice::Auto => match gpu::Gpu::open(name.as_deref(), name.is_some()) {
+                Ok(Some(g)) => Ok((Engine::Gpu(Box::new(g)), None)),
+                Ok(None) => Ok((
+                    Engine::Cpu,
+                    Some("no hardware gpu adapter: running on the cpu backend".into()),
+                )),
+                Err(e) if name.is_none() => Ok((
+                    Engine::Cpu,
+                    Some(format!("{e}: running on the cpu backend")),
+                )),
+                Err(e) => Err(e),
+            },
+        }
+    }
+
+    pub fn name(&self) -> &'static str {
+        match self {
+            Engine::Cpu => "cpu",
+            Engine::Gpu(_) => "gpu",
+        }
+    }
+
+    /// The adapter's description (None on the CPU).
+    pub fn adapter(&self) -> Option<&gpu::AdapterSummary> {
+        match self {
+            Engine::Cpu => None,
+            Engine::Gpu(g) => Some(&g.adapter),
+        }
+    }
+
+    /// Runs a batch. `progress` receives the instances finished by each chunk.
+    pub fn simulate(
+        &self,
+        batch: &crate::Batch,
+        precision: Precision,
+        progress: Option<&(dyn Fn(usize) + Sync)>,
+    ) -> crate::Result<crate::BatchResult> {
+        match self {
+            Engine::Cpu => cpu::run(batch, precision, progress),
+            Engine::Gpu(g) => {
+                if precision == Precision::F64 {
+                    return Err(crate::Error::input("the gpu backend computes in f32"));
+                }
+                gpu::run(g, batch, gpu::GpuOptions::default(), progress)
+            }
+        }
+    }
+}

@@ -1,10 +1,9 @@
 //! `pdesync bench`: throughput of the batch engine, as instance-steps/s and node-updates/s
 //! (one node-update advances one grid value of one field by one step: B (3N+1) M per step).
 
-use super::{BackendChoice, SystemArgs};
+use super::{BackendArgs, SystemArgs};
 use crate::backend::Precision;
 use crate::error::{Error, Result};
-use crate::simulate;
 use clap::Args;
 use serde_json::json;
 
@@ -12,9 +11,8 @@ use serde_json::json;
 pub struct BenchArgs {
     #[command(flatten)]
     pub system: SystemArgs,
-    /// Backend to measure.
-    #[arg(long, value_enum, default_value_t = BackendChoice::Cpu)]
-    pub backend: BackendChoice,
+    #[command(flatten)]
+    pub backend: BackendArgs,
     /// Number of instances B.
     #[arg(long, default_value_t = 4096)]
     pub batch: usize,
@@ -64,13 +62,14 @@ pub fn bench(a: &BenchArgs) -> Result<()> {
     let pool = pool
         .build()
         .map_err(|e| Error::input(format!("cannot start worker threads: {e}")))?;
-    let backend = a.backend.resolve();
+    let engine = a.backend.engine(a.precision, a.json)?;
+    let backend = engine.name();
     let (walls, last) = pool.install(|| -> Result<_> {
-        simulate(&warm, a.precision, None)?;
+        engine.simulate(&warm, a.precision, None)?;
         let mut walls = Vec::with_capacity(a.repeat);
         let mut last = None;
         for _ in 0..a.repeat {
-            let res = simulate(&batch, a.precision, None)?;
+            let res = engine.simulate(&batch, a.precision, None)?;
             walls.push(res.wall_s);
             last = Some(res);
         }
@@ -80,8 +79,22 @@ pub fn bench(a: &BenchArgs) -> Result<()> {
     let steps = batch.grid.steps as f64;
     let node_updates = batch.node_updates_per_step() as f64 * steps;
     let instance_steps = batch.instances.len() as f64 * steps;
+    let (m1, n) = (batch.grid.m as f64 + 1.0, batch.n_agents() as f64);
+    let word = match a.precision {
+        Precision::F32 => 4.0,
+        Precision::F64 => 8.0,
+    };
+    // Memory traffic per instance-step. The scheme must at least read and write every state
+    // value once: (M+1)(3N+1) values. The GPU kernel moves more: forward and backward sweeps
+    // read and write every field (u_ref, u_i, w_i, qh_i), the combination pass reads the 2N+1
+    // Dirichlet-Robin fields and qh_i and writes u_i: (M+1)(5(2N+1) + N + 5N) values.
+    let min_bytes = word * 2.0 * m1 * (3.0 * n + 1.0) * instance_steps;
+    let kernel_bytes = word * m1 * (5.0 * (2.0 * n + 1.0) + 6.0 * n) * instance_steps;
     let out = json!({
         "backend": backend,
+        "adapter": engine.adapter(),
+        "min_bytes_per_s": min_bytes / wall,
+        "kernel_bytes_per_s": kernel_bytes / wall,
         "precision": a.precision.name(),
         "batch": batch.instances.len(),
         "agents": batch.n_agents(),
@@ -103,14 +116,24 @@ pub fn bench(a: &BenchArgs) -> Result<()> {
     if a.json {
         println!("{out}");
     } else {
-        println!(
-            "pdesync bench: {backend} {} on {} ({}, {} lanes, {} threads)",
-            a.precision.name(),
-            cpu_name(),
-            last.isa,
-            last.lanes,
-            last.threads
-        );
+        match engine.adapter() {
+            Some(ad) => println!(
+                "pdesync bench: gpu {} on {} ({}, {}; chunks of {} instances)",
+                a.precision.name(),
+                ad.name,
+                ad.backend,
+                ad.device_type,
+                last.lanes
+            ),
+            None => println!(
+                "pdesync bench: {backend} {} on {} ({}, {} lanes, {} threads)",
+                a.precision.name(),
+                cpu_name(),
+                last.isa,
+                last.lanes,
+                last.threads
+            ),
+        }
         println!(
             "  B = {}, N = {}, M = {}, {} steps: best of {} = {:.3} s",
             batch.instances.len(),
@@ -124,6 +147,11 @@ pub fn bench(a: &BenchArgs) -> Result<()> {
             "  {:.3e} node-updates/s, {:.3e} instance-steps/s",
             node_updates / wall,
             instance_steps / wall
+        );
+        println!(
+            "  memory traffic: {:.1} GB/s as the kernel moves it, {:.1} GB/s of the scheme's minimum",
+            kernel_bytes / wall / 1e9,
+            min_bytes / wall / 1e9
         );
     }
     Ok(())

@@ -1,6 +1,7 @@
 //! The command line: raw flags are parsed by clap, validated into a [`crate::Batch`], run, and
 //! reported. `main` only maps the outcome to an exit code.
 
+mod adapters;
 mod bench;
 pub mod constants;
 mod figures;
@@ -13,7 +14,8 @@ use crate::model::{Amplitudes, Instance, PhaseShifts, Scenario};
 use crate::theory::SigmaGrid;
 use crate::theory::check::CheckSpec;
 use crate::{Batch, Grid};
-use clap::{Args, Parser, Subcommand, ValueEnum};
+use crate::backend::{BackendChoice, Engine};
+use clap::{Args, Parser, Subcommand};
 
 #[derive(Parser, Debug)]
 #[command(
@@ -42,23 +44,46 @@ pub enum Command {
     Plot(plot::PlotArgs),
     /// Monte Carlo sweep over amplitudes, gains and phases from a TOML spec.
     Sweep(sweep::SweepArgs),
+    /// List the GPU adapters wgpu sees (name, backend, device type, driver, key limits).
+    Adapters(adapters::AdaptersArgs),
     /// Print the constants of Theorems 2-3 (calN, M_i, C_i, C~_i, H~) for given gains.
     Constants(constants::ConstantsArgs),
 }
 
-/// Where a batch runs. Only the CPU backend exists so far; `auto` picks the best available.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
-pub enum BackendChoice {
-    Auto,
-    Cpu,
+/// Where a batch runs: `--backend auto|cpu|gpu` and `--adapter NAME`.
+#[derive(Args, Debug, Clone)]
+pub struct BackendArgs {
+    /// Backend: auto = a hardware GPU for f32 when one is present, else the CPU; gpu = any
+    /// adapter, software ones (llvmpipe) included.
+    #[arg(long, value_enum, default_value_t = BackendChoice::Auto)]
+    pub backend: BackendChoice,
+    /// GPU adapter whose name contains NAME (case-insensitive; default WGPU_ADAPTER_NAME, else
+    /// the best one). `pdesync adapters` lists them.
+    #[arg(long, value_name = "NAME")]
+    pub adapter: Option<String>,
 }
 
-impl BackendChoice {
-    pub fn resolve(self) -> &'static str {
-        match self {
-            BackendChoice::Auto | BackendChoice::Cpu => "cpu",
+impl BackendArgs {
+    /// Resolves the backend; prints auto's fallback notice unless `quiet`.
+    pub fn engine(&self, precision: crate::Precision, quiet: bool) -> Result<Engine> {
+        let (engine, notice) = Engine::select(self.backend, self.adapter.as_deref(), precision)?;
+        if let Some(n) = notice
+            && !quiet
+        {
+            eprintln!("note: {n}");
         }
+        Ok(engine)
     }
+}
+
+/// The manifest's record of a backend.
+pub fn backend_json(engine: &Engine, requested: BackendChoice) -> serde_json::Value {
+    serde_json::json!({
+        "name": engine.name(),
+        "requested": requested.name(),
+        "adapter": engine.adapter(),
+        "cpu_isa": crate::backend::cpu::isa(),
+    })
 }
 
 /// The system, its inputs and the grid: flags shared by `run` and `bench`, named after the
@@ -207,6 +232,7 @@ pub fn main_with_args(args: impl IntoIterator<Item = std::ffi::OsString>) -> i32
     let outcome = match cli.command {
         Command::Run(a) => run::run(&a),
         Command::Bench(a) => bench::bench(&a),
+        Command::Adapters(a) => adapters::adapters(&a),
         Command::Constants(a) => constants::constants(&a),
         Command::Sweep(a) => sweep::sweep(&a),
         Command::Figures(a) => figures::figures(&a),

@@ -1,11 +1,10 @@
 //! `pdesync run`: one instance, traced, with its summary and manifest.
 
-use super::{BackendChoice, SystemArgs};
+use super::{BackendArgs, SystemArgs, backend_json};
 use crate::backend::Precision;
 use crate::error::Result;
 use crate::metrics::max_of;
 use crate::reports;
-use crate::simulate;
 use clap::Args;
 use serde_json::json;
 use std::path::PathBuf;
@@ -27,9 +26,8 @@ pub struct RunArgs {
     /// Floating-point precision.
     #[arg(long, value_enum, default_value_t = Precision::F64)]
     pub precision: Precision,
-    /// Backend (auto = the best available).
-    #[arg(long, value_enum, default_value_t = BackendChoice::Auto)]
-    pub backend: BackendChoice,
+    #[command(flatten)]
+    pub backend: BackendArgs,
     /// Output directory (created if missing).
     #[arg(long, default_value = "out/paper")]
     pub out: PathBuf,
@@ -45,8 +43,9 @@ pub fn run(a: &RunArgs) -> Result<()> {
             .batch(a.t_end, a.t_settle, 1)?
             .with_trace(vec![0], a.sample_every, false)?;
     reports::prepare_dir(&a.out)?;
-    let backend = a.backend.resolve();
-    let res = simulate(&batch, a.precision, None)?;
+    let engine = a.backend.engine(a.precision, a.quiet)?;
+    let backend = engine.name();
+    let res = engine.simulate(&batch, a.precision, None)?;
     let m = &res.metrics[0];
     let trace = &res.traces[0];
     let n = batch.n_agents();
@@ -92,8 +91,7 @@ pub fn run(a: &RunArgs) -> Result<()> {
                 "tol": c.tol.map_or(json!("default: 20 h^2 max(1, largest input sup)"), |t| json!(t)),
             })),
         },
-        "backend": backend,
-        "backend_requested": format!("{:?}", a.backend).to_lowercase(),
+        "backend": backend_json(&engine, a.backend.backend),
         "cpu": { "isa": res.isa, "lanes": res.lanes, "threads": res.threads },
         "timings": {
             "simulate_s": res.wall_s,
@@ -105,15 +103,16 @@ pub fn run(a: &RunArgs) -> Result<()> {
 
     if !a.quiet {
         println!(
-            "pdesync run: scenario {}, N = {n}, M = {}, dt = {}, T = {} ({} steps), {} on {backend} ({}, {} lanes)",
+            "pdesync run: scenario {}, N = {n}, M = {}, dt = {}, T = {} ({} steps), {} on {backend} ({})",
             batch.scenario.name,
             batch.grid.m,
             batch.grid.dt,
             batch.grid.t_end(),
             batch.grid.steps,
             a.precision.name(),
-            res.isa,
-            res.lanes
+            res.adapter
+                .clone()
+                .unwrap_or_else(|| format!("{}, {} lanes", res.isa, res.lanes)),
         );
         println!(
             "  amplitudes D0 = {}, D1 = {}, A = {}, A0 = {}, A1 = {}; gains {:?}",

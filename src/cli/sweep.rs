@@ -9,9 +9,9 @@
 //! - `summary.json` — count, mean, std, min, q05, q50, q95, max of every column; violations.
 
 use crate::Grid;
-use crate::backend::cpu;
+use crate::backend::{BackendChoice, Engine};
 use crate::ensemble::sweep::SweepSpec;
-use crate::ensemble::{Batch, simulate};
+use crate::ensemble::Batch;
 use crate::error::{Error, Result};
 use crate::metrics::{InstanceMetrics, max_of};
 use crate::model::Instance;
@@ -54,6 +54,10 @@ pub struct SweepArgs {
     /// shards. Default: SLURM_ARRAY_TASK_ID / SLURM_ARRAY_TASK_COUNT when both are set.
     #[arg(long, value_name = "i/N")]
     pub shard: Option<String>,
+    /// GPU adapter whose name contains NAME (default WGPU_ADAPTER_NAME); the spec's `backend`
+    /// key (auto, cpu, gpu; `--set backend=gpu`) chooses the backend.
+    #[arg(long, value_name = "NAME")]
+    pub adapter: Option<String>,
 }
 
 /// The shard of this process: from --shard, else from a Slurm job array's environment.
@@ -380,6 +384,13 @@ pub fn sweep(a: &SweepArgs) -> Result<()> {
             }
         }
     }
+    let choice = BackendChoice::parse(&spec.backend).expect("validated with the spec");
+    let (engine, notice) = Engine::select(choice, a.adapter.as_deref(), spec.precision)?;
+    if let Some(n) = notice
+        && !a.quiet
+    {
+        eprintln!("note: {n}");
+    }
     let mut manifest = json!({
         "pdesync_version": env!("CARGO_PKG_VERSION"),
         "git": env!("PDESYNC_GIT_ID"),
@@ -387,8 +398,8 @@ pub fn sweep(a: &SweepArgs) -> Result<()> {
         "spec_file": origin,
         "seed": spec.seed.to_string(),
         "spec": spec_json,
-        "backend": "cpu",
-        "cpu": { "isa": cpu::isa(), "threads": rayon::current_num_threads() },
+        "backend": super::backend_json(&engine, choice),
+        "cpu": { "isa": crate::backend::cpu::isa(), "threads": rayon::current_num_threads() },
         "shard": shard.map(|(i, n)| json!({ "index": i, "count": n })),
         "complete": false,
     });
@@ -435,7 +446,7 @@ pub fn sweep(a: &SweepArgs) -> Result<()> {
         )?;
         batch.theorems = check.clone();
         let progress = |k: usize| bar.inc(k as u64);
-        let res = simulate(&batch, spec.precision, Some(&progress)).map_err(|e| match e {
+        let res = engine.simulate(&batch, spec.precision, Some(&progress)).map_err(|e| match e {
             Error::NonFinite { instance, t, step } => Error::NonFinite {
                 instance: instance + first as usize,
                 t,

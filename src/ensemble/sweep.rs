@@ -311,9 +311,9 @@ impl SweepSpec {
         if self.theorems.from_step == Some(0) {
             return Err(Error::input("theorems.from_step: must be at least 1"));
         }
-        if !["auto", "cpu"].contains(&self.backend.as_str()) {
+        if crate::backend::BackendChoice::parse(&self.backend).is_none() {
             return Err(Error::input(format!(
-                "backend: '{}' is not one of auto, cpu",
+                "backend: '{}' is not one of auto, cpu, gpu",
                 self.backend
             )));
         }

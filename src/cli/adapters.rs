@@ -1,0 +1,36 @@
+//! `pdesync adapters`: what wgpu sees, best first (the order `--backend gpu` picks from).
+
+use crate::backend::gpu;
+use crate::error::Result;
+use clap::Args;
+
+#[derive(Args, Debug)]
+pub struct AdaptersArgs {
+    /// Print the list as JSON.
+    #[arg(long)]
+    pub json: bool,
+}
+
+pub fn adapters(a: &AdaptersArgs) -> Result<()> {
+    let all = gpu::adapters();
+    if a.json {
+        println!("{}", serde_json::to_string_pretty(&all).unwrap_or_default());
+        return Ok(());
+    }
+    if all.is_empty() {
+        println!("no adapter: wgpu finds none (install a Vulkan driver, e.g. Debian's mesa-vulkan-drivers)");
+        return Ok(());
+    }
+    for (k, s) in all.iter().enumerate() {
+        println!("{k}: {} ({}, {}{})", s.name, s.backend, s.device_type, if s.is_hardware() { "" } else { ", software" });
+        println!("   driver: {} {}", s.driver, s.driver_info);
+        println!(
+            "   max storage binding {} MiB, max buffer {} MiB, {} storage buffers per stage, {} workgroups per dimension",
+            s.max_storage_buffer_binding_size >> 20,
+            s.max_buffer_size >> 20,
+            s.max_storage_buffers_per_shader_stage,
+            s.max_compute_workgroups_per_dimension
+        );
+    }
+    Ok(())
+}
