@@ -179,7 +179,8 @@ fn run_writes_trace_summary_and_manifest() {
         serde_json::from_slice(&std::fs::read(dir.join("manifest.json")).unwrap()).unwrap();
     assert_eq!(manifest["parameters"]["A"], 2.0);
     assert_eq!(manifest["parameters"]["steps"], 1000);
-    assert_eq!(manifest["backend"], "cpu");
+    assert_eq!(manifest["backend"]["name"], "cpu");
+    assert_eq!(manifest["backend"]["requested"], "auto");
     assert_eq!(manifest["pdesync_version"], env!("CARGO_PKG_VERSION"));
 }
 
@@ -211,4 +212,105 @@ fn bench_json_has_the_documented_keys() {
     let wall = v["wall_s"].as_f64().unwrap();
     let expect = 40.0 * 16.0 * 20.0 * 10.0 / wall;
     assert!((v["node_updates_per_s"].as_f64().unwrap() / expect - 1.0).abs() < 1e-9);
+}
+
+/// True when wgpu finds an adapter (always in CI, where `.ci/run` installs llvmpipe and sets
+/// PDESYNC_REQUIRE_GPU=1, which makes its absence a failure).
+fn adapter_present() -> bool {
+    let out = pdesync(&["adapters", "--json"]);
+    assert_eq!(out.status.code(), Some(0));
+    let list: serde_json::Value = serde_json::from_slice(&out.stdout).expect("json list");
+    let present = !list.as_array().expect("an array").is_empty();
+    if !present {
+        assert!(
+            std::env::var("PDESYNC_REQUIRE_GPU").map_or(true, |v| v != "1"),
+            "PDESYNC_REQUIRE_GPU=1 but wgpu finds no adapter"
+        );
+        eprintln!("no GPU adapter: GPU CLI test skipped");
+    }
+    present
+}
+
+#[test]
+fn run_on_the_gpu_backend_records_the_adapter() {
+    // f64 on the gpu is refused whether or not an adapter exists
+    assert_refused(&["--backend", "gpu"], "the gpu backend computes in f32");
+    assert_refused(
+        &[
+            "--backend",
+            "gpu",
+            "--precision",
+            "f32",
+            "--adapter",
+            "no-such-card",
+        ],
+        "no adapter matches 'no-such-card'",
+    );
+    if !adapter_present() {
+        return;
+    }
+    let dir = scratch_dir("gpu-run");
+    let d = dir.to_str().unwrap();
+    let out = pdesync(&[
+        "run",
+        "--backend",
+        "gpu",
+        "--precision",
+        "f32",
+        "--t-end",
+        "0.2",
+        "--grid",
+        "20",
+        "--quiet",
+        "--out",
+        d,
+    ]);
+    assert_eq!(
+        out.status.code(),
+        Some(0),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let manifest: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(dir.join("manifest.json")).unwrap()).unwrap();
+    assert_eq!(manifest["backend"]["name"], "gpu");
+    assert!(
+        manifest["backend"]["adapter"]["name"]
+            .as_str()
+            .unwrap()
+            .len()
+            > 1
+    );
+    let trace = std::fs::read_to_string(dir.join("trace.csv")).unwrap();
+    assert_eq!(
+        trace.lines().count(),
+        1 + 21,
+        "header + t = 0, 0.01, ..., 0.2"
+    );
+
+    let out = pdesync(&[
+        "bench",
+        "--backend",
+        "gpu",
+        "--batch",
+        "70",
+        "--t-end",
+        "0.01",
+        "--grid",
+        "10",
+        "--repeat",
+        "1",
+        "--json",
+    ]);
+    assert_eq!(
+        out.status.code(),
+        Some(0),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let b: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(b["backend"], "gpu");
+    assert!(b["adapter"]["name"].is_string());
+    assert!(b["node_updates_per_s"].as_f64().unwrap() > 0.0);
+    assert!(b["kernel_bytes_per_s"].as_f64().unwrap() > 0.0);
 }

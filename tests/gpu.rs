@@ -241,7 +241,10 @@ fn gpu_traces_and_profiles_agree_with_cpu() {
     assert_eq!(a.len(), b.len());
     let scale = c.metrics.iter().map(|m| m.sup.j).fold(1.0, f64::max);
     for (k, (x, y)) in a.iter().zip(&b).enumerate() {
-        assert!((x - y).abs() <= TOL_F32 * scale, "trace number {k}: {x} vs {y}");
+        assert!(
+            (x - y).abs() <= TOL_F32 * scale,
+            "trace number {k}: {x} vs {y}"
+        );
     }
 }
 
@@ -314,7 +317,10 @@ fn a_million_instances_run_in_chunks_within_the_binding_limit() {
     let cpu = simulate(&alone, Precision::F32, None).unwrap();
     for (k, &b) in picks.iter().enumerate() {
         let scale = cpu.metrics[k].sup.j.max(1.0);
-        for (x, y) in numbers(&res.metrics[b]).iter().zip(numbers(&cpu.metrics[k])) {
+        for (x, y) in numbers(&res.metrics[b])
+            .iter()
+            .zip(numbers(&cpu.metrics[k]))
+        {
             assert!((x - y).abs() <= TOL_F32 * scale, "instance {b}: {x} vs {y}");
         }
     }
@@ -362,7 +368,10 @@ fn shrunken_bounds_are_violated_on_the_gpu_too() {
             assert!(ox.violations > 0, "instance {b}, theorem {}", th + 1);
             // steps whose margin is within f32 rounding may count differently
             let diff = ox.violations.abs_diff(oy.violations);
-            assert!(diff <= 1 + oy.violations / 100, "instance {b}: {ox:?} vs {oy:?}");
+            assert!(
+                diff <= 1 + oy.violations / 100,
+                "instance {b}: {ox:?} vs {oy:?}"
+            );
         }
     }
 }

@@ -399,3 +399,77 @@ fn shards_merge_to_the_unsharded_tables() {
     assert_eq!(o.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&o.stderr).contains("disagrees"));
 }
+
+#[test]
+fn a_gpu_sweep_matches_the_cpu_sweep() {
+    // Without an adapter `--set backend=gpu` must fail cleanly; with one (CI: llvmpipe), the GPU
+    // table has the same parameters, tables identical across chunk sizes, and metrics within
+    // the parity tolerance of tests/gpu.rs (1e-5 of the instance's sup of J).
+    let d = dir("gpu");
+    let spec = write_spec(&d, SPEC);
+    let cpu = d.join("cpu");
+    ok(&sweep(&spec, &cpu, &[], None));
+    let g7 = d.join("g7");
+    let out = sweep(
+        &spec,
+        &g7,
+        &["--set", "backend=gpu", "--set", "chunk=7"],
+        None,
+    );
+    if !out.status.success() {
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert!(
+            err.contains("no adapter")
+                && std::env::var("PDESYNC_REQUIRE_GPU").map_or(true, |v| v != "1"),
+            "{err}"
+        );
+        eprintln!("no GPU adapter: GPU sweep test skipped");
+        return;
+    }
+    let g64 = d.join("g64");
+    ok(&sweep(
+        &spec,
+        &g64,
+        &["--set", "backend=gpu", "--set", "chunk=64"],
+        None,
+    ));
+    let table = |p: &Path| std::fs::read(p.join("instances.csv")).unwrap();
+    assert_eq!(table(&g7), table(&g64));
+    let m: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(g7.join("manifest.json")).unwrap()).unwrap();
+    assert_eq!(m["backend"]["name"], "gpu");
+    let read = |p: &Path| {
+        let bytes = table(p);
+        let mut rd = csv::Reader::from_reader(bytes.as_slice());
+        let header: Vec<String> = rd.headers().unwrap().iter().map(String::from).collect();
+        let rows: Vec<Vec<String>> = rd
+            .records()
+            .map(|r| r.unwrap().iter().map(String::from).collect())
+            .collect();
+        (header, rows)
+    };
+    let ((hg, rg), (hc, rc)) = (read(&g7), read(&cpu));
+    assert_eq!(hg, hc);
+    let col = |name: &str| hc.iter().position(|h| h == name).unwrap();
+    let j_sup = col("J_sup");
+    let first_metric = col("track_max_sup");
+    for (b, (x, y)) in rg.iter().zip(&rc).enumerate() {
+        // parameters: the same strings (drawn on the host from (seed, instance))
+        assert_eq!(x[..first_metric], y[..first_metric], "instance {b}");
+        let scale = y[j_sup].parse::<f64>().unwrap().max(1.0);
+        for (k, name) in hc.iter().enumerate().skip(first_metric) {
+            if name.ends_with("_violations") {
+                assert_eq!(x[k], y[k], "instance {b}, {name}");
+            }
+            // metrics, not ratios (a ratio of two h^2 residuals is ill-conditioned) or times
+            let metric =
+                !(name.contains("ratio") || name.contains("worst_t") || name.contains("gain"));
+            if let (true, Ok(p), Ok(q)) = (metric, x[k].parse::<f64>(), y[k].parse::<f64>()) {
+                assert!(
+                    (p - q).abs() <= 1e-5 * scale,
+                    "instance {b}, {name}: {p} vs {q}"
+                );
+            }
+        }
+    }
+}

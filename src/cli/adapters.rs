@@ -18,11 +18,19 @@ pub fn adapters(a: &AdaptersArgs) -> Result<()> {
         return Ok(());
     }
     if all.is_empty() {
-        println!("no adapter: wgpu finds none (install a Vulkan driver, e.g. Debian's mesa-vulkan-drivers)");
+        println!(
+            "no adapter: wgpu finds none (install a Vulkan driver, e.g. Debian's mesa-vulkan-drivers)"
+        );
         return Ok(());
     }
     for (k, s) in all.iter().enumerate() {
-        println!("{k}: {} ({}, {}{})", s.name, s.backend, s.device_type, if s.is_hardware() { "" } else { ", software" });
+        println!(
+            "{k}: {} ({}, {}{})",
+            s.name,
+            s.backend,
+            s.device_type,
+            if s.is_hardware() { "" } else { ", software" }
+        );
         println!("   driver: {} {}", s.driver, s.driver_info);
         println!(
             "   max storage binding {} MiB, max buffer {} MiB, {} storage buffers per stage, {} workgroups per dimension",

@@ -9,12 +9,12 @@ mod plot;
 mod run;
 pub mod sweep;
 
+use crate::backend::{BackendChoice, Engine};
 use crate::error::{Error, Result};
 use crate::model::{Amplitudes, Instance, PhaseShifts, Scenario};
 use crate::theory::SigmaGrid;
 use crate::theory::check::CheckSpec;
 use crate::{Batch, Grid};
-use crate::backend::{BackendChoice, Engine};
 use clap::{Args, Parser, Subcommand};
 
 #[derive(Parser, Debug)]

@@ -10,8 +10,8 @@
 
 use crate::Grid;
 use crate::backend::{BackendChoice, Engine};
-use crate::ensemble::sweep::SweepSpec;
 use crate::ensemble::Batch;
+use crate::ensemble::sweep::SweepSpec;
 use crate::error::{Error, Result};
 use crate::metrics::{InstanceMetrics, max_of};
 use crate::model::Instance;
@@ -446,14 +446,16 @@ pub fn sweep(a: &SweepArgs) -> Result<()> {
         )?;
         batch.theorems = check.clone();
         let progress = |k: usize| bar.inc(k as u64);
-        let res = engine.simulate(&batch, spec.precision, Some(&progress)).map_err(|e| match e {
-            Error::NonFinite { instance, t, step } => Error::NonFinite {
-                instance: instance + first as usize,
-                t,
-                step,
-            },
-            other => other,
-        })?;
+        let res = engine
+            .simulate(&batch, spec.precision, Some(&progress))
+            .map_err(|e| match e {
+                Error::NonFinite { instance, t, step } => Error::NonFinite {
+                    instance: instance + first as usize,
+                    t,
+                    step,
+                },
+                other => other,
+            })?;
         simulate_s += res.wall_s;
         let mut w = csv::Writer::from_writer(Vec::new());
         let enc = |e: csv::Error| Error::Encode {

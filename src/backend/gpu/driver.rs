@@ -41,7 +41,9 @@ pub fn chunk_capacity(
     max: Option<usize>,
 ) -> Result<usize> {
     let wg = layout.wg as u64;
-    let limit = limits.max_storage_buffer_binding_size.min(limits.max_buffer_size);
+    let limit = limits
+        .max_storage_buffer_binding_size
+        .min(limits.max_buffer_size);
     let words = layout.words_per_instance().into_iter().max().unwrap_or(1);
     let per_instance = 4 * words;
     let mut cap = limit / per_instance;
