@@ -625,6 +625,8 @@ fn init(@builtin(global_invocation_id) gid: vec3<u32>) {
     f_max_on_grid();
     combine_and_observe(false);
     absorb(d.settle_step == 0u);
+    // checked by the host like the step counter (see `advance`)
+    state[slot(U_INIT_DONE)] = 1u;
 }
 
 // Steps first_step .. first_step + steps - 1 of every instance, with no host round trip.

@@ -375,3 +375,32 @@ fn shrunken_bounds_are_violated_on_the_gpu_too() {
         }
     }
 }
+
+#[test]
+fn a_shader_stopped_by_the_driver_is_an_error_not_a_result() {
+    // llvmpipe ends an invocation after 65535 loop iterations without an error: 200 steps at
+    // M = 100 in one dispatch stop after ~77. The step counter must turn that into an error.
+    // A hardware adapter has no such limit and must simply agree with the capped run.
+    let Some(gpu) = device() else { return };
+    let mut batch = paper_batch(Amplitudes::default(), 100, 1e-3, 0.2, 0.2);
+    batch.theorems = None;
+    let uncapped = GpuOptions {
+        steps_per_dispatch: Some(1000),
+        no_software_cap: true,
+        ..Default::default()
+    };
+    match gpu::run(gpu, &batch, uncapped, None) {
+        Err(Error::Gpu(msg)) => {
+            assert!(!gpu.adapter.is_hardware(), "{msg}");
+            assert!(
+                msg.contains("of 200 steps and stopped without an error"),
+                "{msg}"
+            );
+        }
+        Ok(res) => {
+            let capped = run_gpu(gpu, &batch, GpuOptions::default());
+            assert_eq!(numbers(&res.metrics[0]), numbers(&capped.metrics[0]));
+        }
+        Err(e) => panic!("{e}"),
+    }
+}

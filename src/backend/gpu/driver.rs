@@ -30,6 +30,9 @@ pub struct GpuOptions {
     pub max_chunk: Option<usize>,
     /// Upper bound on the steps one dispatch advances (default: sized to the adapter).
     pub steps_per_dispatch: Option<usize>,
+    /// Skip the software adapters' dispatch cap (a test shows the step counter catches
+    /// llvmpipe's silent loop limit).
+    pub no_software_cap: bool,
 }
 
 /// Instances per chunk: every per-instance buffer within the adapter's binding and buffer
@@ -600,7 +603,7 @@ impl Runner<'_> {
             200_000_000
         };
         let mut seg = (target / per_step.max(1)).clamp(1, MAX_STEPS_PER_DISPATCH as u64) as usize;
-        if !self.gpu.adapter.is_hardware() {
+        if !self.gpu.adapter.is_hardware() && !self.options.no_software_cap {
             // software adapters: keep an invocation under llvmpipe's 65535 loop iterations
             seg = seg.min((SOFTWARE_LOOP_BUDGET / l.loop_iterations_per_step()).max(1) as usize);
         }
@@ -638,6 +641,14 @@ impl Runner<'_> {
                 t: step as f64 * plan.sh.t0_dt,
                 step,
             });
+        }
+        let init_done = at("U_INIT_DONE");
+        if let Some(lane) = (0..count).find(|&lane| state[init_done * stride + lane] != 1) {
+            return Err(Error::Gpu(format!(
+                "instance {}: the adapter did not finish the initial dispatch and reported no \
+                 error (a driver limit on shader run time or loop iterations; try a coarser grid)",
+                first + lane
+            )));
         }
         let done = at("U_STEPS_DONE");
         if let Some(lane) = (0..count).find(|&lane| state[done * stride + lane] as usize != steps) {

@@ -197,6 +197,7 @@ impl Layout {
         c.push("U_VIOLATIONS", 4);
         c.push("U_BAD_STEP", 1);
         c.push("U_STEPS_DONE", 1);
+        c.push("U_INIT_DONE", 1);
         let st = c.at;
         consts.push(("STATE_SLOTS", st));
         Layout {
@@ -295,7 +296,7 @@ mod tests {
         assert_eq!(l.get("SH_INIT"), 101 * 12);
         assert_eq!(l.get("SHARED_LEN"), 101 * (12 + 16) + 64);
         assert_eq!(l.get("S_TRACK"), 10 * 5 + 4);
-        assert_eq!(l.get("STATE_SLOTS"), 12 + 16 + 2);
+        assert_eq!(l.get("STATE_SLOTS"), 12 + 16 + 3);
         assert_eq!(std::mem::size_of::<Dims>(), 64);
     }
 }
