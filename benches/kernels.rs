@@ -39,6 +39,7 @@ fn paper_batch(b: usize) -> Batch {
             A1: 3.0,
         },
         phases: PhaseShifts::default(),
+        noise: Default::default(),
     };
     Batch::new(
         sc,

@@ -12,6 +12,7 @@ fn main() -> Result<(), pdesync::Error> {
         gains: scenario.gains.clone(),
         amplitudes: Amplitudes::default(),
         phases: PhaseShifts::default(),
+        noise: Default::default(),
     };
     let grid = Grid::new(100, 1e-3, 10.0)?;
     let batch =

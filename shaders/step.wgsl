@@ -12,7 +12,7 @@
 //
 // Deviation kept from the CPU kernel: it carries w_i = u_i - v_i instead of v_i (paper eq. `w=u-v`).
 
-// Twin of `Dims` in src/backend/gpu/layout.rs (#[repr(C)], 16 x 4 bytes).
+// Twin of `Dims` in src/backend/gpu/layout.rs (#[repr(C)], 24 x 4 bytes).
 struct Dims {
     stride: u32,
     count: u32,
@@ -30,6 +30,14 @@ struct Dims {
     bound_scale: f32,
     inv_l: f32,
     sigma_mid: u32,
+    noise_key_lo: u32,
+    noise_key_hi: u32,
+    noise_hold: u32,
+    has_noise: u32,
+    first_id_lo: u32,
+    first_id_hi: u32,
+    pad0: u32,
+    pad1: u32,
 }
 
 @group(0) @binding(0) var<uniform> d: Dims;
@@ -93,8 +101,10 @@ fn is_finite(x: f32) -> bool {
 
 // Twin of `Chunk::eval_signals` (the CPU evaluates each signal in f64 and rounds once; here
 // each output is a dot product of the instance's coefficients with the step's columns, which
-// the host computed in f64: same value up to f32 rounding of the sum).
-fn eval_signals(row: u32) {
+// the host computed in f64: same value up to f32 rounding of the sum). The random term
+// (src/signals/noise.rs) is drawn here, bit for bit as on the CPU: counter = (global instance
+// id, NOISE_STREAM | agent, hold interval), words 0, 1, 2 for d0, d1, f.
+fn eval_signals(row: u32, step: u32) {
     for (var o = 0u; o < NOUT; o++) {
         let start = index[2u * o];
         let end = start + index[2u * o + 1u];
@@ -103,6 +113,25 @@ fn eval_signals(row: u32) {
             v += coef[k * d.stride + lane] * table[row + k];
         }
         sig[o] = v;
+    }
+    if d.has_noise != 0u {
+        let id_lo = d.first_id_lo + lane;
+        let id_hi = d.first_id_hi + select(0u, 1u, id_lo < lane);
+        let k = step / d.noise_hold;
+        let a0 = coef[C_NOISE * d.stride + lane];
+        let a1 = coef[(C_NOISE + 1u) * d.stride + lane];
+        let af = coef[(C_NOISE + 2u) * d.stride + lane];
+        for (var i = 0u; i < N; i++) {
+            let w = philox4x32_10(
+                vec4<u32>(id_lo, id_hi, NOISE_STREAM | i, k),
+                vec2<u32>(d.noise_key_lo, d.noise_key_hi),
+            );
+            sig[O_D0 + i] += a0 * unit_signed(w.x);
+            sig[O_D1 + i] += a1 * unit_signed(w.y);
+            if d.has_f != 0u {
+                sig[O_F + i] += af * unit_signed(w.z);
+            }
+        }
     }
 }
 
@@ -621,7 +650,7 @@ fn init(@builtin(global_invocation_id) gid: vec3<u32>) {
     for (var s = 0u; s < 2u * N + 2u; s++) {
         state[slot(U_ARGMIN + s)] = d.sigma_mid;
     }
-    eval_signals(0u);
+    eval_signals(0u, 0u);
     f_max_on_grid();
     combine_and_observe(false);
     absorb(d.settle_step == 0u);
@@ -640,7 +669,7 @@ fn advance(@builtin(global_invocation_id) gid: vec3<u32>) {
     for (var s = 0u; s < d.steps; s++) {
         let step = d.first_step + s;
         let row = s * d.row_width;
-        eval_signals(row);
+        eval_signals(row, step);
         forward_dirichlet_robin();
         backward_dirichlet_robin();
         observer();

@@ -21,4 +21,4 @@ pub use backend::Precision;
 pub use discretisation::Grid;
 pub use ensemble::{Batch, BatchResult, simulate};
 pub use error::{Error, Result};
-pub use model::{Amplitudes, Instance, PhaseShifts, Scenario, SystemParams};
+pub use model::{Amplitudes, Instance, NoiseAmplitudes, PhaseShifts, Scenario, SystemParams};

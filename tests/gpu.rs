@@ -80,7 +80,7 @@ fn dims_has_the_size_and_offsets_of_its_wgsl_twin() {
         })
         .expect("struct Dims in the shader");
     assert_eq!(span as usize, std::mem::size_of::<Dims>());
-    let rust: [(&str, usize); 16] = [
+    let rust: [(&str, usize); 24] = [
         ("stride", std::mem::offset_of!(Dims, stride)),
         ("count", std::mem::offset_of!(Dims, count)),
         ("first_step", std::mem::offset_of!(Dims, first_step)),
@@ -97,6 +97,14 @@ fn dims_has_the_size_and_offsets_of_its_wgsl_twin() {
         ("bound_scale", std::mem::offset_of!(Dims, bound_scale)),
         ("inv_l", std::mem::offset_of!(Dims, inv_l)),
         ("sigma_mid", std::mem::offset_of!(Dims, sigma_mid)),
+        ("noise_key_lo", std::mem::offset_of!(Dims, noise_key_lo)),
+        ("noise_key_hi", std::mem::offset_of!(Dims, noise_key_hi)),
+        ("noise_hold", std::mem::offset_of!(Dims, noise_hold)),
+        ("has_noise", std::mem::offset_of!(Dims, has_noise)),
+        ("first_id_lo", std::mem::offset_of!(Dims, first_id_lo)),
+        ("first_id_hi", std::mem::offset_of!(Dims, first_id_hi)),
+        ("pad0", std::mem::offset_of!(Dims, pad0)),
+        ("pad1", std::mem::offset_of!(Dims, pad1)),
     ];
     assert_eq!(members.len(), rust.len());
     for (m, (name, offset)) in members.iter().zip(rust) {
@@ -204,6 +212,84 @@ fn gpu_agrees_with_cpu_on_random_instances() {
     let Some(gpu) = device() else { return };
     let batch = random_batch(256, 21, 40, 1.0);
     assert_parity(gpu, &batch, "256 random instances");
+}
+
+/// The random term on the GPU: same draws (the noise parity below) and, with every other input
+/// zero, the same input sups bit for bit (0 + a e in f32 on both). 200 instances in chunks of
+/// 64 whose ids cross 2^32 inside a chunk, so the counter's carry is exercised.
+#[test]
+fn gpu_agrees_with_cpu_under_noise() {
+    let Some(gpu) = device() else { return };
+    let first_id = u32::MAX as u64 - 100;
+    let batch = with_random_noise(
+        random_batch(200, 6, 30, 0.5),
+        0xdead_beef_1234,
+        2e-3,
+        first_id,
+    );
+    assert_parity(gpu, &batch, "200 random instances with noise");
+    let mut quiet = batch.clone();
+    for inst in &mut quiet.instances {
+        inst.amplitudes = Amplitudes {
+            D0: 0.0,
+            D1: 0.0,
+            A: 0.0,
+            A0: 0.0,
+            A1: 0.0,
+        };
+    }
+    let options = GpuOptions {
+        max_chunk: Some(64),
+        ..Default::default()
+    };
+    let g = run_gpu(gpu, &quiet, options);
+    let c = simulate(&quiet, Precision::F32, None).unwrap();
+    for (b, (x, y)) in g.metrics.iter().zip(&c.metrics).enumerate() {
+        let (p, q) = (&x.inputs, &y.inputs);
+        assert_eq!((&p.d0, &p.d1, &p.f), (&q.d0, &q.d1, &q.f), "instance {b}");
+        assert!(p.d0.iter().all(|&v| v > 0.0));
+    }
+}
+
+/// The WGSL Philox (shaders/philox.wgsl) gives Random123's known answers and the CPU twin's
+/// words and unit variates, bit for bit, for 4096 random counters and keys.
+#[test]
+fn wgsl_philox_matches_random123_and_the_cpu_twin() {
+    let Some(gpu) = device() else { return };
+    let mut counters = vec![
+        [0, 0, 0, 0],
+        [u32::MAX; 4],
+        [0x243f6a88, 0x85a308d3, 0x13198a2e, 0x03707344],
+    ];
+    let mut keys = vec![[0, 0], [u32::MAX; 2], [0xa4093822, 0x299f31d0]];
+    let kat = [
+        [0x6627e8d5, 0xe169c58d, 0xbc57ac4c, 0x9b00dbd8],
+        [0x408f276d, 0x41c83b0e, 0xa20bc7c6, 0x6d5451fd],
+        [0xd16cfe09, 0x94fdcceb, 0x5001e420, 0x24126ea1],
+    ];
+    let mut rng = TestRng(3);
+    let mut word = || (rng.next() * 4294967296.0) as u32;
+    for _ in 0..4096 {
+        counters.push([word(), word(), word(), word()]);
+        keys.push([word(), word()]);
+    }
+    let (words, units) = gpu::philox::draw(gpu, &counters, &keys).unwrap();
+    for k in 0..3 {
+        assert_eq!(words[k], kat[k], "known answer {k}");
+    }
+    for (k, (c, key)) in counters.iter().zip(&keys).enumerate() {
+        let want = pdesync::ensemble::rng::philox4x32_10(*c, *key);
+        assert_eq!(words[k], want, "counter {c:x?} key {key:x?}");
+        for w in 0..4 {
+            let e = pdesync::signals::noise::unit_signed(want[w]);
+            assert_eq!(
+                units[k][w].to_bits(),
+                (e as f32).to_bits(),
+                "unit of {:#x}",
+                want[w]
+            );
+        }
+    }
 }
 
 /// Every number of every trace sample (and field profile) of a run.

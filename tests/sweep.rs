@@ -21,6 +21,13 @@ A0 = { dist = "choice", values = [0, 3, 5] }
 
 [gains]
 shared = { dist = "uniform", low = 0.05, high = 0.95 }
+
+# the bounded random term: every equality below holds for the noise draws too
+[noise]
+hold = 0.002
+d0 = { dist = "uniform", low = 0, high = 2 }
+d1 = { dist = "fixed", value = 1 }
+f = { dist = "log_uniform", low = 0.1, high = 1 }
 "#;
 
 fn dir(name: &str) -> PathBuf {
@@ -286,6 +293,9 @@ fn bad_specs_are_refused_and_leave_results_untouched() {
             "gains.shared={dist=\"uniform\",low=0.5,high=1.5}",
             "gains.shared",
         ),
+        ("noise.d0={dist=\"fixed\",value=-1}", "noise.d0"),
+        ("noise.hold=0.0015", "noise.hold"),
+        ("noise.bogus=1", "bogus"),
     ] {
         let o = sweep(&spec, &d.join("other"), &["--set", set], None);
         assert_eq!(o.status.code(), Some(2));

@@ -172,6 +172,7 @@ impl SystemArgs {
             gains: self.gains.clone().unwrap_or_else(|| sc.gains.clone()),
             amplitudes: self.amplitudes(),
             phases: PhaseShifts::default(),
+            noise: Default::default(),
         }
     }
 

@@ -98,6 +98,7 @@ pub fn columns(n: usize) -> Vec<String> {
         .to_vec();
     c.extend((1..=n).map(|i| format!("k_{i}")));
     c.extend(["phase_r", "phase_q", "phase_f", "phase_d0", "phase_d1"].map(String::from));
+    c.extend(["noise_d0", "noise_d1", "noise_f"].map(String::from));
     c.extend((1..=n).map(|i| format!("C_tilde_{i}")));
     for w in ["sup", "settled", "final"] {
         c.extend(["track_max", "est_max", "sync", "J"].map(|m| format!("{m}_{w}")));
@@ -128,6 +129,8 @@ fn row(b: u64, inst: &Instance, m: &InstanceMetrics, lambda: f64, l: f64) -> Vec
     r.extend(&inst.gains);
     let p = &inst.phases;
     r.extend([p.r, p.q, p.f, p.d0, p.d1]);
+    let z = &inst.noise;
+    r.extend([z.d0, z.d1, z.f]);
     let n = inst.gains.len();
     match &m.theorems {
         Some(th) => r.extend(th.asymptotic[1].theorem_gain.clone().unwrap_or_default()),
@@ -327,7 +330,8 @@ pub fn sweep(a: &SweepArgs) -> Result<()> {
         vec![spec.instance(&sc, 0)],
         spec.t_settle,
         spec.allow_unproven,
-    )?;
+    )?
+    .with_noise(spec.seed, spec.noise_hold(), 0)?;
 
     let dir = a.out.clone().unwrap_or_else(|| {
         PathBuf::from("out").join(
@@ -443,7 +447,8 @@ pub fn sweep(a: &SweepArgs) -> Result<()> {
             instances,
             spec.t_settle,
             spec.allow_unproven,
-        )?;
+        )?
+        .with_noise(spec.seed, spec.noise_hold(), first)?;
         batch.theorems = check.clone();
         let progress = |k: usize| bar.inc(k as u64);
         let res = engine

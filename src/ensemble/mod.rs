@@ -12,6 +12,7 @@ use crate::discretisation::{Grid, steps_in};
 use crate::error::{Error, Result};
 use crate::metrics::{InstanceMetrics, Trace};
 use crate::model::{Instance, Scenario};
+use crate::signals::noise::NoiseSpec;
 use crate::theory::SigmaGrid;
 use crate::theory::check::CheckSpec;
 use serde::Serialize;
@@ -37,6 +38,12 @@ pub struct Batch {
     pub trace: TraceSpec,
     /// The on-the-fly check of Theorems 1-4 (on by default, with the default sigma grid).
     pub theorems: Option<CheckSpec>,
+    /// Key and hold time of the bounded random disturbance term (its amplitudes are per
+    /// instance, zero by default).
+    pub noise: NoiseSpec,
+    /// Global id of instance 0: instance b draws its noise as instance `first_id + b`, so a
+    /// sweep's chunks draw what one batch of all instances would.
+    pub first_id: u64,
 }
 
 impl Batch {
@@ -78,7 +85,30 @@ impl Batch {
             settle_step,
             trace: TraceSpec::default(),
             theorems: Some(CheckSpec::new(sigma, None)?),
+            noise: NoiseSpec::default(),
+            first_id: 0,
         })
+    }
+
+    /// Draws the noise with key `seed`, each value held for `hold` time units (a whole number
+    /// of steps); instance b is instance `first_id + b` of the generator.
+    pub fn with_noise(mut self, seed: u64, hold: f64, first_id: u64) -> Result<Batch> {
+        crate::model::positive("noise hold", hold)?;
+        let hold_steps = steps_in("noise hold", hold, self.grid.dt)?;
+        self.noise = NoiseSpec {
+            seed,
+            hold_steps: hold_steps as u32,
+        };
+        if first_id.checked_add(self.instances.len() as u64).is_none() {
+            return Err(Error::input(format!("instance id {first_id} is too large")));
+        }
+        self.first_id = first_id;
+        Ok(self)
+    }
+
+    /// True when some instance has a nonzero noise amplitude.
+    pub fn has_noise(&self) -> bool {
+        self.instances.iter().any(|i| !i.noise.is_zero())
     }
 
     /// Traces the given instances every `sample_every` time units (a whole number of steps).

@@ -4,7 +4,7 @@
 use super::rng::uniform;
 use crate::backend::Precision;
 use crate::error::{Error, Result};
-use crate::model::{Amplitudes, Instance, PhaseShifts, Scenario};
+use crate::model::{Amplitudes, Instance, NoiseAmplitudes, PhaseShifts, Scenario};
 use serde::{Deserialize, Serialize};
 use std::f64::consts::TAU;
 
@@ -155,6 +155,32 @@ impl Default for AmplitudeSpec {
     }
 }
 
+/// The bounded random disturbance term (beyond the paper): per-instance amplitude
+/// distributions for d0, d1 and f (default zero) and the time each value is held.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct NoiseSettings {
+    /// Time each value is held, a whole number of steps (default: one step).
+    pub hold: Option<f64>,
+    #[serde(default = "zero")]
+    pub d0: Dist,
+    #[serde(default = "zero")]
+    pub d1: Dist,
+    #[serde(default = "zero")]
+    pub f: Dist,
+}
+
+impl Default for NoiseSettings {
+    fn default() -> Self {
+        NoiseSettings {
+            hold: None,
+            d0: zero(),
+            d1: zero(),
+            f: zero(),
+        }
+    }
+}
+
 /// Gains: one distribution shared by every agent (drawn independently per agent), or one per
 /// agent; neither = the scenario's gains.
 #[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
@@ -226,6 +252,8 @@ pub struct SweepSpec {
     pub amplitudes: AmplitudeSpec,
     #[serde(default)]
     pub gains: GainSpec,
+    #[serde(default)]
+    pub noise: NoiseSettings,
     /// Uniform phase shifts in [0, 2 pi) for every family (else the paper's phases).
     #[serde(default)]
     pub random_phases: bool,
@@ -261,6 +289,7 @@ fn chunk() -> u64 {
 const STREAM_AMPLITUDE: u32 = 0; // + family 0..5
 const STREAM_GAIN: u32 = 16; // + agent
 const STREAM_PHASE: u32 = 1 << 16; // + family 0..5
+const STREAM_NOISE_AMPLITUDE: u32 = 8; // + d0, d1, f
 
 impl SweepSpec {
     /// Parses TOML text with `--set key=value` overrides (dotted keys, TOML values; a value
@@ -327,6 +356,14 @@ impl SweepSpec {
         ] {
             d.validate(&format!("amplitudes.{name}"), 0.0, f64::MAX, false, false)?;
         }
+        let z = &self.noise;
+        for (name, d) in [("d0", &z.d0), ("d1", &z.d1), ("f", &z.f)] {
+            d.validate(&format!("noise.{name}"), 0.0, f64::MAX, false, false)?;
+        }
+        if let Some(hold) = z.hold {
+            crate::model::positive("noise.hold", hold)?;
+            crate::discretisation::steps_in("noise.hold", hold, self.dt)?;
+        }
         let l = sc.system.l;
         let (lo, hi) = if self.allow_unproven {
             (f64::MIN, f64::MAX)
@@ -366,11 +403,14 @@ impl SweepSpec {
             (None, Some(v)) => v.iter().collect(),
             (None, None) => vec![],
         };
-        // grid strides, in the order D0, D1, A, A0, A1, k_1..k_N
+        // grid strides, in the order D0, D1, A, A0, A1, k_1..k_N, noise d0, d1, f
+        let z = &self.noise;
         let dists: Vec<&Dist> = [&a.D0, &a.D1, &a.A, &a.A0, &a.A1]
             .into_iter()
             .chain(gain_dists.iter().copied())
+            .chain([&z.d0, &z.d1, &z.f])
             .collect();
+        let nz = dists.len() - 3;
         let mut stride = 1u64;
         let grid_index: Vec<usize> = dists
             .iter()
@@ -385,6 +425,13 @@ impl SweepSpec {
             .collect();
         let draw = |stream: u32, d: &Dist, g: usize| d.value(uniform(self.seed, b, stream, 0), g);
         let amp = |f: usize| draw(STREAM_AMPLITUDE + f as u32, dists[f], grid_index[f]);
+        let noise = |c: usize| {
+            draw(
+                STREAM_NOISE_AMPLITUDE + c as u32,
+                dists[nz + c],
+                grid_index[nz + c],
+            )
+        };
         let gains = if gain_dists.is_empty() {
             sc.gains.clone()
         } else {
@@ -415,7 +462,17 @@ impl SweepSpec {
                 d0: phase(3),
                 d1: phase(4),
             },
+            noise: NoiseAmplitudes {
+                d0: noise(0),
+                d1: noise(1),
+                f: noise(2),
+            },
         }
+    }
+
+    /// The time each noise value is held (default: one step).
+    pub fn noise_hold(&self) -> f64 {
+        self.noise.hold.unwrap_or(self.dt)
     }
 
     pub fn chunks(&self) -> u64 {

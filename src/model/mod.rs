@@ -112,6 +112,35 @@ pub struct PhaseShifts {
     pub d1: f64,
 }
 
+/// Amplitudes a of the bounded random disturbance term (beyond the paper; see
+/// [`crate::signals::noise`]): i.i.d. values uniform in [-a, a] added to d0_i, d1_i and f_i.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct NoiseAmplitudes {
+    pub d0: f64,
+    pub d1: f64,
+    pub f: f64,
+}
+
+impl NoiseAmplitudes {
+    pub fn is_zero(&self) -> bool {
+        self.d0 == 0.0 && self.d1 == 0.0 && self.f == 0.0
+    }
+
+    pub fn validate(&self) -> Result<()> {
+        for (name, value) in [
+            ("noise d0", self.d0),
+            ("noise d1", self.d1),
+            ("noise f", self.f),
+        ] {
+            finite(name, value)?;
+            if value < 0.0 {
+                return Err(Error::input(format!("{name} must be >= 0, got {value}")));
+            }
+        }
+        Ok(())
+    }
+}
+
 /// What varies between the instances of a batch.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct Instance {
@@ -119,6 +148,9 @@ pub struct Instance {
     pub gains: Vec<f64>,
     pub amplitudes: Amplitudes,
     pub phases: PhaseShifts,
+    /// The bounded random disturbance term (zero in the paper).
+    #[serde(default)]
+    pub noise: NoiseAmplitudes,
 }
 
 impl Instance {
@@ -144,6 +176,7 @@ impl Instance {
             }
         }
         self.amplitudes.validate()?;
+        self.noise.validate()?;
         for (name, value) in [
             ("phase r", self.phases.r),
             ("phase q", self.phases.q),

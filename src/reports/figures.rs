@@ -137,6 +137,7 @@ fn batch(cases: &[usize], s: &FigureSettings, every: f64, fields: bool) -> Resul
             gains: sc.gains.clone(),
             amplitudes: CASES[c].amplitudes,
             phases: PhaseShifts::default(),
+            noise: Default::default(),
         })
         .collect();
     let n = instances.len();

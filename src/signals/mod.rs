@@ -8,6 +8,8 @@
 //! a sine with `phase + pi/2` (see [`Term::cos`]). Instances of a batch share the terms of a
 //! signal and differ by an amplitude (D0, D1, A, A0, A1) and a phase shift added to every sine.
 
+pub mod noise;
+
 use serde::{Deserialize, Serialize};
 use std::f64::consts::FRAC_PI_2;
 

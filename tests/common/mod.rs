@@ -11,6 +11,7 @@ pub fn paper_batch(amps: Amplitudes, m: usize, dt: f64, t_end: f64, sample_every
         gains: sc.gains.clone(),
         amplitudes: amps,
         phases: PhaseShifts::default(),
+        noise: Default::default(),
     };
     Batch::new(
         sc,
@@ -85,6 +86,7 @@ pub fn unit_instance(sc: &Scenario) -> Instance {
             A1: 1.0,
         },
         phases: PhaseShifts::default(),
+        noise: Default::default(),
     }
 }
 
@@ -139,6 +141,7 @@ pub fn random_batch(b: usize, seed: u64, m: usize, t_end: f64) -> Batch {
                 d0: rng.range(0.0, 6.3),
                 d1: rng.range(0.0, 6.3),
             },
+            noise: Default::default(),
         })
         .collect();
     Batch::new(
@@ -181,4 +184,18 @@ pub fn numbers(m: &InstanceMetrics) -> Vec<f64> {
         v.extend(x);
     }
     v
+}
+
+/// `batch` with random noise amplitudes (d0, d1 in [0, 3], f in [0, 2]) drawn with key
+/// `seed`, held for `hold`, instance 0 being generator instance `first_id`.
+pub fn with_random_noise(mut batch: Batch, seed: u64, hold: f64, first_id: u64) -> Batch {
+    let mut rng = TestRng(seed ^ 0x5eed);
+    for inst in &mut batch.instances {
+        inst.noise = pdesync::NoiseAmplitudes {
+            d0: rng.range(0.0, 3.0),
+            d1: rng.range(0.0, 3.0),
+            f: rng.range(0.0, 2.0),
+        };
+    }
+    batch.with_noise(seed, hold, first_id).unwrap()
 }

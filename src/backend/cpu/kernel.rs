@@ -18,6 +18,7 @@ use crate::ensemble::Batch;
 use crate::error::{Error, Result};
 use crate::metrics::{FieldSample, Inputs, InstanceMetrics, Snapshot, Sups, Trace};
 use crate::model::Instance;
+use crate::signals::noise::NoiseSpec;
 use crate::signals::{Signal, Term};
 use crate::theory::check::{CheckSpec, Observation, TheoremCheck};
 use crate::theory::{BoundData, Constants, InitialNorms, InputMeasures};
@@ -337,6 +338,16 @@ fn spread<R: Real, const L: usize>(v: &[R]) -> [R; L] {
     std::array::from_fn(|lane| hi[lane] - lo[lane])
 }
 
+/// The random disturbance term of L lanes (see `crate::signals::noise`).
+struct LaneNoise<const L: usize> {
+    spec: NoiseSpec,
+    /// Global instance ids (the counter's first two words).
+    ids: [u64; L],
+    d0: [f64; L],
+    d1: [f64; L],
+    f: [f64; L],
+}
+
 /// The state and scratch of L instances. Every array is flat and lane-fastest: a per-agent
 /// quantity is indexed `i * L + lane`, a field value `(j * F + field) * L + lane`. All hot loops
 /// run over contiguous ranges of such arrays, which the compiler turns into full-width vector
@@ -350,6 +361,8 @@ struct Chunk<'a, R: Real, const L: usize> {
     qh: Vec<R>,
     gains: Vec<R>,
     lane_signals: LaneSignals<L>,
+    /// The bounded random disturbance term, when some lane has one.
+    noise: Option<LaneNoise<L>>,
     // signals at the current time (f: x-independent part and wave coefficients)
     r: Vec<R>,
     q: Vec<R>,
@@ -547,11 +560,19 @@ impl<'a, R: Real, const L: usize> Chunk<'a, R, L> {
             }
         }
         let f_terms = !sh.waves.is_empty() || sh.f_time.iter().any(|s| !s.terms.is_empty());
-        let has_f =
-            f_terms && (first..first + count).any(|b| batch.instances[b].amplitudes.A != 0.0);
+        let in_chunk = || (first..first + count).map(|b| &batch.instances[b]);
+        let has_f = (f_terms && in_chunk().any(|i| i.amplitudes.A != 0.0))
+            || in_chunk().any(|i| i.noise.f != 0.0);
         let nw = sh.waves.len();
-        let lanes: [&Instance; L] =
-            std::array::from_fn(|lane| &batch.instances[first + lane.min(count - 1)]);
+        let lane_of = |lane: usize| first + lane.min(count - 1);
+        let lanes: [&Instance; L] = std::array::from_fn(|lane| &batch.instances[lane_of(lane)]);
+        let noise = in_chunk().any(|i| !i.noise.is_zero()).then(|| LaneNoise {
+            spec: batch.noise,
+            ids: std::array::from_fn(|lane| batch.first_id + lane_of(lane) as u64),
+            d0: std::array::from_fn(|lane| lanes[lane].noise.d0),
+            d1: std::array::from_fn(|lane| lanes[lane].noise.d1),
+            f: std::array::from_fn(|lane| lanes[lane].noise.f),
+        });
         let lane_signals = LaneSignals::new(sh, batch, &lanes);
         Chunk {
             sh,
@@ -560,6 +581,7 @@ impl<'a, R: Real, const L: usize> Chunk<'a, R, L> {
             qh,
             gains,
             lane_signals,
+            noise,
             r: zeros(1),
             q: zeros(n),
             d0: zeros(n),
@@ -602,10 +624,11 @@ impl<'a, R: Real, const L: usize> Chunk<'a, R, L> {
         }
     }
 
-    /// Evaluates every signal at time t for every lane (in f64, then rounded). Families with
-    /// a zero amplitude are skipped.
+    /// Evaluates every signal at time t = step dt for every lane (in f64, then rounded), then
+    /// adds the random term a e (a and e rounded, one product in R: the GPU's operations).
+    /// Families with a zero amplitude are skipped.
     #[inline(always)]
-    fn eval_signals(&mut self, t: f64) {
+    fn eval_signals(&mut self, t: f64, step: usize) {
         let n = self.sh.n;
         let ls = &self.lane_signals;
         ls.r.eval(t, &mut self.r);
@@ -623,6 +646,19 @@ impl<'a, R: Real, const L: usize> Chunk<'a, R, L> {
                 let at = w * L..(w + 1) * L;
                 let (fs, fc) = (&mut self.f_sin[at.clone()], &mut self.f_cos[at]);
                 wave.eval(t, fs, fc);
+            }
+        }
+        if let Some(nz) = &self.noise {
+            for i in 0..n {
+                for lane in 0..L {
+                    let e = nz.spec.units(nz.ids[lane], i, step);
+                    let k = i * L + lane;
+                    self.d0[k] += R::of(nz.d0[lane]) * R::of(e[0]);
+                    self.d1[k] += R::of(nz.d1[lane]) * R::of(e[1]);
+                    if self.has_f {
+                        self.f_const[k] += R::of(nz.f[lane]) * R::of(e[2]);
+                    }
+                }
             }
         }
     }
@@ -851,8 +887,8 @@ impl<'a, R: Real, const L: usize> Chunk<'a, R, L> {
 
     /// One step n -> n+1 at t' = t_{n+1}.
     #[inline(always)]
-    fn step(&mut self, t: f64) {
-        self.eval_signals(t);
+    fn step(&mut self, t: f64, step: usize) {
+        self.eval_signals(t, step);
         self.forward_dirichlet_robin();
         self.backward_dirichlet_robin();
         self.observer();
@@ -988,11 +1024,11 @@ pub(crate) fn run_chunk<R: Real, const L: usize>(
     for step in 0..=steps {
         let t = step as f64 * sh.t0_dt;
         if step == 0 {
-            chunk.eval_signals(0.0);
+            chunk.eval_signals(0.0, 0);
             chunk.f_max_on_grid();
             chunk.combine_and_observe(false);
         } else {
-            chunk.step(t);
+            chunk.step(t, step);
             if let Some(lane) = chunk.non_finite_lane() {
                 return Err(Error::NonFinite {
                     instance: first + lane,

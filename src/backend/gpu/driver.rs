@@ -207,12 +207,13 @@ impl<'a> Plan<'a> {
         let cols = l.get("COEF_COLS") as usize;
         let mut out = vec![0.0f32; cols * stride];
         let mut c = Vec::new();
-        let (cg, cct, cpa, cpb, cc) = (
+        let (cg, cct, cpa, cpb, cc, cn) = (
             l.get("C_GAIN") as usize,
             l.get("C_C_TILDE") as usize,
             l.get("C_PAIR_A") as usize,
             l.get("C_PAIR_B") as usize,
             l.get("C_CHECK") as usize,
+            l.get("C_NOISE") as usize,
         );
         for lane in 0..count {
             let inst = &self.batch.instances[first + lane];
@@ -222,6 +223,10 @@ impl<'a> Plan<'a> {
             }
             for i in 0..n {
                 out[(cg + i) * stride + lane] = inst.gains[i] as f32;
+            }
+            let z = &inst.noise;
+            for (c, a) in [z.d0, z.d1, z.f].into_iter().enumerate() {
+                out[(cn + c) * stride + lane] = a as f32;
             }
             if let Some(k) = self.constants(first + lane) {
                 // every ordered pair (i, j), i != j: (C~_j, H~_ij C~_i); the max over all pairs
@@ -272,7 +277,11 @@ impl<'a> Plan<'a> {
         let sh = &self.sh;
         let b = self.batch;
         let f_terms = !sh.waves.is_empty() || sh.f_time.iter().any(|s| !s.terms.is_empty());
-        let has_f = f_terms && (first..first + count).any(|i| b.instances[i].amplitudes.A != 0.0);
+        let in_chunk = || b.instances[first..first + count].iter();
+        let has_f = (f_terms && in_chunk().any(|i| i.amplitudes.A != 0.0))
+            || in_chunk().any(|i| i.noise.f != 0.0);
+        let has_noise = in_chunk().any(|i| !i.noise.is_zero());
+        let first_id = b.first_id + first as u64;
         Dims {
             stride: stride as u32,
             count: count as u32,
@@ -290,6 +299,14 @@ impl<'a> Plan<'a> {
             bound_scale: self.spec.map_or(1.0, |s| s.bound_scale as f32),
             inv_l: (1.0 / sh.l) as f32,
             sigma_mid: (self.sigma_points / 2) as u32,
+            noise_key_lo: b.noise.seed as u32,
+            noise_key_hi: (b.noise.seed >> 32) as u32,
+            noise_hold: b.noise.hold_steps.max(1),
+            has_noise: has_noise as u32,
+            first_id_lo: first_id as u32,
+            first_id_hi: (first_id >> 32) as u32,
+            pad0: 0,
+            pad1: 0,
         }
     }
 }

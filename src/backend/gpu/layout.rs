@@ -39,6 +39,16 @@ pub struct Dims {
     pub inv_l: f32,
     /// Start of the local descent on the sigma grid.
     pub sigma_mid: u32,
+    /// The random term's key (seed), hold steps, 1 when some instance has one.
+    pub noise_key_lo: u32,
+    pub noise_key_hi: u32,
+    pub noise_hold: u32,
+    pub has_noise: u32,
+    /// Global id of the chunk's first instance (the noise counter).
+    pub first_id_lo: u32,
+    pub first_id_hi: u32,
+    pub pad0: u32,
+    pub pad1: u32,
 }
 
 /// Sizes and offsets for one (N, M, waves, sigma points, signal columns).
@@ -95,6 +105,7 @@ impl Layout {
             // signal columns of a table row; the sigma points' decays follow
             ("K", k),
             ("WG", Self::WORKGROUP),
+            ("NOISE_STREAM", crate::signals::noise::STREAM),
         ];
         // per-instance coefficient columns
         let mut c = Cursor {
@@ -108,6 +119,8 @@ impl Layout {
         c.push("C_PAIR_A", n * (n - 1));
         c.push("C_PAIR_B", n * (n - 1));
         c.push("C_CHECK", 1);
+        // amplitudes of the random term: d0, d1, f
+        c.push("C_NOISE", 3);
         let cols = c.at;
         consts.push(("COEF_COLS", cols));
         // the shared buffer
@@ -261,6 +274,7 @@ impl Layout {
         // sweeps, observer, combine, sources, initial norms; signals; the theorem check
         (m + 1) * (8 + 3 * f + 4 * n + n * w + n * n)
             + nout * (1 + self.signal_cols as u64)
+            + n * 11
             + (2 * n + 2) * 4 * (2 + pairs)
             + 64
     }
@@ -276,9 +290,12 @@ impl Layout {
 
     /// The complete shader source for this layout.
     pub fn shader_source(&self) -> String {
-        format!("{}\n{}", self.header(), SHADER)
+        format!("{}\n{}\n{}", self.header(), PHILOX, SHADER)
     }
 }
+
+/// `shaders/philox.wgsl`, the generator's twin (prepended to the step shader).
+pub const PHILOX: &str = include_str!("../../../shaders/philox.wgsl");
 
 /// `shaders/step.wgsl` without its header.
 pub const SHADER: &str = include_str!("../../../shaders/step.wgsl");
@@ -291,12 +308,12 @@ mod tests {
     fn ranges_are_consecutive_and_disjoint() {
         let l = Layout::new(5, 100, 2, 64, 40);
         assert_eq!(l.get("C_GAIN"), 40);
-        assert_eq!(l.get("COEF_COLS"), 40 + 5 + 5 + 20 + 20 + 1);
+        assert_eq!(l.get("COEF_COLS"), 40 + 5 + 5 + 20 + 20 + 1 + 3);
         assert_eq!(l.get("SH_DR_P"), 101);
         assert_eq!(l.get("SH_INIT"), 101 * 12);
         assert_eq!(l.get("SHARED_LEN"), 101 * (12 + 16) + 64);
         assert_eq!(l.get("S_TRACK"), 10 * 5 + 4);
         assert_eq!(l.get("STATE_SLOTS"), 12 + 16 + 3);
-        assert_eq!(std::mem::size_of::<Dims>(), 64);
+        assert_eq!(std::mem::size_of::<Dims>(), 96);
     }
 }

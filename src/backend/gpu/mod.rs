@@ -4,10 +4,12 @@
 //! - [`layout`]: the `#[repr(C)]` uniform and the offsets shared with the shader.
 //! - [`signals`]: the batch's input signals as per-step columns and per-instance coefficients.
 //! - [`driver`]: buffers, chunks, dispatches and the one readback path.
+//! - [`philox`]: the generator's WGSL twin run on its own (for known-answer tests).
 
 pub mod context;
 pub mod driver;
 pub mod layout;
+pub mod philox;
 pub mod signals;
 
 pub use context::{AdapterSummary, Gpu, adapters, requested_name};

@@ -284,6 +284,7 @@ mod tests {
                 d0: 2.0,
                 d1: 0.9,
             },
+            noise: Default::default(),
         };
         inst.gains[0] = 0.15;
         let grid = Grid::new(20, 1e-2, 0.1).unwrap();
