@@ -381,6 +381,27 @@ fn shards_merge_to_the_unsharded_tables() {
         serde_json::from_slice(&std::fs::read(split.join("manifest.json")).unwrap()).unwrap();
     assert_eq!(m["shards"], 3);
     assert_eq!(m["complete"], true);
+    assert_eq!(m["shard_backends"].as_array().map(|v| v.len()), Some(1));
+
+    // shards that resolved different backends are merged with a warning, and recorded
+    let shard1 = std::fs::read_dir(split.join("shards"))
+        .unwrap()
+        .flatten()
+        .map(|e| e.path())
+        .find(|p| p.to_string_lossy().contains("shard-00001"))
+        .unwrap();
+    let mut sm: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(&shard1).unwrap()).unwrap();
+    sm["backend"]["name"] = "gpu".into();
+    sm["backend"]["adapter"] = "Some GPU".into();
+    std::fs::write(&shard1, serde_json::to_vec(&sm).unwrap()).unwrap();
+    let o = merge(&["--no-plot"]);
+    ok(&o);
+    assert!(String::from_utf8_lossy(&o.stderr).contains("different backends"));
+    let m: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(split.join("manifest.json")).unwrap()).unwrap();
+    assert_eq!(m["shard_backends"].as_array().map(|v| v.len()), Some(2));
+    assert!(m["shard_backends"].to_string().contains("gpu (Some GPU)"));
 
     // a shard index at or above the count, and a shard with another spec
     for shard in ["3/3", "1/0", "x"] {
@@ -482,4 +503,86 @@ fn a_gpu_sweep_matches_the_cpu_sweep() {
             }
         }
     }
+}
+
+/// `--parquet` writes the same table as the CSV: same columns, the same f64 bits, null where the
+/// CSV field is empty; one row group per chunk. The same from `merge --parquet`.
+#[cfg(feature = "parquet")]
+#[test]
+fn the_parquet_table_equals_the_csv() {
+    use parquet::file::reader::{FileReader, SerializedFileReader};
+    use parquet::record::Field;
+    let d = dir("parquet");
+    let spec = write_spec(&d, SPEC);
+    let out = d.join("run");
+    ok(&sweep(
+        &spec,
+        &out,
+        &["--set", "chunk=7", "--parquet", "--no-plot"],
+        None,
+    ));
+    let check = |path: &Path, csv_path: &Path| {
+        let mut rd = csv::Reader::from_path(csv_path).unwrap();
+        let header: Vec<String> = rd.headers().unwrap().iter().map(String::from).collect();
+        let rows: Vec<csv::StringRecord> = rd.records().map(|r| r.unwrap()).collect();
+        let reader = SerializedFileReader::new(std::fs::File::open(path).unwrap()).unwrap();
+        assert_eq!(
+            reader.metadata().num_row_groups(),
+            6,
+            "40 instances in chunks of 7"
+        );
+        let mut n = 0;
+        for (row, want) in reader.get_row_iter(None).unwrap().zip(&rows) {
+            let row = row.unwrap();
+            let fields: Vec<(&String, &Field)> = row.get_column_iter().collect();
+            assert_eq!(fields.len(), header.len());
+            for ((name, field), (h, v)) in fields.iter().zip(header.iter().zip(want.iter())) {
+                assert_eq!(*name, h);
+                match field {
+                    Field::Long(x) => assert_eq!(x.to_string(), v, "{h}"),
+                    Field::Double(x) => {
+                        assert_eq!(x.to_bits(), v.parse::<f64>().unwrap().to_bits(), "{h}")
+                    }
+                    Field::Null => assert!(v.is_empty(), "{h}: null vs '{v}'"),
+                    other => panic!("{h}: unexpected {other:?}"),
+                }
+            }
+            n += 1;
+        }
+        assert_eq!(n, rows.len());
+    };
+    check(&out.join("instances.parquet"), &out.join("instances.csv"));
+    // the merge of a sharded run writes it too
+    let sharded = d.join("sharded");
+    for i in 0..2 {
+        let shard = format!("{i}/2");
+        ok(&sweep(
+            &spec,
+            &sharded,
+            &["--set", "chunk=7", "--shard", &shard],
+            None,
+        ));
+    }
+    let o = Command::new(env!("CARGO_BIN_EXE_pdesync"))
+        .args(["merge", "--quiet", "--no-plot", "--parquet"])
+        .arg(&sharded)
+        .output()
+        .unwrap();
+    ok(&o);
+    check(
+        &sharded.join("instances.parquet"),
+        &out.join("instances.csv"),
+    );
+}
+
+#[cfg(not(feature = "parquet"))]
+#[test]
+fn parquet_without_the_feature_is_refused_before_anything_runs() {
+    let d = dir("no-parquet");
+    let spec = write_spec(&d, SPEC);
+    let out = d.join("run");
+    let o = sweep(&spec, &out, &["--parquet"], None);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("--features parquet"));
+    assert!(!out.exists());
 }

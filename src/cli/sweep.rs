@@ -50,6 +50,10 @@ pub struct SweepArgs {
     /// Also write the table as JSON Lines (instances.jsonl, one object per instance).
     #[arg(long)]
     pub jsonl: bool,
+    /// Also write the table as Apache Parquet (instances.parquet; builds with the cargo
+    /// feature `parquet`).
+    #[arg(long)]
+    pub parquet: bool,
     /// Run only shard i of N (chunks c with c mod N = i); `pdesync merge DIR` assembles the
     /// shards. Default: SLURM_ARRAY_TASK_ID / SLURM_ARRAY_TASK_COUNT when both are set.
     #[arg(long, value_name = "i/N")]
@@ -188,17 +192,68 @@ fn read_json(path: &Path) -> Result<Value> {
     serde_json::from_slice(&bytes).map_err(|e| Error::input(format!("{}: {e}", path.display())))
 }
 
-/// Assembles `instances.csv` (and `instances.jsonl`) from the part files of `chunks` chunks,
-/// streaming, and returns the summary (also written to `summary.json`). Memory does not grow
-/// with the number of instances: the tables stream, and the statistics come from a few more
-/// streaming passes over the parts (`reports::stats`).
+/// The table formats written besides instances.csv.
+#[derive(Clone, Copy, Debug, Default)]
+pub struct Formats {
+    pub jsonl: bool,
+    pub parquet: bool,
+}
+
+impl Formats {
+    /// Refuses formats this build cannot write, before anything runs.
+    fn check(self) -> Result<Self> {
+        if self.parquet && !cfg!(feature = "parquet") {
+            return Err(Error::input(
+                "--parquet: this build has no Parquet support; build with `cargo build --release --features parquet`",
+            ));
+        }
+        Ok(self)
+    }
+}
+
+#[cfg(feature = "parquet")]
+type ParquetOut = crate::reports::parquet::ParquetTable;
+#[cfg(not(feature = "parquet"))]
+type ParquetOut = NoParquet;
+
+/// Stands in for the Parquet writer in builds without the feature (never constructed:
+/// `Formats::check` refuses `--parquet` first).
+#[cfg(not(feature = "parquet"))]
+enum NoParquet {}
+
+#[cfg(not(feature = "parquet"))]
+impl NoParquet {
+    fn create(_: &Path, _: &[String]) -> Result<NoParquet> {
+        Err(Error::input("this build has no Parquet support"))
+    }
+    fn write_rows(&mut self, _: &[Vec<f64>]) -> Result<()> {
+        match *self {}
+    }
+    fn finish(self) -> Result<()> {
+        match self {}
+    }
+}
+
+/// Assembles `instances.csv` (and `instances.jsonl`, `instances.parquet`) from the part files
+/// of `chunks` chunks, streaming, and returns the summary (also written to `summary.json`).
+/// Memory does not grow with the number of instances: the tables stream (Parquet holds one
+/// chunk, its row group), and the statistics come from a few more streaming passes over the
+/// parts (`reports::stats`).
 fn assemble(
     dir: &Path,
     chunks: u64,
     instances: u64,
     header: &[String],
-    jsonl: bool,
+    formats: Formats,
 ) -> Result<Value> {
+    let jsonl = formats.jsonl;
+    let parquet_path = dir.join("instances.parquet");
+    let parquet_tmp = dir.join(format!("instances.parquet.tmp{}", std::process::id()));
+    let mut parquet = if formats.parquet {
+        Some(ParquetOut::create(&parquet_tmp, header)?)
+    } else {
+        None
+    };
     // assemble instances.csv from the parts, streaming to a temporary file renamed at the end
     let table_path = dir.join("instances.csv");
     let tmp_path = dir.join(format!("instances.csv.tmp{}", std::process::id()));
@@ -219,9 +274,13 @@ fn assemble(
             let path = part_path(&dir, c);
             let bad = |e: csv::Error| Error::input(format!("{}: {e}", path.display()));
             let mut rd = csv::Reader::from_path(&path).map_err(bad)?;
+            let mut group: Vec<Vec<f64>> = Vec::new();
             for rec in rd.records() {
                 let rec = rec.map_err(bad)?;
                 writeln!(out, "{}", rec.iter().collect::<Vec<_>>().join(",")).map_err(io)?;
+                if parquet.is_some() {
+                    group.push(rec.iter().map(|v| v.parse().unwrap_or(f64::NAN)).collect());
+                }
                 if let Some(lines) = lines.as_mut() {
                     // one object per instance; empty fields (values that do not exist) are null
                     let obj: serde_json::Map<String, Value> = header
@@ -239,6 +298,14 @@ fn assemble(
                         .map_err(|e| Error::io(&jsonl_path, e))?;
                 }
             }
+            if let Some(p) = parquet.as_mut() {
+                p.write_rows(&group)?;
+            }
+        }
+        if let Some(p) = parquet.take() {
+            p.finish()?;
+            std::fs::rename(&parquet_tmp, &parquet_path)
+                .map_err(|e| Error::io(&parquet_path, e))?;
         }
         if let Some(lines) = lines {
             let f = lines
@@ -310,6 +377,11 @@ pub fn sweep(a: &SweepArgs) -> Result<()> {
         .map_err(|e| Error::input(format!("cannot read spec '{origin}': {e}")))?;
     let spec = SweepSpec::parse(&text, &a.sets, &origin)?;
     let sc = spec.scenario()?;
+    let formats = Formats {
+        jsonl: a.jsonl,
+        parquet: a.parquet,
+    }
+    .check()?;
     let grid = Grid::new(spec.grid, spec.dt, spec.t_end)?;
     let check = spec
         .theorems
@@ -490,7 +562,7 @@ pub fn sweep(a: &SweepArgs) -> Result<()> {
     let summary = if shard.is_some() {
         Value::Null
     } else {
-        assemble(&dir, chunks, spec.instances, &header, a.jsonl)?
+        assemble(&dir, chunks, spec.instances, &header, formats)?
     };
     manifest["complete"] = json!(true);
     manifest["timings"] = json!({
@@ -546,6 +618,9 @@ pub struct MergeArgs {
     /// Also write instances.jsonl.
     #[arg(long)]
     pub jsonl: bool,
+    /// Also write instances.parquet (cargo feature `parquet`).
+    #[arg(long)]
+    pub parquet: bool,
     /// Do not draw the plots.
     #[arg(long)]
     pub no_plot: bool,
@@ -558,6 +633,11 @@ pub struct MergeArgs {
 /// then assembles the tables, the summary and the plots, and writes `manifest.json`.
 pub fn merge(a: &MergeArgs) -> Result<()> {
     let started = Instant::now();
+    let formats = Formats {
+        jsonl: a.jsonl,
+        parquet: a.parquet,
+    }
+    .check()?;
     let shards_dir = a.dir.join("shards");
     let mut manifests: Vec<(PathBuf, Value)> = Vec::new();
     let entries = std::fs::read_dir(&shards_dir).map_err(|e| {
@@ -613,6 +693,24 @@ pub fn merge(a: &MergeArgs) -> Result<()> {
             shards_dir.display()
         )));
     }
+    // shards that resolved different backends (e.g. `auto` on GPU and CPU nodes) agree within
+    // the parity tolerance, not bit for bit: merge them, but say so and record each one
+    let backend_of = |m: &Value| {
+        let b = &m["backend"];
+        match b["adapter"].as_str() {
+            Some(adapter) => format!("{} ({adapter})", b["name"].as_str().unwrap_or("?")),
+            None => b["name"].as_str().unwrap_or("?").to_string(),
+        }
+    };
+    let mut backends: Vec<String> = manifests.iter().map(|(_, m)| backend_of(m)).collect();
+    backends.sort();
+    backends.dedup();
+    if backends.len() > 1 {
+        eprintln!(
+            "warning: the shards ran on different backends ({}); their rows agree within the GPU/CPU parity tolerance, not bit for bit",
+            backends.join(", ")
+        );
+    }
     let spec: SweepSpec = serde_json::from_value(first["spec"].clone())
         .map_err(|e| Error::input(format!("{}: {e}", first_path.display())))?;
     let sc = spec.scenario()?;
@@ -624,10 +722,11 @@ pub fn merge(a: &MergeArgs) -> Result<()> {
         )));
     }
     let header = columns(sc.system.n_agents);
-    let summary = assemble(&a.dir, chunks, spec.instances, &header, a.jsonl)?;
+    let summary = assemble(&a.dir, chunks, spec.instances, &header, formats)?;
     let mut manifest = first.clone();
     manifest["shard"] = Value::Null;
     manifest["shards"] = json!(count);
+    manifest["shard_backends"] = json!(backends);
     manifest["command"] = json!("sweep + merge");
     manifest["complete"] = json!(true);
     manifest["merge_s"] = json!(started.elapsed().as_secs_f64());

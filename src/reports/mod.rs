@@ -3,6 +3,8 @@
 //! half-written file and an interrupted run never leaves one.
 
 pub mod figures;
+#[cfg(feature = "parquet")]
+pub mod parquet;
 pub mod plots;
 pub mod stats;
 pub mod sweep_plots;
