@@ -1,5 +1,20 @@
 //! The `pdesync` binary: everything happens in [`pdesync::cli`]; main only sets the exit code.
 fn main() -> std::process::ExitCode {
+    quiet_wayland_probe();
     let code = pdesync::cli::main_with_args(std::env::args_os());
     std::process::ExitCode::from(code as u8)
+}
+
+/// Looking for GPU adapters loads the Vulkan drivers, and Mesa's probe for a Wayland display
+/// prints "error: XDG_RUNTIME_DIR is invalid or not set in the environment." twice when the
+/// variable is unset (batch jobs, containers, CI) — a message that reads like a pdesync error
+/// and means nothing for compute. With the variable pointing at the temporary directory the
+/// probe finds no display and stays silent; a valid value is left alone.
+fn quiet_wayland_probe() {
+    let valid =
+        std::env::var_os("XDG_RUNTIME_DIR").is_some_and(|d| std::path::Path::new(&d).is_dir());
+    if !valid {
+        // SAFETY: called first thing in main, before any other thread exists.
+        unsafe { std::env::set_var("XDG_RUNTIME_DIR", std::env::temp_dir()) };
+    }
 }

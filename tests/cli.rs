@@ -67,6 +67,9 @@ fn bad_input_is_refused_with_one_line_and_exit_code_2() {
         (&["--alpha", "inf"], "alpha must be finite"),
         (&["--gains", "0.1,nan,0.3,0.4,0.5"], "k2 must be finite"),
         (&["--scenario", "nope"], "unknown scenario 'nope'"),
+        (&["--noise-d0", "-1"], "noise d0 must be >= 0"),
+        (&["--noise-f", "nan"], "noise f must be finite"),
+        (&["--noise-d1", "1", "--noise-hold", "0.0015"], "noise hold"),
         (&["--grid", "abc"], "invalid value"),
         (&["--precision", "f16"], "invalid value"),
         (&["--no-such-flag"], "unexpected argument"),
@@ -313,4 +316,53 @@ fn run_on_the_gpu_backend_records_the_adapter() {
     assert!(b["adapter"]["name"].is_string());
     assert!(b["node_updates_per_s"].as_f64().unwrap() > 0.0);
     assert!(b["kernel_bytes_per_s"].as_f64().unwrap() > 0.0);
+}
+
+/// `--noise-*`: the random term reaches the inputs the run reports, the manifest records it,
+/// and the same seed gives the same run while another seed gives another.
+#[test]
+fn run_with_a_random_disturbance_records_it() {
+    let run = |seed: &str, name: &str| -> (serde_json::Value, serde_json::Value) {
+        let dir = scratch_dir(name);
+        let out = pdesync(&[
+            "run",
+            "--t-end",
+            "0.2",
+            "--grid",
+            "20",
+            "--quiet",
+            "--noise-d1",
+            "2",
+            "--noise-hold",
+            "0.01",
+            "--seed",
+            seed,
+            "--out",
+            dir.to_str().unwrap(),
+        ]);
+        assert!(
+            out.status.success(),
+            "{}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        let read = |f: &str| -> serde_json::Value {
+            serde_json::from_slice(&std::fs::read(dir.join(f)).unwrap()).unwrap()
+        };
+        (read("summary.json"), read("manifest.json"))
+    };
+    let (s1, m1) = run("5", "noise-a");
+    let (s2, _) = run("5", "noise-b");
+    let (s3, _) = run("6", "noise-c");
+    let noise = &m1["parameters"]["noise"];
+    assert_eq!(noise["d1"], 2.0);
+    assert_eq!(noise["hold_steps"], 10);
+    assert_eq!(noise["seed"], "5");
+    // d1 has no other term here (A1 = 0): its sup is the largest |2 e| of 21 draws
+    let d1 = s1["input_sups"]["d1"].as_array().unwrap();
+    assert!(
+        d1.iter().all(|v| (0.5..2.0).contains(&v.as_f64().unwrap())),
+        "{d1:?}"
+    );
+    assert_eq!(s1["sup"], s2["sup"]);
+    assert_ne!(s1["sup"], s3["sup"]);
 }

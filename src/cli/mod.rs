@@ -11,7 +11,7 @@ pub mod sweep;
 
 use crate::backend::{BackendChoice, Engine};
 use crate::error::{Error, Result};
-use crate::model::{Amplitudes, Instance, PhaseShifts, Scenario};
+use crate::model::{Amplitudes, Instance, NoiseAmplitudes, PhaseShifts, Scenario};
 use crate::theory::SigmaGrid;
 use crate::theory::check::CheckSpec;
 use crate::{Batch, Grid};
@@ -112,6 +112,37 @@ pub struct SystemArgs {
     /// Amplitude of the Robin implementation disturbances d1_i.
     #[arg(long = "A1", default_value_t = 0.0, allow_negative_numbers = true)]
     pub A1: f64,
+    /// Beyond the paper: amplitude a of a bounded random term in d0_i (values i.i.d. uniform in
+    /// [-a, a], see --noise-hold).
+    #[arg(
+        long,
+        default_value_t = 0.0,
+        allow_negative_numbers = true,
+        value_name = "a"
+    )]
+    pub noise_d0: f64,
+    /// Amplitude of the random term in d1_i.
+    #[arg(
+        long,
+        default_value_t = 0.0,
+        allow_negative_numbers = true,
+        value_name = "a"
+    )]
+    pub noise_d1: f64,
+    /// Amplitude of the random term in f_i (uniform in x).
+    #[arg(
+        long,
+        default_value_t = 0.0,
+        allow_negative_numbers = true,
+        value_name = "a"
+    )]
+    pub noise_f: f64,
+    /// Time each random value is held, a whole number of steps (default: one step).
+    #[arg(long, allow_negative_numbers = true, value_name = "T")]
+    pub noise_hold: Option<f64>,
+    /// Key of the random term's generator (Philox4x32-10).
+    #[arg(long, default_value_t = 0)]
+    pub seed: u64,
     /// Coupling gains k1,k2,...,kN (default: the scenario's).
     #[arg(long, value_delimiter = ',', allow_negative_numbers = true)]
     pub gains: Option<Vec<f64>>,
@@ -172,7 +203,11 @@ impl SystemArgs {
             gains: self.gains.clone().unwrap_or_else(|| sc.gains.clone()),
             amplitudes: self.amplitudes(),
             phases: PhaseShifts::default(),
-            noise: Default::default(),
+            noise: NoiseAmplitudes {
+                d0: self.noise_d0,
+                d1: self.noise_d1,
+                f: self.noise_f,
+            },
         }
     }
 
@@ -185,7 +220,9 @@ impl SystemArgs {
         if copies == 0 {
             return Err(Error::input("the batch must hold at least one instance"));
         }
-        let mut batch = Batch::new(sc, grid, vec![inst; copies], t_settle, self.allow_unproven)?;
+        // copies draw independent noise (instance b is generator instance b)
+        let mut batch = Batch::new(sc, grid, vec![inst; copies], t_settle, self.allow_unproven)?
+            .with_noise(self.seed, self.noise_hold.unwrap_or(self.dt), 0)?;
         batch.theorems = self.check_spec(batch.scenario.system.lambda)?;
         Ok(batch)
     }

@@ -78,6 +78,10 @@ pub fn run(a: &RunArgs) -> Result<()> {
             "A": inst.amplitudes.A,
             "A0": inst.amplitudes.A0,
             "A1": inst.amplitudes.A1,
+            "noise": {
+                "d0": inst.noise.d0, "d1": inst.noise.d1, "f": inst.noise.f,
+                "hold_steps": batch.noise.hold_steps, "seed": batch.noise.seed.to_string(),
+            },
             "grid": batch.grid.m,
             "dt": batch.grid.dt,
             "steps": batch.grid.steps,
