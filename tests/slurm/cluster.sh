@@ -15,14 +15,21 @@ WORK=$(cd "$WORK" && pwd)
 NODE=$(hostname -s)
 
 cleanup() {
+  local pids=""
   for p in slurmd slurmctld; do
-    [ -f "$WORK/$p.pid" ] && kill "$(cat "$WORK/$p.pid")" 2>/dev/null || true
+    [ -f "$WORK/$p.pid" ] && pids="$pids $(cat "$WORK/$p.pid")"
   done
-  # wait (up to 20 s) until both have exited, so that a next run finds the ports free
-  for _ in $(seq 40); do
-    pgrep -x slurmctld >/dev/null || pgrep -x slurmd >/dev/null || return 0
+  if [ -n "${OUR_MUNGED:-}" ] && [ -f /run/munge/munged.pid ]; then
+    pids="$pids $(cat /run/munge/munged.pid)"
+  fi
+  [ -n "$pids" ] || return 0
+  kill $pids 2>/dev/null || true
+  # wait up to 10 s, then kill: a next run must find the ports free
+  for _ in $(seq 20); do
+    kill -0 $pids 2>/dev/null || return 0
     sleep 0.5
   done
+  kill -9 $pids 2>/dev/null || true
 }
 trap cleanup EXIT
 
@@ -34,11 +41,19 @@ fail() {
   exit 1
 }
 
+[ "$(id -u)" = 0 ] || fail "needs root (it starts munged, slurmctld and slurmd)"
+for p in slurmctld slurmd; do
+  pgrep -x "$p" >/dev/null && fail "a $p is already running; this test starts its own cluster"
+done
+
 # munge authenticates every message between the Slurm daemons and clients
-if ! pgrep -x munged >/dev/null; then
+munge_works() { munge -n </dev/null 2>/dev/null | unmunge >/dev/null 2>&1; }
+if ! munge_works; then
   mkdir -p /run/munge /var/log/munge /var/lib/munge
   [ -f /etc/munge/munge.key ] || mungekey --create --keyfile /etc/munge/munge.key
-  munged --force || fail "munged did not start"
+  munged --force 2>/dev/null || fail "munged did not start"
+  OUR_MUNGED=1
+  munge_works || fail "munge does not authenticate"
 fi
 
 export SLURM_CONF="$WORK/slurm.conf"
