@@ -176,6 +176,18 @@ pub fn run(a: &RunArgs) -> Result<()> {
                     asym.map_or("-".to_string(), |a| format!("{a:.4e}"))
                 );
             }
+            // obs/bound > 1 with no violation: late in a run whose inputs vanish, the bound
+            // decays to 0 while the observed error settles at the scheme's O(h^2) residual,
+            // which the tolerance covers; say so rather than leave a huge ratio unexplained
+            if th
+                .outcomes
+                .iter()
+                .any(|o| o.worst_ratio > 1.0 && o.violations == 0)
+            {
+                println!(
+                    "  (obs/bound > 1 without a violation: there the error exceeds the bound by less than the discretisation tolerance, the O(h^2) residual; docs/theorems.md)"
+                );
+            }
         }
         println!(
             "  wrote {}/{{trace.csv, summary.json, manifest.json}} in {:.2} s",

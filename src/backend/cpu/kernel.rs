@@ -18,7 +18,7 @@ use crate::ensemble::Batch;
 use crate::error::{Error, Result};
 use crate::metrics::{FieldSample, Inputs, InstanceMetrics, Snapshot, Sups, Trace};
 use crate::model::Instance;
-use crate::signals::noise::NoiseSpec;
+use crate::signals::noise::{NoiseSpec, unit_signed};
 use crate::signals::{Signal, Term};
 use crate::theory::check::{CheckSpec, Observation, TheoremCheck};
 use crate::theory::{BoundData, Constants, InitialNorms, InputMeasures};
@@ -339,13 +339,17 @@ fn spread<R: Real, const L: usize>(v: &[R]) -> [R; L] {
 }
 
 /// The random disturbance term of L lanes (see `crate::signals::noise`).
-struct LaneNoise<const L: usize> {
+struct LaneNoise<R, const L: usize> {
     spec: NoiseSpec,
     /// Global instance ids (the counter's first two words).
     ids: [u64; L],
     d0: [f64; L],
     d1: [f64; L],
     f: [f64; L],
+    /// The hold interval whose values `values` holds.
+    interval: Option<u32>,
+    /// a e of d0, d1, f (3 blocks of N L, lane-fastest), drawn once per hold interval.
+    values: Vec<R>,
 }
 
 /// The state and scratch of L instances. Every array is flat and lane-fastest: a per-agent
@@ -362,7 +366,7 @@ struct Chunk<'a, R: Real, const L: usize> {
     gains: Vec<R>,
     lane_signals: LaneSignals<L>,
     /// The bounded random disturbance term, when some lane has one.
-    noise: Option<LaneNoise<L>>,
+    noise: Option<LaneNoise<R, L>>,
     // signals at the current time (f: x-independent part and wave coefficients)
     r: Vec<R>,
     q: Vec<R>,
@@ -572,6 +576,8 @@ impl<'a, R: Real, const L: usize> Chunk<'a, R, L> {
             d0: std::array::from_fn(|lane| lanes[lane].noise.d0),
             d1: std::array::from_fn(|lane| lanes[lane].noise.d1),
             f: std::array::from_fn(|lane| lanes[lane].noise.f),
+            interval: None,
+            values: vec![R::ZERO; 3 * n * L],
         });
         let lane_signals = LaneSignals::new(sh, batch, &lanes);
         Chunk {
@@ -625,7 +631,8 @@ impl<'a, R: Real, const L: usize> Chunk<'a, R, L> {
     }
 
     /// Evaluates every signal at time t = step dt for every lane (in f64, then rounded), then
-    /// adds the random term a e (a and e rounded, one product in R: the GPU's operations).
+    /// adds the random term a e (a and e rounded, one product in R: the GPU's operations;
+    /// drawn once per hold interval).
     /// Families with a zero amplitude are skipped.
     #[inline(always)]
     fn eval_signals(&mut self, t: f64, step: usize) {
@@ -648,16 +655,27 @@ impl<'a, R: Real, const L: usize> Chunk<'a, R, L> {
                 wave.eval(t, fs, fc);
             }
         }
-        if let Some(nz) = &self.noise {
-            for i in 0..n {
-                for lane in 0..L {
-                    let e = nz.spec.units(nz.ids[lane], i, step);
-                    let k = i * L + lane;
-                    self.d0[k] += R::of(nz.d0[lane]) * R::of(e[0]);
-                    self.d1[k] += R::of(nz.d1[lane]) * R::of(e[1]);
-                    if self.has_f {
-                        self.f_const[k] += R::of(nz.f[lane]) * R::of(e[2]);
+        if let Some(nz) = self.noise.as_mut() {
+            let nl = n * L;
+            let interval = nz.spec.interval(step);
+            if nz.interval != Some(interval) {
+                nz.interval = Some(interval);
+                for i in 0..n {
+                    for lane in 0..L {
+                        let w = nz.spec.words(nz.ids[lane], i, interval);
+                        let k = i * L + lane;
+                        let draw = |a: f64, w: u32| R::of(a) * R::of(unit_signed(w));
+                        nz.values[k] = draw(nz.d0[lane], w[0]);
+                        nz.values[nl + k] = draw(nz.d1[lane], w[1]);
+                        nz.values[2 * nl + k] = draw(nz.f[lane], w[2]);
                     }
+                }
+            }
+            for k in 0..nl {
+                self.d0[k] += nz.values[k];
+                self.d1[k] += nz.values[nl + k];
+                if self.has_f {
+                    self.f_const[k] += nz.values[2 * nl + k];
                 }
             }
         }
