@@ -185,6 +185,39 @@ fn run_writes_trace_summary_and_manifest() {
     assert_eq!(manifest["backend"]["name"], "cpu");
     assert_eq!(manifest["backend"]["requested"], "auto");
     assert_eq!(manifest["pdesync_version"], env!("CARGO_PKG_VERSION"));
+
+    // the run's plot, a decodable PNG of three panels, and its SVG; `plot DIR` redraws them
+    let png_size = |p: &std::path::Path| {
+        let decoder = png::Decoder::new(std::io::BufReader::new(std::fs::File::open(p).unwrap()));
+        let info = decoder.read_info().unwrap();
+        (info.info().width, info.info().height)
+    };
+    assert_eq!(png_size(&dir.join("trace.png")), (1000, 900));
+    let svg = std::fs::read_to_string(dir.join("trace.svg")).unwrap();
+    assert!(svg.contains("Tracking errors") && svg.contains("agent 5"));
+    std::fs::remove_file(dir.join("trace.png")).unwrap();
+    let out = pdesync(&["plot", dir.to_str().unwrap()]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    assert_eq!(png_size(&dir.join("trace.png")), (1000, 900));
+    // --no-plot draws nothing
+    let bare = scratch_dir("no-plot");
+    let out = pdesync(&[
+        "run",
+        "--t-end",
+        "0.1",
+        "--grid",
+        "10",
+        "--quiet",
+        "--no-plot",
+        "--out",
+        bare.to_str().unwrap(),
+    ]);
+    assert!(out.status.success());
+    assert!(bare.join("trace.csv").exists() && !bare.join("trace.png").exists());
 }
 
 #[test]

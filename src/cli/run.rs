@@ -31,6 +31,9 @@ pub struct RunArgs {
     /// Output directory (created if missing).
     #[arg(long, default_value = "out/paper")]
     pub out: PathBuf,
+    /// Do not draw trace.png / trace.svg (`pdesync plot DIR` draws them later).
+    #[arg(long)]
+    pub no_plot: bool,
     /// Print nothing on success.
     #[arg(long, short)]
     pub quiet: bool,
@@ -104,6 +107,11 @@ pub fn run(a: &RunArgs) -> Result<()> {
         "scenario": batch.scenario,
     });
     reports::write_json(&a.out.join("manifest.json"), &manifest)?;
+    let plots = if a.no_plot {
+        Vec::new()
+    } else {
+        reports::run_plots::write_run_plot(&a.out)?
+    };
 
     if !a.quiet {
         println!(
@@ -127,6 +135,16 @@ pub fn run(a: &RunArgs) -> Result<()> {
             inst.amplitudes.A1,
             inst.gains
         );
+        if !inst.noise.is_zero() {
+            println!(
+                "  random term (uniform in [-a, a], held {} steps, seed {}): a = {} in d0, {} in d1, {} in f",
+                batch.noise.hold_steps,
+                batch.noise.seed,
+                inst.noise.d0,
+                inst.noise.d1,
+                inst.noise.f
+            );
+        }
         println!(
             "  {:<24}{:>14}{:>20}{:>14}",
             "",
@@ -189,9 +207,13 @@ pub fn run(a: &RunArgs) -> Result<()> {
                 );
             }
         }
+        let mut files = vec!["trace.csv".to_string()];
+        files.extend(plots);
+        files.extend(["summary.json".to_string(), "manifest.json".to_string()]);
         println!(
-            "  wrote {}/{{trace.csv, summary.json, manifest.json}} in {:.2} s",
+            "  wrote {}/{{{}}} in {:.2} s",
             a.out.display(),
+            files.join(", "),
             started.elapsed().as_secs_f64()
         );
     }

@@ -6,6 +6,7 @@ pub mod figures;
 #[cfg(feature = "parquet")]
 pub mod parquet;
 pub mod plots;
+pub mod run_plots;
 pub mod stats;
 pub mod sweep_plots;
 
