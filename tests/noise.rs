@@ -90,6 +90,46 @@ fn the_kernel_adds_the_documented_draws() {
     }
 }
 
+/// Which value applies at which step, checked against the generator itself (not through
+/// `NoiseSpec`): traced every step, |d0_i(t_s)| is |a e| with e from the Philox block of
+/// counter (id, 0x4E000000 | i, floor(s / 3)) for a hold of 3 steps, word 0 — in f64, exactly.
+#[test]
+fn each_step_applies_the_value_of_its_hold_interval() {
+    use pdesync::ensemble::rng::{key_of, philox4x32_10};
+    let sc = Scenario::paper(5).unwrap();
+    let z = NoiseAmplitudes {
+        d0: 1.7,
+        d1: 0.0,
+        f: 0.0,
+    };
+    let grid = Grid::new(10, 1e-3, 0.03).unwrap();
+    let id = 41u64;
+    let batch = Batch::new(sc.clone(), grid, vec![quiet_instance(&sc, z)], None, false)
+        .unwrap()
+        .with_noise(0x1234_5678_9abc, 3e-3, id)
+        .unwrap()
+        .with_trace(vec![0], 1e-3, false)
+        .unwrap();
+    let res = simulate(&batch, Precision::F64, None).unwrap();
+    let samples = &res.traces[0].samples;
+    assert_eq!(samples.len(), 31);
+    for (s, snap) in samples.iter().enumerate() {
+        for i in 0..5 {
+            let w = philox4x32_10(
+                [id as u32, 0, 0x4E00_0000 | i as u32, (s / 3) as u32],
+                key_of(0x1234_5678_9abc),
+            );
+            let e = (w[0] >> 8) as f64 / 8388608.0 - 1.0;
+            assert_eq!(
+                snap.inputs.d0[i],
+                (1.7 * e).abs(),
+                "step {s}, agent {}",
+                i + 1
+            );
+        }
+    }
+}
+
 /// A value held for longer than the run is a constant per agent: the run equals, bit for bit
 /// in f64, the run whose scenario has those constants as its d0, d1 and f signals.
 #[test]
