@@ -586,3 +586,56 @@ fn parquet_without_the_feature_is_refused_before_anything_runs() {
     assert!(String::from_utf8_lossy(&o.stderr).contains("--features parquet"));
     assert!(!out.exists());
 }
+
+/// `--dry-run` writes nothing and shows the instances the sweep runs: its first instance's
+/// parameters equal the table row of instance 0; with a shard and finished chunks it counts them.
+#[test]
+fn a_dry_run_writes_nothing_and_shows_what_would_run() {
+    let d = dir("dry");
+    let spec = write_spec(&d, SPEC);
+    let out = d.join("run");
+    let o = sweep(
+        &spec,
+        &out,
+        &["--dry-run", "--json", "--set", "chunk=7"],
+        None,
+    );
+    ok(&o);
+    assert!(!out.exists(), "a dry run wrote {}", out.display());
+    let plan: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert_eq!(plan["instances"], 40);
+    assert_eq!(plan["chunks"], 6);
+    assert_eq!(plan["chunks_already_finished"], 0);
+    ok(&sweep(
+        &spec,
+        &out,
+        &["--set", "chunk=7", "--no-plot"],
+        None,
+    ));
+    let mut rd = csv::Reader::from_path(out.join("instances.csv")).unwrap();
+    let header: Vec<String> = rd.headers().unwrap().iter().map(String::from).collect();
+    let row0 = rd.records().next().unwrap().unwrap();
+    let col = |name: &str| -> f64 {
+        row0[header.iter().position(|h| h == name).unwrap()]
+            .parse()
+            .unwrap()
+    };
+    let inst = &plan["first_instances"][0];
+    assert_eq!(inst["gains"][0].as_f64().unwrap(), col("k_1"));
+    assert_eq!(inst["amplitudes"]["D1"].as_f64().unwrap(), col("D1"));
+    assert_eq!(inst["noise"]["d0"].as_f64().unwrap(), col("noise_d0"));
+    assert_eq!(inst["phases"]["q"].as_f64().unwrap(), col("phase_q"));
+    let before = snapshot(&out);
+    let o = sweep(
+        &spec,
+        &out,
+        &["--dry-run", "--json", "--set", "chunk=7", "--shard", "1/2"],
+        None,
+    );
+    ok(&o);
+    let plan: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert_eq!(plan["shard_chunks"], 3);
+    assert_eq!(plan["shard_instances"], 7 + 7 + 5);
+    assert_eq!(plan["chunks_already_finished"], 3);
+    assert_eq!(snapshot(&out), before);
+}

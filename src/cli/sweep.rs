@@ -50,6 +50,10 @@ pub struct SweepArgs {
     /// Also write the table as JSON Lines (instances.jsonl, one object per instance).
     #[arg(long)]
     pub jsonl: bool,
+    /// Validate the spec and print the plan (instances, chunks, this shard's chunks, chunks
+    /// already finished in --out, the first instances' parameters); write nothing.
+    #[arg(long)]
+    pub dry_run: bool,
     /// Also write the table as Apache Parquet (instances.parquet; builds with the cargo
     /// feature `parquet`).
     #[arg(long)]
@@ -370,6 +374,71 @@ fn assemble(
     Ok(summary)
 }
 
+/// `--dry-run`: what the sweep would do, from the validated spec; nothing is written.
+fn dry_run(
+    spec: &SweepSpec,
+    sc: &crate::model::Scenario,
+    dir: &Path,
+    shard: Option<(u64, u64)>,
+    as_json: bool,
+) -> Result<()> {
+    let chunks = spec.chunks();
+    let mine: Vec<u64> = (0..chunks)
+        .filter(|c| shard.is_none_or(|(i, n)| c % n == i))
+        .collect();
+    let finished = mine.iter().filter(|&&c| part_path(dir, c).exists()).count();
+    let mine_instances: u64 = mine
+        .iter()
+        .map(|&c| spec.chunk.min(spec.instances - c * spec.chunk))
+        .sum();
+    let first: Vec<Instance> = (0..spec.instances.min(3))
+        .map(|b| spec.instance(sc, b))
+        .collect();
+    let plan = json!({
+        "spec": spec,
+        "seed": spec.seed.to_string(),
+        "out": dir.display().to_string(),
+        "instances": spec.instances,
+        "chunks": chunks,
+        "shard": shard.map(|(i, n)| json!({ "index": i, "count": n })),
+        "shard_chunks": mine.len(),
+        "shard_instances": mine_instances,
+        "chunks_already_finished": finished,
+        "node_updates": mine_instances as f64
+            * (3 * sc.system.n_agents + 1) as f64
+            * spec.grid as f64
+            * (spec.t_end / spec.dt).round(),
+        "first_instances": first,
+    });
+    if as_json {
+        println!("{plan}");
+    } else {
+        println!(
+            "pdesync sweep --dry-run: {} instances in {chunks} chunks of {} (seed {}), M = {}, dt = {}, T = {}",
+            spec.instances, spec.chunk, spec.seed, spec.grid, spec.dt, spec.t_end
+        );
+        if let Some((i, n)) = shard {
+            println!(
+                "  shard {i}/{n}: {} chunks, {mine_instances} instances",
+                mine.len()
+            );
+        }
+        println!(
+            "  {:.3e} node-updates to run; {finished} of these chunks already finished in {}",
+            plan["node_updates"].as_f64().unwrap_or(0.0),
+            dir.display()
+        );
+        for (b, inst) in first.iter().enumerate() {
+            println!(
+                "  instance {b}: {}",
+                serde_json::to_string(inst).unwrap_or_default()
+            );
+        }
+        println!("  nothing was written");
+    }
+    Ok(())
+}
+
 pub fn sweep(a: &SweepArgs) -> Result<()> {
     let started = Instant::now();
     let origin = a.spec.display().to_string();
@@ -414,6 +483,9 @@ pub fn sweep(a: &SweepArgs) -> Result<()> {
         )
     });
     let shard = shard_of(&a.shard)?;
+    if a.dry_run {
+        return dry_run(&spec, &sc, &dir, shard, a.json);
+    }
     let manifest_path = match shard {
         Some(sh) => shard_manifest(&dir, sh),
         None => dir.join("manifest.json"),
