@@ -74,6 +74,9 @@ var<private> o_closed_loop: array<f32, N>;
 var<private> o_norm_uref: f32;
 var<private> o_sync: f32;
 var<private> o_j: f32;
+// the random term's a e of d0, d1, f per agent, and the hold interval they belong to
+var<private> noise_vals: array<f32, 3 * N>;
+var<private> noise_interval: u32 = 0xffffffffu;
 
 const O_R: u32 = 0u;
 const O_Q: u32 = 1u;
@@ -115,21 +118,30 @@ fn eval_signals(row: u32, step: u32) {
         sig[o] = v;
     }
     if d.has_noise != 0u {
-        let id_lo = d.first_id_lo + lane;
-        let id_hi = d.first_id_hi + select(0u, 1u, id_lo < lane);
+        // drawn once per hold interval, as on the CPU
         let k = step / d.noise_hold;
-        let a0 = coef[C_NOISE * d.stride + lane];
-        let a1 = coef[(C_NOISE + 1u) * d.stride + lane];
-        let af = coef[(C_NOISE + 2u) * d.stride + lane];
+        if k != noise_interval {
+            noise_interval = k;
+            let id_lo = d.first_id_lo + lane;
+            let id_hi = d.first_id_hi + select(0u, 1u, id_lo < lane);
+            let a0 = coef[C_NOISE * d.stride + lane];
+            let a1 = coef[(C_NOISE + 1u) * d.stride + lane];
+            let af = coef[(C_NOISE + 2u) * d.stride + lane];
+            for (var i = 0u; i < N; i++) {
+                let w = philox4x32_10(
+                    vec4<u32>(id_lo, id_hi, NOISE_STREAM | i, k),
+                    vec2<u32>(d.noise_key_lo, d.noise_key_hi),
+                );
+                noise_vals[3u * i] = a0 * unit_signed(w.x);
+                noise_vals[3u * i + 1u] = a1 * unit_signed(w.y);
+                noise_vals[3u * i + 2u] = af * unit_signed(w.z);
+            }
+        }
         for (var i = 0u; i < N; i++) {
-            let w = philox4x32_10(
-                vec4<u32>(id_lo, id_hi, NOISE_STREAM | i, k),
-                vec2<u32>(d.noise_key_lo, d.noise_key_hi),
-            );
-            sig[O_D0 + i] += a0 * unit_signed(w.x);
-            sig[O_D1 + i] += a1 * unit_signed(w.y);
+            sig[O_D0 + i] += noise_vals[3u * i];
+            sig[O_D1 + i] += noise_vals[3u * i + 1u];
             if d.has_f != 0u {
-                sig[O_F + i] += af * unit_signed(w.z);
+                sig[O_F + i] += noise_vals[3u * i + 2u];
             }
         }
     }

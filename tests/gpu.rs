@@ -238,8 +238,10 @@ fn gpu_agrees_with_cpu_under_noise() {
             A1: 0.0,
         };
     }
+    // dispatches of 7 steps split hold intervals of 2: the cached draw restarts mid-interval
     let options = GpuOptions {
         max_chunk: Some(64),
+        steps_per_dispatch: Some(7),
         ..Default::default()
     };
     let g = run_gpu(gpu, &quiet, options);

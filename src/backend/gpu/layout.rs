@@ -274,7 +274,7 @@ impl Layout {
         // sweeps, observer, combine, sources, initial norms; signals; the theorem check
         (m + 1) * (8 + 3 * f + 4 * n + n * w + n * n)
             + nout * (1 + self.signal_cols as u64)
-            + n * 11
+            + n * 12
             + (2 * n + 2) * 4 * (2 + pairs)
             + 64
     }
