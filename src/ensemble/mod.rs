@@ -106,11 +106,6 @@ impl Batch {
         Ok(self)
     }
 
-    /// True when some instance has a nonzero noise amplitude.
-    pub fn has_noise(&self) -> bool {
-        self.instances.iter().any(|i| !i.noise.is_zero())
-    }
-
     /// Traces the given instances every `sample_every` time units (a whole number of steps).
     pub fn with_trace(
         mut self,

@@ -14,7 +14,8 @@
 use crate::ensemble::rng::{key_of, philox4x32_10};
 use serde::{Deserialize, Serialize};
 
-/// Third counter word of the noise draws: far from the sweep's parameter streams (< 2^17).
+/// Third counter word of the noise draws, `STREAM | agent`: far from the sweep's parameter
+/// streams (< 2^17), distinct for every agent below 2^24 (far more than any network here).
 pub const STREAM: u32 = 0x4E00_0000;
 
 /// How a batch draws its noise (the amplitudes are per instance, see
