@@ -111,6 +111,8 @@ pub fn bench(a: &BenchArgs) -> Result<()> {
         "lanes": last.lanes,
         "cpu": cpu_name(),
         "amplitudes": a.system.amplitudes(),
+        "noise": batch.instances[0].noise,
+        "noise_hold_steps": batch.noise.hold_steps,
         "pdesync_version": env!("CARGO_PKG_VERSION"),
     });
     if a.json {
