@@ -1,0 +1,36 @@
+#!/usr/bin/env bash
+# The GPU check, run on a lent device machine from the repository root with .device/ carried
+# (see prepare.sh): the adapter, the GPU test suite against the CPU backend, and `pdesync bench`
+# on the GPU beside the CPU backend on the same machine. Everything lands in $OUT:
+# gpu.txt, adapters.json, gpu-tests.log, bench-*.json, check.log. Sizes can be lowered for a
+# trial on a software adapter: BATCH=4096 T_END=0.02 OUT=/tmp/out bash scripts/device/check.sh
+set -uo pipefail
+OUT=${OUT:?set OUT}
+BATCH=${BATCH:-65536}
+BIG=${BIG:-1048576}
+T_END=${T_END:-0.2}
+exec > >(tee "$OUT/check.log") 2>&1
+echo "commit $(cat .device/commit 2>/dev/null)"
+if ! ldconfig -p | grep -q libvulkan.so.1; then
+  for f in .device/deb/*.deb; do dpkg -x "$f" /; done
+  ldconfig
+fi
+icd=/usr/local/nvidia/share/vulkan/icd.d/nvidia_icd.json
+[ -f "$icd" ] && export VK_DRIVER_FILES=$icd
+export XDG_RUNTIME_DIR=${XDG_RUNTIME_DIR:-/tmp}
+B=.device/pdesync
+(nvidia-smi --query-gpu=name,driver_version,memory.total --format=csv 2>&1 || true) > "$OUT/gpu.txt"
+cat "$OUT/gpu.txt"
+timeout 60 "$B" adapters --json > "$OUT/adapters.json"; echo "adapters: $?"
+PDESYNC_REQUIRE_GPU=1 timeout 240 .device/gpu-tests --test-threads 1 --nocapture > "$OUT/gpu-tests.log" 2>&1
+echo "gpu tests: $? ($(grep -c ' ok$' "$OUT/gpu-tests.log") ok)"
+grep -E 'gpu vs cpu|test result' "$OUT/gpu-tests.log"
+bench() {
+  local name=$1; shift
+  timeout 120 "$B" bench "$@" --t-end "$T_END" --json > "$OUT/bench-$name.json"
+  echo "bench $name: $? $(python3 -c "import json,sys; d=json.load(open(sys.argv[1])); print('%.3g node-updates/s, %.3g GB/s kernel traffic, wall %.2f s' % (d['node_updates_per_s'], d['kernel_bytes_per_s']/1e9, d['wall_s']))" "$OUT/bench-$name.json" 2>/dev/null)"
+}
+bench gpu --backend gpu --batch "$BATCH"
+bench gpu-big --backend gpu --batch "$BIG"
+bench gpu-noise --backend gpu --batch "$BATCH" --noise-d0 1 --noise-d1 1 --noise-f 1
+bench cpu --backend cpu --batch "$BATCH"
