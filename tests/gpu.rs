@@ -387,7 +387,10 @@ fn a_million_instances_run_in_chunks_within_the_binding_limit() {
     let res = run_gpu(gpu, &batch, GpuOptions::default());
     let layout = Layout::new(2, 4, 0, 1, 0);
     let words = layout.words_per_instance().into_iter().max().unwrap();
-    let limit = gpu.limits.max_storage_buffer_binding_size;
+    let limit = gpu
+        .limits
+        .max_storage_buffer_binding_size
+        .min(gpu.limits.max_buffer_size);
     eprintln!(
         "{} instances in chunks of {} ({} bytes per buffer, binding limit {limit})",
         res.metrics.len(),
@@ -395,11 +398,32 @@ fn a_million_instances_run_in_chunks_within_the_binding_limit() {
         4 * words * res.lanes as u64
     );
     assert_eq!(res.metrics.len(), 1_000_000);
-    assert!(res.lanes < 1_000_000, "more than one chunk");
     assert!(4 * words * res.lanes as u64 <= limit);
+    if 4 * words * 1_000_000 > limit {
+        // llvmpipe (128 MiB): the binding limit splits the batch
+        assert!(res.lanes < 1_000_000, "more than one chunk");
+    } else {
+        // a card whose binding limit holds the whole batch: split it by hand, same bits
+        let options = GpuOptions {
+            max_chunk: Some(300_032),
+            ..Default::default()
+        };
+        let split = run_gpu(gpu, &batch, options);
+        assert_eq!(split.lanes, 300_032);
+        for (b, (x, y)) in split.metrics.iter().zip(&res.metrics).enumerate() {
+            assert_eq!(numbers(x), numbers(y), "instance {b}");
+        }
+    }
     // spot checks against the CPU, instance by instance (an instance does not depend on its
     // batch), in the first, a middle and the last chunk
-    let picks = [0, 1, res.lanes - 1, res.lanes, 500_000, 999_999];
+    let picks = [
+        0,
+        1,
+        res.lanes.min(999_999) - 1,
+        res.lanes.min(999_998),
+        500_000,
+        999_999,
+    ];
     let mut alone = batch.clone();
     alone.instances = picks.iter().map(|&b| batch.instances[b].clone()).collect();
     let cpu = simulate(&alone, Precision::F32, None).unwrap();
