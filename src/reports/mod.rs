@@ -9,6 +9,7 @@ pub mod plots;
 pub mod run_plots;
 pub mod stats;
 pub mod sweep_plots;
+mod table;
 
 use crate::error::{Error, Result};
 use crate::metrics::{InstanceMetrics, Snapshot, Sups, Trace, max_of};

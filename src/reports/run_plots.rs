@@ -4,69 +4,47 @@
 //! closed-loop functional J (the quantities of the paper's Figures 1-3 and 6).
 
 use super::plots::{Panel, Series, write_figure};
+use super::table::Columns;
 use crate::error::{Error, Result};
 use std::path::Path;
 
 /// Writes `trace.png` and `trace.svg` into `run_dir` from its `trace.csv`; returns their names.
 pub fn write_run_plot(run_dir: &Path) -> Result<Vec<String>> {
-    let path = run_dir.join("trace.csv");
-    let bad = |e: csv::Error| Error::input(format!("{}: {e}", path.display()));
-    let mut rd = csv::Reader::from_path(&path).map_err(bad)?;
-    let header: Vec<String> = rd
-        .headers()
-        .map_err(bad)?
-        .iter()
-        .map(String::from)
-        .collect();
-    let mut cols: Vec<Vec<f64>> = vec![Vec::new(); header.len()];
-    for rec in rd.records() {
-        let rec = rec.map_err(bad)?;
-        for (c, v) in cols.iter_mut().zip(rec.iter()) {
-            c.push(v.parse().unwrap_or(f64::NAN));
-        }
+    let table = Columns::read(&run_dir.join("trace.csv"))?;
+    if table.rows() == 0 {
+        return Err(Error::input(format!(
+            "{}: no rows",
+            run_dir.join("trace.csv").display()
+        )));
     }
-    let col = |name: &str| -> Result<&Vec<f64>> {
-        header
-            .iter()
-            .position(|h| h == name)
-            .map(|k| &cols[k])
-            .ok_or_else(|| Error::input(format!("{}: no column {name}", path.display())))
-    };
-    let t = col("t")?;
-    if t.is_empty() {
-        return Err(Error::input(format!("{}: no rows", path.display())));
-    }
-    let per_agent = |prefix: &str| -> Vec<Series> {
-        (1..)
-            .map_while(|i| {
-                let name = format!("{prefix}_{i}");
-                col(&name).ok().map(|y| Series {
-                    label: format!("agent {i}"),
-                    x: t.clone(),
-                    y: y.clone(),
-                })
-            })
-            .collect()
-    };
+    let t = table.col("t")?;
     let series = |name: &str, label: &str| -> Result<Series> {
         Ok(Series {
             label: label.into(),
             x: t.clone(),
-            y: col(name)?.clone(),
+            y: table.col(name)?,
         })
+    };
+    let per_agent = |prefix: &str| -> Result<Vec<Series>> {
+        (1..)
+            .map(|i| format!("{prefix}_{i}"))
+            .take_while(|name| table.has(name))
+            .enumerate()
+            .map(|(i, name)| series(&name, &format!("agent {}", i + 1)))
+            .collect()
     };
     let panels = [
         Panel::Lines {
             title: "Tracking errors".into(),
             x_label: "t".into(),
             y_label: "||u_i - u_ref||".into(),
-            series: per_agent("track"),
+            series: per_agent("track")?,
         },
         Panel::Lines {
             title: "Estimation errors of the disturbance observers".into(),
             x_label: "t".into(),
             y_label: "|q_i - qh_i(0)|".into(),
-            series: per_agent("est"),
+            series: per_agent("est")?,
         },
         Panel::Lines {
             title: "Synchronisation error and closed-loop functional".into(),

@@ -3,55 +3,13 @@
 //! histograms of bound tightness (observed / (bound + tol)) per theorem.
 
 use super::plots::{Panel, Series, write_figure};
+use super::table::Columns;
 use super::write_atomic;
 use crate::error::{Error, Result};
 use std::path::Path;
 
 /// At most this many points per scatter (every k-th instance beyond it), to keep files small.
 const MAX_POINTS: usize = 20_000;
-
-struct Columns {
-    header: Vec<String>,
-    rows: Vec<Vec<f64>>,
-}
-
-impl Columns {
-    fn read(path: &Path) -> Result<Columns> {
-        let bad = |e: csv::Error| Error::input(format!("{}: {e}", path.display()));
-        let mut rd = csv::Reader::from_path(path).map_err(bad)?;
-        let header: Vec<String> = rd
-            .headers()
-            .map_err(bad)?
-            .iter()
-            .map(String::from)
-            .collect();
-        let mut rows = Vec::new();
-        for rec in rd.records() {
-            let rec = rec.map_err(bad)?;
-            rows.push(rec.iter().map(|v| v.parse().unwrap_or(f64::NAN)).collect());
-        }
-        Ok(Columns { header, rows })
-    }
-
-    fn col(&self, name: &str) -> Result<Vec<f64>> {
-        let k = self
-            .header
-            .iter()
-            .position(|h| h == name)
-            .ok_or_else(|| Error::input(format!("instances.csv has no column '{name}'")))?;
-        Ok(self.rows.iter().map(|r| r[k]).collect())
-    }
-
-    fn max_of_prefix(&self, prefix: &str) -> Vec<f64> {
-        let ks: Vec<usize> = (0..self.header.len())
-            .filter(|&k| self.header[k].starts_with(prefix))
-            .collect();
-        self.rows
-            .iter()
-            .map(|r| ks.iter().map(|&k| r[k]).fold(f64::NAN, f64::max))
-            .collect()
-    }
-}
 
 fn thin(points: Vec<(f64, f64)>) -> Vec<(f64, f64)> {
     let keep: Vec<(f64, f64)> = points
@@ -193,7 +151,7 @@ pub fn write_sweep_plots(run_dir: &Path) -> Result<Vec<String>> {
          ## Bound tightness\n\n![](tightness.png)\n\n\
          Per theorem, the worst observed / (bound + tol) of each instance over the run; above 1 is a violation.\n",
         table.display(),
-        cols.rows.len()
+        cols.rows()
     );
     write_atomic(&out.join("index.md"), index.as_bytes())?;
     files.push("index.md".into());
