@@ -2,9 +2,10 @@
 //! `cargo bench` runs them; `pdesync bench` is the throughput figure recorded in
 //! docs/BENCHMARKS.md.
 
+use pdesync::backend::cpu::run as cpu_run;
 use pdesync::discretisation::{Grid, Operators};
 use pdesync::model::PhaseShifts;
-use pdesync::{Amplitudes, Batch, Instance, Precision, Scenario, simulate};
+use pdesync::{Amplitudes, Batch, Instance, Precision, Scenario};
 
 fn main() {
     divan::main();
@@ -58,7 +59,7 @@ fn batch_20_steps_f32(bencher: divan::Bencher, b: usize) {
         .counter(divan::counter::ItemsCount::new(
             batch.node_updates_per_step() * 20,
         ))
-        .bench(|| simulate(&batch, Precision::F32, None).unwrap());
+        .bench(|| cpu_run(&batch, Precision::F32, None).unwrap());
 }
 
 #[divan::bench(args = [8, 256, 4096], sample_count = 10)]
@@ -68,5 +69,5 @@ fn batch_20_steps_f64(bencher: divan::Bencher, b: usize) {
         .counter(divan::counter::ItemsCount::new(
             batch.node_updates_per_step() * 20,
         ))
-        .bench(|| simulate(&batch, Precision::F64, None).unwrap());
+        .bench(|| cpu_run(&batch, Precision::F64, None).unwrap());
 }

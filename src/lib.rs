@@ -3,8 +3,10 @@
 //! coupled over a directed cycle), to study its robust synchronisation statistically.
 //!
 //! Layout: [`model`] (the system and scenarios), [`signals`] (inputs as data),
-//! [`discretisation`] (the scheme), [`backend`] (CPU kernels), [`ensemble`] (batches),
-//! [`metrics`] (what is measured), [`theory`] (the theorems' constants and bounds), [`reports`] (files written), [`cli`] (the command line).
+//! [`discretisation`] (the scheme), [`backend`] (the CPU and GPU backends), [`ensemble`]
+//! (batches), [`metrics`] (what is measured), [`theory`] (the theorems' constants and bounds),
+//! [`reports`] (files written), [`sweep`] (Monte Carlo sweeps over a run directory: run,
+//! resume, shards, merge), [`cli`] (the command line).
 
 pub mod backend;
 pub mod cli;
@@ -15,6 +17,7 @@ pub mod metrics;
 pub mod model;
 pub mod reports;
 pub mod signals;
+pub mod sweep;
 pub mod theory;
 
 pub use backend::Precision;

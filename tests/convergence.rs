@@ -10,8 +10,9 @@
 mod common;
 
 use common::*;
+use pdesync::backend::cpu::run as cpu_run;
 use pdesync::signals::Signal;
-use pdesync::{Batch, Grid, Precision, simulate};
+use pdesync::{Batch, Grid, Precision};
 
 const ALPHA: f64 = 1.0;
 const LAMBDA: f64 = 1.0;
@@ -56,7 +57,7 @@ fn errors(m: usize, dt: f64) -> (f64, f64) {
         .unwrap()
         .with_trace(vec![0], T, true)
         .unwrap();
-    let res = simulate(&batch, Precision::F64, None).unwrap();
+    let res = cpu_run(&batch, Precision::F64, None).unwrap();
     let last = res.traces[0].fields.last().unwrap();
     assert!((last.t - T).abs() < 1e-12);
     let decay_u = (-(ALPHA * mu * mu + LAMBDA) * T).exp();
@@ -80,7 +81,7 @@ fn errors(m: usize, dt: f64) -> (f64, f64) {
         .unwrap()
         .with_trace(vec![0], T, true)
         .unwrap();
-    let res = simulate(&batch, Precision::F64, None).unwrap();
+    let res = cpu_run(&batch, Precision::F64, None).unwrap();
     let last = res.traces[0].fields.last().unwrap();
     let decay_q = (-(ALPHA * nu * nu + LAMBDA) * T).exp();
     let qh1 = &last.fields[(2 * n + 1) * (m + 1)..(2 * n + 2) * (m + 1)];

@@ -1,8 +1,9 @@
 //! `pdesync figures`: every file of every figure exists, the CSVs hold the simulation's numbers,
 //! and the PNGs have the expected size and are not blank.
 
+use pdesync::backend::cpu::run as cpu_run;
 use pdesync::reports::figures::{CASES, FigureSettings, d_cases, f_cases};
-use pdesync::{Batch, Grid, Instance, PhaseShifts, Precision, Scenario, simulate};
+use pdesync::{Batch, Grid, Instance, PhaseShifts, Precision, Scenario};
 use std::path::Path;
 use std::process::Command;
 
@@ -110,7 +111,7 @@ fn figures_are_complete_and_hold_the_simulated_numbers() {
             .unwrap()
             .with_trace(vec![0], every, fields)
             .unwrap();
-        simulate(&b, Precision::F64, None).unwrap().traces.remove(0)
+        cpu_run(&b, Precision::F64, None).unwrap().traces.remove(0)
     };
     let run = |c: usize| traced(c, s.sample_every, false).samples;
     let read = |f: &str| {

@@ -7,9 +7,10 @@
 mod common;
 
 use common::*;
+use pdesync::backend::cpu::run as cpu_run;
 use pdesync::backend::gpu::layout::{Dims, Layout};
 use pdesync::backend::gpu::{self, Gpu, GpuOptions};
-use pdesync::{Amplitudes, Batch, BatchResult, Error, Precision, simulate};
+use pdesync::{Amplitudes, Batch, BatchResult, Error, Precision};
 use std::sync::OnceLock;
 
 /// The device shared by the tests of this binary (opening one per test is slow on llvmpipe).
@@ -170,8 +171,8 @@ const TOL_F64: f64 = 2e-5;
 
 fn assert_parity(gpu: &Gpu, batch: &Batch, what: &str) {
     let g = run_gpu(gpu, batch, GpuOptions::default());
-    let c32 = simulate(batch, Precision::F32, None).unwrap();
-    let c64 = simulate(batch, Precision::F64, None).unwrap();
+    let c32 = cpu_run(batch, Precision::F32, None).unwrap();
+    let c64 = cpu_run(batch, Precision::F64, None).unwrap();
     let (d32, w32) = worst_difference(&g, &c32);
     let (d64, w64) = worst_difference(&g, &c64);
     eprintln!("{what}: gpu vs cpu f32 {d32:e} ({w32}), vs cpu f64 {d64:e} ({w64})");
@@ -245,7 +246,7 @@ fn gpu_agrees_with_cpu_under_noise() {
         ..Default::default()
     };
     let g = run_gpu(gpu, &quiet, options);
-    let c = simulate(&quiet, Precision::F32, None).unwrap();
+    let c = cpu_run(&quiet, Precision::F32, None).unwrap();
     for (b, (x, y)) in g.metrics.iter().zip(&c.metrics).enumerate() {
         let (p, q) = (&x.inputs, &y.inputs);
         assert_eq!((&p.d0, &p.d1, &p.f), (&q.d0, &q.d1, &q.f), "instance {b}");
@@ -321,7 +322,7 @@ fn gpu_traces_and_profiles_agree_with_cpu() {
         .unwrap();
     batch.theorems = None;
     let g = run_gpu(gpu, &batch, GpuOptions::default());
-    let c = simulate(&batch, Precision::F32, None).unwrap();
+    let c = cpu_run(&batch, Precision::F32, None).unwrap();
     let (a, b) = (trace_numbers(&g), trace_numbers(&c));
     assert_eq!(g.traces.len(), 2);
     assert_eq!(g.traces[1].instance, 4);
@@ -426,7 +427,7 @@ fn a_million_instances_run_in_chunks_within_the_binding_limit() {
     ];
     let mut alone = batch.clone();
     alone.instances = picks.iter().map(|&b| batch.instances[b].clone()).collect();
-    let cpu = simulate(&alone, Precision::F32, None).unwrap();
+    let cpu = cpu_run(&alone, Precision::F32, None).unwrap();
     for (k, &b) in picks.iter().enumerate() {
         let scale = cpu.metrics[k].sup.j.max(1.0);
         for (x, y) in numbers(&res.metrics[b])
@@ -445,7 +446,7 @@ fn gpu_reports_a_non_finite_state_like_the_cpu() {
     // r = 1e39 sin(10 t + phase) overflows f32 on the first step where |r| > 0.34
     batch.instances[3].amplitudes.D0 = 1e39;
     let g = gpu::run(gpu, &batch, GpuOptions::default(), None).unwrap_err();
-    let c = simulate(&batch, Precision::F32, None).unwrap_err();
+    let c = cpu_run(&batch, Precision::F32, None).unwrap_err();
     match (&g, &c) {
         (
             Error::NonFinite {
@@ -472,7 +473,7 @@ fn shrunken_bounds_are_violated_on_the_gpu_too() {
     let mut batch = random_batch(8, 7, 30, 0.5);
     batch.theorems.as_mut().unwrap().bound_scale = 0.01;
     let g = run_gpu(gpu, &batch, GpuOptions::default());
-    let c = simulate(&batch, Precision::F32, None).unwrap();
+    let c = cpu_run(&batch, Precision::F32, None).unwrap();
     for (b, (x, y)) in g.metrics.iter().zip(&c.metrics).enumerate() {
         let (tx, ty) = (x.theorems.as_ref().unwrap(), y.theorems.as_ref().unwrap());
         for th in 0..4 {

@@ -9,8 +9,9 @@
 mod common;
 
 use common::*;
+use pdesync::backend::cpu::run as cpu_run;
 use pdesync::signals::{Signal, Term};
-use pdesync::{Batch, Grid, Precision, simulate};
+use pdesync::{Batch, Grid, Precision};
 
 fn random_profile(rng: &mut TestRng) -> Signal {
     let mut terms = Vec::new();
@@ -66,7 +67,7 @@ fn zero_inputs_never_grow_the_max_norms() {
             .unwrap()
             .with_trace(vec![0], dt, true)
             .unwrap();
-        let res = simulate(&batch, Precision::F64, None).unwrap();
+        let res = cpu_run(&batch, Precision::F64, None).unwrap();
         let tr = &res.traces[0];
         let uref: Vec<f64> = tr.samples.iter().map(|s| s.norm_uref).collect();
         assert!(
@@ -99,7 +100,7 @@ fn zero_inputs_never_grow_the_max_norms() {
             .unwrap()
             .with_trace(vec![0], dt, false)
             .unwrap();
-        let res = simulate(&batch, Precision::F64, None).unwrap();
+        let res = cpu_run(&batch, Precision::F64, None).unwrap();
         let track: Vec<f64> = res.traces[0]
             .samples
             .iter()

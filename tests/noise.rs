@@ -5,9 +5,10 @@
 mod common;
 
 use common::*;
+use pdesync::backend::cpu::run as cpu_run;
 use pdesync::signals::noise::NoiseSpec;
 use pdesync::signals::{Signal, Term};
-use pdesync::{Amplitudes, Batch, Grid, Instance, NoiseAmplitudes, Precision, Scenario, simulate};
+use pdesync::{Amplitudes, Batch, Grid, Instance, NoiseAmplitudes, Precision, Scenario};
 
 fn quiet_instance(sc: &Scenario, noise: NoiseAmplitudes) -> Instance {
     Instance {
@@ -63,7 +64,7 @@ fn the_kernel_adds_the_documented_draws() {
         }
     );
     for precision in [Precision::F64, Precision::F32] {
-        let res = simulate(&batch, precision, None).unwrap();
+        let res = cpu_run(&batch, precision, None).unwrap();
         for (b, z) in noises.iter().enumerate() {
             let inputs = &res.metrics[b].inputs;
             for i in 0..5 {
@@ -110,7 +111,7 @@ fn each_step_applies_the_value_of_its_hold_interval() {
         .unwrap()
         .with_trace(vec![0], 1e-3, false)
         .unwrap();
-    let res = simulate(&batch, Precision::F64, None).unwrap();
+    let res = cpu_run(&batch, Precision::F64, None).unwrap();
     let samples = &res.traces[0].samples;
     assert_eq!(samples.len(), 31);
     for (s, snap) in samples.iter().enumerate() {
@@ -160,8 +161,8 @@ fn a_held_value_acts_as_the_same_constant_disturbance() {
     inst.amplitudes.A1 = 1.0;
     inst.amplitudes.A = 1.0;
     let plain = Batch::new(sc, grid, vec![inst], None, false).unwrap();
-    let a = simulate(&noisy, Precision::F64, None).unwrap();
-    let b = simulate(&plain, Precision::F64, None).unwrap();
+    let a = cpu_run(&noisy, Precision::F64, None).unwrap();
+    let b = cpu_run(&plain, Precision::F64, None).unwrap();
     assert_eq!(numbers(&a.metrics[0]), numbers(&b.metrics[0]));
     // and the disturbance did something: the settled tracking error is several times the quiet run's
     let quiet = Batch::new(
@@ -175,7 +176,7 @@ fn a_held_value_acts_as_the_same_constant_disturbance() {
         false,
     )
     .unwrap();
-    let q = simulate(&quiet, Precision::F64, None).unwrap();
+    let q = cpu_run(&quiet, Precision::F64, None).unwrap();
     let track = |r: &pdesync::BatchResult| {
         r.metrics[0]
             .settled
@@ -202,8 +203,8 @@ fn noise_depends_only_on_seed_and_global_id() {
     part.instances.drain(..7);
     let part = with_random_noise_from(part, &full, 7);
     for precision in [Precision::F64, Precision::F32] {
-        let a = simulate(&full, precision, None).unwrap();
-        let b = simulate(&part, precision, None).unwrap();
+        let a = cpu_run(&full, precision, None).unwrap();
+        let b = cpu_run(&part, precision, None).unwrap();
         for k in 0..16 {
             assert_eq!(
                 numbers(&a.metrics[7 + k]),
@@ -214,7 +215,7 @@ fn noise_depends_only_on_seed_and_global_id() {
         }
         let mut reseeded = full.clone();
         reseeded.noise.seed = 32;
-        let c = simulate(&reseeded, precision, None).unwrap();
+        let c = cpu_run(&reseeded, precision, None).unwrap();
         assert_ne!(numbers(&a.metrics[0]), numbers(&c.metrics[0]));
     }
 }
@@ -238,7 +239,7 @@ fn with_random_noise_from(mut part: Batch, full: &Batch, skip: usize) -> Batch {
 #[test]
 fn the_theorems_hold_under_bounded_noise() {
     let batch = with_random_noise(random_batch(48, 8, 30, 1.5), 12, 5e-3, 0);
-    let res = simulate(&batch, Precision::F64, None).unwrap();
+    let res = cpu_run(&batch, Precision::F64, None).unwrap();
     let mut worst = [0.0f64; 4];
     for (b, m) in res.metrics.iter().enumerate() {
         let th = m.theorems.as_ref().expect("the check ran");

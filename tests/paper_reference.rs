@@ -13,7 +13,8 @@
 mod common;
 
 use common::{at, paper_batch};
-use pdesync::{Amplitudes, Precision, simulate};
+use pdesync::backend::cpu::run as cpu_run;
+use pdesync::{Amplitudes, Precision};
 
 struct Reference {
     m: usize,
@@ -48,7 +49,7 @@ const ERROR_TOL: f64 = 5e-7 + 1e-7;
 fn check(reference: &Reference) {
     let run = |dt: f64| {
         let batch = paper_batch(Amplitudes::default(), reference.m, dt, 10.0, 0.5);
-        simulate(&batch, Precision::F64, None).unwrap()
+        cpu_run(&batch, Precision::F64, None).unwrap()
     };
     let coarse = run(1e-3);
     let fine = run(5e-4);
@@ -94,7 +95,7 @@ fn matches_design_reference_at_m200() {
 #[test]
 fn last_snapshot_and_sups_agree_with_the_trace() {
     let batch = paper_batch(Amplitudes::default(), 50, 1e-3, 2.0, 1e-3);
-    let res = simulate(&batch, Precision::F64, None).unwrap();
+    let res = cpu_run(&batch, Precision::F64, None).unwrap();
     let m = &res.metrics[0];
     let samples = &res.traces[0].samples;
     assert_eq!(samples.len(), 2001);

@@ -5,7 +5,8 @@ mod common;
 
 use common::*;
 use pdesync::backend::cpu;
-use pdesync::{Amplitudes, BatchResult, Precision, simulate};
+use pdesync::backend::cpu::run as cpu_run;
+use pdesync::{Amplitudes, BatchResult, Precision};
 
 /// f32 against f64 on every metric. Tolerance: 2e-5 of the instance's scale (its sup of J,
 /// which bounds every state value). f32 rounds each step at about 6e-8 of that scale; the
@@ -54,8 +55,8 @@ fn f32_agrees_with_f64_on_the_paper_scenarios() {
         },
     ] {
         let batch = paper_batch(amps, 100, 1e-3, 10.0, 0.5);
-        let lo = simulate(&batch, Precision::F32, None).unwrap();
-        let hi = simulate(&batch, Precision::F64, None).unwrap();
+        let lo = cpu_run(&batch, Precision::F32, None).unwrap();
+        let hi = cpu_run(&batch, Precision::F64, None).unwrap();
         assert_f32_close(&lo, &hi);
     }
 }
@@ -63,8 +64,8 @@ fn f32_agrees_with_f64_on_the_paper_scenarios() {
 #[test]
 fn f32_agrees_with_f64_on_random_instances() {
     let batch = random_batch(40, 11, 60, 3.0);
-    let lo = simulate(&batch, Precision::F32, None).unwrap();
-    let hi = simulate(&batch, Precision::F64, None).unwrap();
+    let lo = cpu_run(&batch, Precision::F32, None).unwrap();
+    let hi = cpu_run(&batch, Precision::F64, None).unwrap();
     assert_f32_close(&lo, &hi);
 }
 
@@ -88,16 +89,16 @@ fn an_instance_does_not_depend_on_its_batch() {
     // the same bits as each instance alone, and as the batch on one thread.
     let batch = random_batch(37, 5, 30, 0.5);
     for precision in [Precision::F32, Precision::F64] {
-        let together = simulate(&batch, precision, None).unwrap();
+        let together = cpu_run(&batch, precision, None).unwrap();
         let one_thread = rayon::ThreadPoolBuilder::new()
             .num_threads(1)
             .build()
             .unwrap()
-            .install(|| simulate(&batch, precision, None).unwrap());
+            .install(|| cpu_run(&batch, precision, None).unwrap());
         for b in [0, 7, 16, 36] {
             let mut alone = batch.clone();
             alone.instances = vec![batch.instances[b].clone()];
-            let single = simulate(&alone, precision, None).unwrap();
+            let single = cpu_run(&alone, precision, None).unwrap();
             assert_eq!(
                 numbers(&single.metrics[0]),
                 numbers(&together.metrics[b]),

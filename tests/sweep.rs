@@ -13,6 +13,8 @@ grid = 24
 dt = 1e-3
 t_end = 0.3
 random_phases = true
+# pinned: the tests compare with "the CPU" (on a machine with a GPU, auto would pick it)
+backend = "cpu"
 
 [amplitudes]
 D1 = { dist = "uniform", low = 0, high = 5 }

@@ -4,9 +4,10 @@
 mod common;
 
 use common::{paper_batch, random_batch};
+use pdesync::backend::cpu::run as cpu_run;
 use pdesync::theory::check::CheckSpec;
 use pdesync::theory::{BoundData, Constants, InitialNorms, InputMeasures};
-use pdesync::{Amplitudes, Precision, simulate};
+use pdesync::{Amplitudes, Precision};
 use std::process::Command;
 
 #[test]
@@ -14,7 +15,7 @@ fn random_gains_and_amplitudes_give_no_violation() {
     // 48 instances: gains in (0, 1), amplitudes over the paper's ranges, random phases
     let batch = random_batch(48, 2024, 100, 2.0);
     for precision in [Precision::F64, Precision::F32] {
-        let res = simulate(&batch, precision, None).unwrap();
+        let res = cpu_run(&batch, precision, None).unwrap();
         for (b, m) in res.metrics.iter().enumerate() {
             let th = m.theorems.as_ref().expect("the check runs by default");
             for (k, o) in th.outcomes.iter().enumerate() {
@@ -36,7 +37,7 @@ fn shrunken_bounds_are_violated() {
     let mut batch = random_batch(8, 7, 60, 1.0);
     // random instances sit at 7 % to 100 % of their bounds: a factor 0.01 must break all four
     batch.theorems.as_mut().unwrap().bound_scale = 0.01;
-    let res = simulate(&batch, Precision::F64, None).unwrap();
+    let res = cpu_run(&batch, Precision::F64, None).unwrap();
     for (b, m) in res.metrics.iter().enumerate() {
         let th = m.theorems.as_ref().unwrap();
         for (k, o) in th.outcomes.iter().enumerate() {
@@ -58,7 +59,7 @@ fn worst_ratio_is_observed_over_the_sigma_minimised_bound() {
     // state at t0, input sups from the trace.
     let mut batch = paper_batch(Amplitudes::default(), 50, 1e-3, 4.0, 1e-3);
     batch.trace.fields = true;
-    let res = simulate(&batch, Precision::F64, None).unwrap();
+    let res = cpu_run(&batch, Precision::F64, None).unwrap();
     let th = res.metrics[0].theorems.as_ref().unwrap();
     let t4 = &th.outcomes[3];
     assert!(t4.worst_ratio > 0.9 && t4.worst_ratio < 1.0, "{t4:?}");

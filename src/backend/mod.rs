@@ -177,6 +177,16 @@ impl Engine {
         }
     }
 
+    /// The manifest's record of this backend and of the choice that resolved to it.
+    pub fn describe(&self, requested: BackendChoice) -> serde_json::Value {
+        serde_json::json!({
+            "name": self.name(),
+            "requested": requested.name(),
+            "adapter": self.adapter(),
+            "cpu_isa": cpu::isa(),
+        })
+    }
+
     /// The adapter's description (None on the CPU).
     pub fn adapter(&self) -> Option<&gpu::AdapterSummary> {
         match self {

@@ -78,12 +78,7 @@ impl BackendArgs {
 
 /// The manifest's record of a backend.
 pub fn backend_json(engine: &Engine, requested: BackendChoice) -> serde_json::Value {
-    serde_json::json!({
-        "name": engine.name(),
-        "requested": requested.name(),
-        "adapter": engine.adapter(),
-        "cpu_isa": crate::backend::cpu::isa(),
-    })
+    engine.describe(requested)
 }
 
 /// The system, its inputs and the grid: flags shared by `run` and `bench`, named after the

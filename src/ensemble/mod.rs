@@ -5,7 +5,6 @@
 //! in flight plus O(B N) for the metrics: no trajectory is stored beyond the requested traces.
 
 pub mod rng;
-pub mod sweep;
 
 use crate::backend::{self, Precision};
 use crate::discretisation::{Grid, steps_in};
@@ -157,12 +156,15 @@ pub struct BatchResult {
     pub adapter: Option<String>,
 }
 
-/// Runs a batch on the CPU backend. `progress` is called with the number of instances finished
-/// by each chunk, from worker threads.
+/// Runs a batch on the backend `--backend auto` picks: a hardware GPU for f32 when one is
+/// present, else the CPU (f64 always runs on the CPU). `BatchResult::backend` says which ran.
+/// To pin a backend use [`backend::Engine`] (or [`backend::cpu::run`]). `progress` is called
+/// with the number of instances finished by each chunk, from worker threads.
 pub fn simulate(
     batch: &Batch,
     precision: Precision,
     progress: Option<&(dyn Fn(usize) + Sync)>,
 ) -> Result<BatchResult> {
-    backend::cpu::run(batch, precision, progress)
+    let (engine, _notice) = backend::Engine::select(backend::BackendChoice::Auto, None, precision)?;
+    engine.simulate(batch, precision, progress)
 }

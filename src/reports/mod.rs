@@ -9,6 +9,7 @@ pub mod plots;
 pub mod run_plots;
 pub mod stats;
 pub mod sweep_plots;
+pub mod sweep_table;
 mod table;
 
 use crate::error::{Error, Result};

@@ -1,8 +1,8 @@
 //! Monte Carlo sweeps: a TOML spec of distributions over amplitudes, gains and phases, sampled
 //! per instance from Philox4x32-10 so that an instance depends only on (seed, instance id).
 
-use super::rng::uniform;
 use crate::backend::Precision;
+use crate::ensemble::rng::uniform;
 use crate::error::{Error, Result};
 use crate::model::{Amplitudes, Instance, NoiseAmplitudes, PhaseShifts, Scenario};
 use serde::{Deserialize, Serialize};

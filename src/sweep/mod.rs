@@ -1,0 +1,626 @@
+//! Monte Carlo sweeps as a library: a [`SweepSpec`] (distributions over amplitudes, gains,
+//! phases and the random term) run chunk by chunk into a run directory, resumable, shardable
+//! and merged, with every result file checked before it is trusted. The command line's
+//! `pdesync sweep` and `pdesync merge` are thin layers over [`Sweep::run`] and [`merge`].
+//!
+//! Layout of a run directory:
+//! - `manifest.json` — the resolved spec (seed as a string), version, git id, backend, timings;
+//!   written first, so that a resumed run can check it continues the same sweep (a shard writes
+//!   `shards/shard-IIIII-of-NNNNN.json` instead);
+//! - `chunks/part-NNNNNN.csv` and `chunks/part-NNNNNN.json` — one table per chunk and its
+//!   integrity record (row count, length, CRC-32, spec fingerprint; [`parts`]), so an
+//!   interrupted sweep loses at most the chunks in flight and a damaged part is found;
+//! - `instances.csv` (and `.jsonl`, `.parquet`) — all rows in instance order
+//!   ([`crate::reports::sweep_table`] is the schema), assembled from the parts at the end;
+//! - `summary.json` — count, mean, std, min, q05, q50, q95, max of every column; violations
+//!   ([`Summary`]);
+//! - `.lock` (and `shards/*.lock`) — held while a process writes ([`lock`]).
+
+pub mod assemble;
+pub mod lock;
+pub mod parts;
+pub mod spec;
+
+pub use assemble::{ColumnSummary, Formats, Summary};
+pub use spec::SweepSpec;
+
+use crate::backend::{BackendChoice, Engine};
+use crate::discretisation::Grid;
+use crate::ensemble::Batch;
+use crate::error::{Error, Result};
+use crate::model::{Instance, Scenario};
+use crate::reports::{self, sweep_table};
+use crate::theory::SigmaGrid;
+use crate::theory::check::CheckSpec;
+use parts::{Expected, PartState};
+use serde::Serialize;
+use serde_json::{Value, json};
+use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicU64, Ordering};
+use std::time::Instant;
+
+/// Shard `index` of `count`: the chunks c with c mod count = index.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
+pub struct Shard {
+    pub index: u64,
+    pub count: u64,
+}
+
+impl Shard {
+    pub fn new(index: u64, count: u64) -> Result<Shard> {
+        if count == 0 || index >= count {
+            return Err(Error::input(format!(
+                "shard {index}/{count}: the shard index must be below the shard count"
+            )));
+        }
+        Ok(Shard { index, count })
+    }
+
+    /// Parses `i/N`.
+    pub fn parse(text: &str) -> Result<Shard> {
+        let bad = || Error::input(format!("--shard {text}: expected i/N with 0 <= i < N"));
+        let (i, n) = text.split_once('/').ok_or_else(bad)?;
+        let i: u64 = i.trim().parse().map_err(|_| bad())?;
+        let n: u64 = n.trim().parse().map_err(|_| bad())?;
+        Shard::new(i, n).map_err(|_| {
+            Error::input(format!(
+                "--shard {text}: the shard index must be below the shard count"
+            ))
+        })
+    }
+
+    /// The shard of a Slurm job array task (SLURM_ARRAY_TASK_ID / SLURM_ARRAY_TASK_COUNT), if
+    /// both are set.
+    pub fn from_slurm_env() -> Result<Option<Shard>> {
+        match (
+            std::env::var("SLURM_ARRAY_TASK_ID"),
+            std::env::var("SLURM_ARRAY_TASK_COUNT"),
+        ) {
+            (Ok(i), Ok(n)) => Shard::parse(&format!("{i}/{n}")).map(Some),
+            _ => Ok(None),
+        }
+    }
+
+    pub fn owns(&self, chunk: u64) -> bool {
+        chunk % self.count == self.index
+    }
+
+    fn manifest_path(&self, dir: &Path) -> PathBuf {
+        dir.join("shards")
+            .join(format!("shard-{:05}-of-{:05}.json", self.index, self.count))
+    }
+}
+
+/// What a running sweep or merge reports (from worker threads too).
+#[derive(Debug)]
+pub enum Event<'a> {
+    /// `auto` fell back to the CPU, and why.
+    Notice(&'a str),
+    /// Something the user should know that does not stop the run.
+    Warning(&'a str),
+    /// Instances finished of this process's share (resumed chunks included).
+    Progress { done: u64, total: u64 },
+    /// A chunk whose part file is damaged runs again.
+    Rerun {
+        chunk: u64,
+        path: &'a Path,
+        reason: &'a str,
+    },
+}
+
+/// What `--dry-run` prints: the plan of a sweep, from its validated spec; nothing is written.
+#[derive(Clone, Debug, Serialize)]
+pub struct Plan {
+    pub out: String,
+    pub instances: u64,
+    pub chunk: u64,
+    pub chunks: u64,
+    pub shard: Option<Shard>,
+    pub shard_chunks: u64,
+    pub shard_instances: u64,
+    /// This share's chunks whose parts in the run directory passed their checks.
+    pub chunks_already_finished: u64,
+    /// This share's chunks whose parts are damaged (they would run again on resume).
+    pub chunks_damaged: Vec<u64>,
+    pub node_updates: f64,
+    pub first_instances: Vec<Instance>,
+}
+
+/// What a finished `Sweep::run` did.
+#[derive(Clone, Debug)]
+pub struct Outcome {
+    /// The summary of the assembled tables (None for a shard: `merge` assembles).
+    pub summary: Option<Summary>,
+    pub chunks: u64,
+    pub chunks_run: u64,
+    /// Chunks whose verified parts were kept.
+    pub chunks_resumed: u64,
+    /// Chunks run again because their parts were damaged.
+    pub chunks_rerun: u64,
+    /// "cpu" or "gpu".
+    pub backend: &'static str,
+    pub simulate_s: f64,
+    pub total_s: f64,
+}
+
+/// A sweep over a run directory: its spec validated, its shard, formats and adapter chosen.
+#[derive(Clone, Debug)]
+pub struct Sweep {
+    spec: SweepSpec,
+    scenario: Scenario,
+    grid: Grid,
+    check: Option<CheckSpec>,
+    dir: PathBuf,
+    shard: Option<Shard>,
+    formats: Formats,
+    adapter: Option<String>,
+    origin: String,
+    fingerprint: String,
+    header: Vec<String>,
+}
+
+impl Sweep {
+    /// Validates the spec (every distribution, the grid, the theorem check, a batch of its
+    /// first instance) for a run in `dir`.
+    pub fn new(spec: SweepSpec, dir: impl Into<PathBuf>) -> Result<Sweep> {
+        let scenario = spec.scenario()?;
+        let grid = Grid::new(spec.grid, spec.dt, spec.t_end)?;
+        let check = spec
+            .theorems
+            .enabled
+            .then(|| -> Result<CheckSpec> {
+                let mut c = CheckSpec::new(
+                    SigmaGrid::even(scenario.system.lambda, spec.theorems.sigma_points)?,
+                    spec.theorems.tol,
+                )?;
+                c.start_step = spec.theorems.from_step;
+                Ok(c)
+            })
+            .transpose()?;
+        // t_settle and the fixed parts of the instances, once, on instance 0
+        Batch::new(
+            scenario.clone(),
+            grid,
+            vec![spec.instance(&scenario, 0)],
+            spec.t_settle,
+            spec.allow_unproven,
+        )?
+        .with_noise(spec.seed, spec.noise_hold(), 0)?;
+        let fingerprint = Sweep::fingerprint_of(&spec);
+        let header = sweep_table::columns(scenario.system.n_agents);
+        Ok(Sweep {
+            spec,
+            scenario,
+            grid,
+            check,
+            dir: dir.into(),
+            shard: None,
+            formats: Formats::default(),
+            adapter: None,
+            origin: String::new(),
+            fingerprint,
+            header,
+        })
+    }
+
+    /// Runs only this shard's chunks (`merge` assembles the shards).
+    pub fn with_shard(mut self, shard: Option<Shard>) -> Sweep {
+        self.shard = shard;
+        self
+    }
+
+    /// Also writes these table formats (refused when this build cannot write them).
+    pub fn with_formats(mut self, formats: Formats) -> Result<Sweep> {
+        self.formats = formats.check()?;
+        Ok(self)
+    }
+
+    /// The GPU adapter whose name contains `name` (default WGPU_ADAPTER_NAME).
+    pub fn with_adapter(mut self, name: Option<String>) -> Sweep {
+        self.adapter = name;
+        self
+    }
+
+    /// Where the spec came from (recorded in the manifest).
+    pub fn with_origin(mut self, origin: impl Into<String>) -> Sweep {
+        self.origin = origin.into();
+        self
+    }
+
+    pub fn spec(&self) -> &SweepSpec {
+        &self.spec
+    }
+    pub fn scenario(&self) -> &Scenario {
+        &self.scenario
+    }
+    pub fn dir(&self) -> &Path {
+        &self.dir
+    }
+    pub fn shard(&self) -> Option<Shard> {
+        self.shard
+    }
+    /// The table's columns.
+    pub fn header(&self) -> &[String] {
+        &self.header
+    }
+
+    /// A fingerprint of the spec (CRC-32 of its JSON), recorded with every part.
+    pub fn fingerprint(&self) -> &str {
+        &self.fingerprint
+    }
+
+    fn fingerprint_of(spec: &SweepSpec) -> String {
+        let text = serde_json::to_string(spec).expect("the spec serialises");
+        parts::checksum(text.as_bytes())
+    }
+
+    /// The first global instance id and the instance count of chunk `c`.
+    pub fn chunk_range(&self, c: u64) -> (u64, u64) {
+        let first = c * self.spec.chunk;
+        (first, self.spec.chunk.min(self.spec.instances - first))
+    }
+
+    /// The parameters of global instance `b`.
+    pub fn instance(&self, b: u64) -> Instance {
+        self.spec.instance(&self.scenario, b)
+    }
+
+    fn expected(&self, c: u64) -> Expected<'_> {
+        let (first, rows) = self.chunk_range(c);
+        Expected {
+            chunk: c,
+            first,
+            rows,
+            spec: &self.fingerprint,
+            header: &self.header,
+        }
+    }
+
+    /// The chunks this process runs.
+    fn my_chunks(&self) -> impl Iterator<Item = u64> + '_ {
+        (0..self.spec.chunks()).filter(|&c| self.shard.is_none_or(|s| s.owns(c)))
+    }
+
+    fn manifest_path(&self) -> PathBuf {
+        match self.shard {
+            Some(s) => s.manifest_path(&self.dir),
+            None => self.dir.join("manifest.json"),
+        }
+    }
+
+    /// The state of chunk `c`'s part in the run directory.
+    pub fn part_state(&self, c: u64) -> PartState {
+        parts::check_part(&self.dir, &self.expected(c))
+    }
+
+    /// The plan: chunks, this shard's share, the parts already finished (checked), the work.
+    pub fn plan(&self) -> Plan {
+        let mine: Vec<u64> = self.my_chunks().collect();
+        let mut finished = 0;
+        let mut damaged = Vec::new();
+        for &c in &mine {
+            match self.part_state(c) {
+                PartState::Finished => finished += 1,
+                PartState::Missing => {}
+                PartState::Damaged(_) => damaged.push(c),
+            }
+        }
+        let shard_instances: u64 = mine.iter().map(|&c| self.chunk_range(c).1).sum();
+        let s = &self.spec;
+        Plan {
+            out: self.dir.display().to_string(),
+            instances: s.instances,
+            chunk: s.chunk,
+            chunks: s.chunks(),
+            shard: self.shard,
+            shard_chunks: mine.len() as u64,
+            shard_instances,
+            chunks_already_finished: finished,
+            chunks_damaged: damaged,
+            node_updates: shard_instances as f64
+                * (3 * self.scenario.system.n_agents + 1) as f64
+                * s.grid as f64
+                * self.grid.steps as f64,
+            first_instances: (0..s.instances.min(3)).map(|b| self.instance(b)).collect(),
+        }
+    }
+
+    /// Checks the run directory's manifest: a fresh run needs none, a resumed one this spec's.
+    fn check_manifest(&self, resume: bool, spec_json: &Value) -> Result<()> {
+        let path = self.manifest_path();
+        if !resume {
+            if path.exists() {
+                return Err(Error::input(format!(
+                    "'{}' already holds a sweep; pass --resume to continue it or choose another --out",
+                    self.dir.display()
+                )));
+            }
+            return Ok(());
+        }
+        let old = read_json(&path).map_err(|_| {
+            Error::input(format!(
+                "--resume: no sweep to resume in '{}'",
+                self.dir.display()
+            ))
+        })?;
+        if old["spec"] != *spec_json {
+            let differs = spec_json
+                .as_object()
+                .and_then(|o| {
+                    o.iter()
+                        .find(|(k, v)| old["spec"].get(k.as_str()) != Some(v))
+                        .map(|(k, _)| k.clone())
+                })
+                .unwrap_or_else(|| "?".into());
+            return Err(Error::input(format!(
+                "--resume: '{}' holds a sweep with a different spec ('{differs}' differs); nothing was changed",
+                path.display()
+            )));
+        }
+        Ok(())
+    }
+
+    /// Runs the sweep (`resume`: keep the chunks whose parts pass their checks, run the rest),
+    /// assembles the tables and the summary unless this is a shard, and completes the manifest.
+    /// `on` receives progress, notices and the chunks run again (from worker threads too).
+    pub fn run(&self, resume: bool, on: &(dyn Fn(Event) + Sync)) -> Result<Outcome> {
+        let started = Instant::now();
+        let dir = &self.dir;
+        reports::prepare_dir(&dir.join("chunks"))?;
+        if self.shard.is_some() {
+            reports::prepare_dir(&dir.join("shards"))?;
+        }
+        let _lock = match self.shard {
+            Some(s) => lock::shard(dir, s.index, s.count)?,
+            None => lock::exclusive(dir)?,
+        };
+        let spec_json = serde_json::to_value(&self.spec).expect("the spec serialises");
+        self.check_manifest(resume, &spec_json)?;
+        if resume {
+            parts::remove_temporaries(dir);
+        }
+        let choice = BackendChoice::parse(&self.spec.backend).expect("validated with the spec");
+        let (engine, notice) =
+            Engine::select(choice, self.adapter.as_deref(), self.spec.precision)?;
+        if let Some(n) = notice {
+            on(Event::Notice(&n));
+        }
+        let mut manifest = json!({
+            "pdesync_version": env!("CARGO_PKG_VERSION"),
+            "git": env!("PDESYNC_GIT_ID"),
+            "command": "sweep",
+            "spec_file": self.origin,
+            "seed": self.spec.seed.to_string(),
+            "spec": spec_json,
+            "spec_fingerprint": self.fingerprint,
+            "backend": engine.describe(choice),
+            "cpu": { "isa": crate::backend::cpu::isa(), "threads": rayon::current_num_threads() },
+            "shard": self.shard,
+            "complete": false,
+        });
+        let manifest_path = self.manifest_path();
+        if !resume {
+            reports::write_json(&manifest_path, &manifest)?;
+        }
+
+        let total: u64 = self.my_chunks().map(|c| self.chunk_range(c).1).sum();
+        let done = AtomicU64::new(0);
+        let advance = |k: u64| {
+            let d = done.fetch_add(k, Ordering::Relaxed) + k;
+            on(Event::Progress { done: d, total });
+        };
+        let (mut ran, mut kept, mut rerun, mut simulate_s) = (0u64, 0u64, 0u64, 0.0);
+        for c in self.my_chunks() {
+            let count = self.chunk_range(c).1;
+            if resume {
+                match self.part_state(c) {
+                    PartState::Finished => {
+                        kept += 1;
+                        advance(count);
+                        continue;
+                    }
+                    PartState::Missing => {}
+                    PartState::Damaged(reason) => {
+                        on(Event::Rerun {
+                            chunk: c,
+                            path: &parts::part_path(dir, c),
+                            reason: &reason,
+                        });
+                        rerun += 1;
+                    }
+                }
+            }
+            simulate_s += self.run_chunk(&engine, c, &|k| advance(k as u64))?;
+            ran += 1;
+        }
+
+        let summary = match self.shard {
+            Some(_) => None,
+            None => {
+                let chunks = self.spec.chunks();
+                assemble::verify_all(dir, chunks, &|c| self.expected(c))?;
+                Some(assemble::assemble(
+                    dir,
+                    chunks,
+                    self.spec.instances,
+                    &self.header,
+                    self.formats,
+                )?)
+            }
+        };
+        manifest["complete"] = json!(true);
+        manifest["timings"] = json!({
+            "chunks": self.spec.chunks(), "chunks_run": ran, "chunks_resumed": kept,
+            "chunks_rerun": rerun, "simulate_s": simulate_s,
+            "total_s": started.elapsed().as_secs_f64(),
+        });
+        reports::write_json(&manifest_path, &manifest)?;
+        Ok(Outcome {
+            summary,
+            chunks: self.spec.chunks(),
+            chunks_run: ran,
+            chunks_resumed: kept,
+            chunks_rerun: rerun,
+            backend: engine.name(),
+            simulate_s,
+            total_s: started.elapsed().as_secs_f64(),
+        })
+    }
+
+    /// Simulates chunk `c` and writes its part; returns the simulation's wall time.
+    fn run_chunk(&self, engine: &Engine, c: u64, progress: &(dyn Fn(usize) + Sync)) -> Result<f64> {
+        let (first, count) = self.chunk_range(c);
+        let instances: Vec<Instance> = (first..first + count).map(|b| self.instance(b)).collect();
+        let mut batch = Batch::new(
+            self.scenario.clone(),
+            self.grid,
+            instances,
+            self.spec.t_settle,
+            self.spec.allow_unproven,
+        )?
+        .with_noise(self.spec.seed, self.spec.noise_hold(), first)?;
+        batch.theorems = self.check.clone();
+        let res = engine
+            .simulate(&batch, self.spec.precision, Some(progress))
+            .map_err(|e| match e {
+                Error::NonFinite { instance, t, step } => Error::NonFinite {
+                    instance: instance + first as usize,
+                    t,
+                    step,
+                },
+                other => other,
+            })?;
+        let sys = &self.scenario.system;
+        let rows: Vec<Vec<f64>> = res
+            .metrics
+            .iter()
+            .zip(&batch.instances)
+            .enumerate()
+            .map(|(k, (m, inst))| sweep_table::row(first + k as u64, inst, m, sys.lambda, sys.l))
+            .collect();
+        parts::write_part(&self.dir, &self.expected(c), &rows)?;
+        Ok(res.wall_s)
+    }
+}
+
+fn read_json(path: &Path) -> Result<Value> {
+    let bytes = std::fs::read(path).map_err(|e| Error::io(path, e))?;
+    serde_json::from_slice(&bytes).map_err(|e| Error::input(format!("{}: {e}", path.display())))
+}
+
+/// What a finished [`merge`] did.
+#[derive(Clone, Debug)]
+pub struct MergeOutcome {
+    pub summary: Summary,
+    pub shards: u64,
+    pub instances: u64,
+    /// The backends the shards resolved ("cpu", "gpu (adapter)"), deduplicated.
+    pub backends: Vec<String>,
+}
+
+/// Assembles a sharded sweep in `dir`: every shard must have finished with the same spec and
+/// every part must pass its checks (else nothing is merged and the error names the file); then
+/// the tables, the summary and `manifest.json` are written.
+pub fn merge(dir: &Path, formats: Formats, on: &(dyn Fn(Event) + Sync)) -> Result<MergeOutcome> {
+    let started = Instant::now();
+    let formats = formats.check()?;
+    let shards_dir = dir.join("shards");
+    let entries = std::fs::read_dir(&shards_dir).map_err(|e| {
+        Error::input(format!(
+            "'{}': no shards to merge ({e})",
+            shards_dir.display()
+        ))
+    })?;
+    let _lock = lock::exclusive(dir)?;
+    let mut manifests: Vec<(PathBuf, Value)> = Vec::new();
+    for e in entries.flatten() {
+        let p = e.path();
+        if p.extension().is_some_and(|x| x == "json") {
+            let v = read_json(&p)?;
+            manifests.push((p, v));
+        }
+    }
+    manifests.sort_by(|x, y| x.0.cmp(&y.0));
+    let Some((first_path, first)) = manifests.first().cloned() else {
+        return Err(Error::input(format!(
+            "'{}' holds no shard manifests",
+            shards_dir.display()
+        )));
+    };
+    let count = first["shard"]["count"]
+        .as_u64()
+        .ok_or_else(|| Error::input(format!("{}: not a shard manifest", first_path.display())))?;
+    let mut seen = vec![false; count as usize];
+    for (p, m) in &manifests {
+        if m["spec"] != first["spec"] || m["shard"]["count"] != first["shard"]["count"] {
+            return Err(Error::input(format!(
+                "{} disagrees with {} (spec or shard count); nothing was merged",
+                p.display(),
+                first_path.display()
+            )));
+        }
+        let i = m["shard"]["index"].as_u64().unwrap_or(u64::MAX);
+        if i >= count {
+            return Err(Error::input(format!(
+                "{}: shard index {i} is not below {count}",
+                p.display()
+            )));
+        }
+        if m["complete"] != true {
+            return Err(Error::input(format!(
+                "{}: shard {i} has not finished (rerun it with --resume)",
+                p.display()
+            )));
+        }
+        seen[i as usize] = true;
+    }
+    if let Some(missing) = seen.iter().position(|s| !s) {
+        return Err(Error::input(format!(
+            "shard {missing}/{count} is missing from '{}'; nothing was merged",
+            shards_dir.display()
+        )));
+    }
+    // shards that resolved different backends (e.g. `auto` on GPU and CPU nodes) agree within
+    // the parity tolerance, not bit for bit: merge them, but say so and record each one
+    let backend_of = |m: &Value| {
+        let b = &m["backend"];
+        match b["adapter"].as_str() {
+            Some(adapter) => format!("{} ({adapter})", b["name"].as_str().unwrap_or("?")),
+            None => b["name"].as_str().unwrap_or("?").to_string(),
+        }
+    };
+    let mut backends: Vec<String> = manifests.iter().map(|(_, m)| backend_of(m)).collect();
+    backends.sort();
+    backends.dedup();
+    if backends.len() > 1 {
+        on(Event::Warning(&format!(
+            "the shards ran on different backends ({}); their rows agree within the GPU/CPU parity tolerance, not bit for bit",
+            backends.join(", ")
+        )));
+    }
+    let spec: SweepSpec = serde_json::from_value(first["spec"].clone())
+        .map_err(|e| Error::input(format!("{}: {e}", first_path.display())))?;
+    let sweep = Sweep::new(spec, dir)?;
+    let chunks = sweep.spec.chunks();
+    assemble::verify_all(dir, chunks, &|c| sweep.expected(c)).map_err(|e| {
+        Error::input(format!(
+            "{e}; nothing was merged (rerun its shard with --resume)"
+        ))
+    })?;
+    let summary = assemble::assemble(dir, chunks, sweep.spec.instances, &sweep.header, formats)?;
+    let mut manifest = first.clone();
+    manifest["shard"] = Value::Null;
+    manifest["shards"] = json!(count);
+    manifest["shard_backends"] = json!(backends);
+    manifest["command"] = json!("sweep + merge");
+    manifest["complete"] = json!(true);
+    manifest["merge_s"] = json!(started.elapsed().as_secs_f64());
+    manifest.as_object_mut().map(|o| o.remove("timings"));
+    reports::write_json(&dir.join("manifest.json"), &manifest)?;
+    Ok(MergeOutcome {
+        instances: summary.instances,
+        summary,
+        shards: count,
+        backends,
+    })
+}
