@@ -74,7 +74,7 @@ fn reporter(bar: &ProgressBar, quiet: bool) -> impl Fn(Event) + Sync + '_ {
             reason,
         } => bar.suspend(|| {
             eprintln!(
-                "warning: {} {reason}: running chunk {chunk} again",
+                "warning: {}: {reason}; running chunk {chunk} again",
                 path.display()
             )
         }),

@@ -3,6 +3,7 @@
 //! histograms of bound tightness (observed / (bound + tol)) per theorem.
 
 use super::plots::{Panel, Series, write_figure};
+use super::sweep_table::{C_TILDE_PREFIX, D_MEASURE, TRACK_MAX_SETTLED, theorem_column};
 use super::table::Columns;
 use super::write_atomic;
 use crate::error::{Error, Result};
@@ -32,9 +33,9 @@ pub fn write_sweep_plots(run_dir: &Path) -> Result<Vec<String>> {
     let cols = Columns::read(&table)?;
     let out = run_dir.join("plots");
     super::prepare_dir(&out)?;
-    let d = cols.col("D_measure")?;
-    let track = cols.col("track_max_settled")?;
-    let ct = cols.max_of_prefix("C_tilde_");
+    let d = cols.col(D_MEASURE)?;
+    let track = cols.col(TRACK_MAX_SETTLED)?;
+    let ct = cols.max_of_prefix(C_TILDE_PREFIX);
     let mut files = Vec::new();
 
     // 1. sup_[t_settle, T] max_i track_i against D, with C̃ D
@@ -127,7 +128,7 @@ pub fn write_sweep_plots(run_dir: &Path) -> Result<Vec<String>> {
     let mut panels = Vec::new();
     for (k, name) in names.iter().enumerate() {
         let values: Vec<f64> = cols
-            .col(&format!("t{}_worst_ratio_with_tol", k + 1))?
+            .col(&theorem_column(k + 1, "worst_ratio_with_tol"))?
             .into_iter()
             .filter(|v| v.is_finite())
             .collect();

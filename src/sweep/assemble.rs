@@ -116,6 +116,12 @@ pub fn verify_all<'a>(
                     parts::part_path(dir, c).display()
                 )));
             }
+            PartState::Unrecorded => {
+                return Err(Error::input(format!(
+                    "{} has no integrity record (its writer was interrupted)",
+                    parts::part_path(dir, c).display()
+                )));
+            }
             PartState::Damaged(why) => {
                 return Err(Error::input(format!(
                     "{} is damaged: {why}",

@@ -301,7 +301,7 @@ impl Sweep {
         for &c in &mine {
             match self.part_state(c) {
                 PartState::Finished => finished += 1,
-                PartState::Missing => {}
+                PartState::Missing | PartState::Unrecorded => {}
                 PartState::Damaged(_) => damaged.push(c),
             }
         }
@@ -419,7 +419,7 @@ impl Sweep {
                         advance(count);
                         continue;
                     }
-                    PartState::Missing => {}
+                    PartState::Missing | PartState::Unrecorded => {}
                     PartState::Damaged(reason) => {
                         on(Event::Rerun {
                             chunk: c,

@@ -54,6 +54,9 @@ pub enum PartState {
     Finished,
     /// No part file (the chunk has not run, or it was interrupted before its part was written).
     Missing,
+    /// A part file without its integrity record: the writer stopped between the two (killed,
+    /// disk full). The chunk has to run again; nothing finished was lost.
+    Unrecorded,
     /// A part file that cannot be trusted, and why.
     Damaged(String),
 }
@@ -107,9 +110,10 @@ pub fn check_part(dir: &Path, e: &Expected) -> PartState {
                 ));
             }
         },
-        Err(_) => {
+        Err(err) if err.kind() == std::io::ErrorKind::NotFound => return PartState::Unrecorded,
+        Err(err) => {
             return damaged(format!(
-                "has no integrity record ({})",
+                "its record {} cannot be read ({err})",
                 record_file.display()
             ));
         }

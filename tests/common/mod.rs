@@ -1,6 +1,8 @@
 //! Problems shared by the integration tests.
 #![allow(dead_code)]
 
+pub mod sweeps;
+
 use pdesync::model::PhaseShifts;
 use pdesync::{Amplitudes, Batch, Grid, Instance, Scenario};
 
