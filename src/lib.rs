@@ -9,19 +9,20 @@
 //! resume, shards, merge), [`cli`] (the command line).
 
 pub mod backend;
+pub mod batch;
 pub mod cli;
 pub mod discretisation;
-pub mod ensemble;
 pub mod error;
 pub mod metrics;
 pub mod model;
 pub mod reports;
+pub mod rng;
 pub mod signals;
 pub mod sweep;
 pub mod theory;
 
-pub use backend::Precision;
+pub use backend::simulate;
+pub use batch::{Batch, BatchResult, Precision};
 pub use discretisation::Grid;
-pub use ensemble::{Batch, BatchResult, simulate};
 pub use error::{Error, Result};
 pub use model::{Amplitudes, Instance, NoiseAmplitudes, PhaseShifts, Scenario, SystemParams};

@@ -281,7 +281,7 @@ fn wgsl_philox_matches_random123_and_the_cpu_twin() {
         assert_eq!(words[k], kat[k], "known answer {k}");
     }
     for (k, (c, key)) in counters.iter().zip(&keys).enumerate() {
-        let want = pdesync::ensemble::rng::philox4x32_10(*c, *key);
+        let want = pdesync::rng::philox4x32_10(*c, *key);
         assert_eq!(words[k], want, "counter {c:x?} key {key:x?}");
         for w in 0..4 {
             let e = pdesync::signals::noise::unit_signed(want[w]);

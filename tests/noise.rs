@@ -96,7 +96,7 @@ fn the_kernel_adds_the_documented_draws() {
 /// counter (id, 0x4E000000 | i, floor(s / 3)) for a hold of 3 steps, word 0 — in f64, exactly.
 #[test]
 fn each_step_applies_the_value_of_its_hold_interval() {
-    use pdesync::ensemble::rng::{key_of, philox4x32_10};
+    use pdesync::rng::{key_of, philox4x32_10};
     let sc = Scenario::paper(5).unwrap();
     let z = NoiseAmplitudes {
         d0: 1.7,

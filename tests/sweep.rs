@@ -1,9 +1,8 @@
 //! `pdesync sweep`: determinism across chunking and threads, resumption after an interruption,
 //! and bad specs that leave existing results untouched.
 
-use std::collections::BTreeMap;
-use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
+use std::path::Path;
+use std::process::Command;
 
 mod common;
 use common::sweeps::{SPEC, dir, ok, snapshot, sweep, write_named, write_spec};

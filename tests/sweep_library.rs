@@ -20,7 +20,12 @@ fn a_library_sweep_runs_resumes_and_merges_to_the_cli_tables() {
     // the command line's unsharded run
     let spec_file = write_spec(&d, SPEC);
     let cli = d.join("cli");
-    ok(&sweep(&spec_file, &cli, &["--set", "chunk=6", "--no-plot", "--jsonl"], None));
+    ok(&sweep(
+        &spec_file,
+        &cli,
+        &["--set", "chunk=6", "--no-plot", "--jsonl"],
+        None,
+    ));
 
     // the same sweep from the library, with its progress
     let lib = d.join("lib");
@@ -34,7 +39,10 @@ fn a_library_sweep_runs_resumes_and_merges_to_the_cli_tables() {
         jsonl: true,
         parquet: false,
     };
-    let s = Sweep::new(spec(6), &lib).unwrap().with_formats(formats).unwrap();
+    let s = Sweep::new(spec(6), &lib)
+        .unwrap()
+        .with_formats(formats)
+        .unwrap();
     let outcome = s.run(false, &on).unwrap();
     assert_eq!(outcome.chunks, 7);
     assert_eq!(outcome.chunks_run, 7);
@@ -53,7 +61,10 @@ fn a_library_sweep_runs_resumes_and_merges_to_the_cli_tables() {
     assert!(again.contains("already holds a sweep"), "{again}");
     let resumed = s.run(true, &|_| {}).unwrap();
     assert_eq!((resumed.chunks_run, resumed.chunks_resumed), (0, 7));
-    assert_eq!(read(&lib.join("instances.csv")), read(&cli.join("instances.csv")));
+    assert_eq!(
+        read(&lib.join("instances.csv")),
+        read(&cli.join("instances.csv"))
+    );
 
     // three shards; shard 1 loses a part (an interrupted run) and is resumed
     let sharded = d.join("sharded");
@@ -68,7 +79,10 @@ fn a_library_sweep_runs_resumes_and_merges_to_the_cli_tables() {
     let lost = sharded.join("chunks").join("part-000004.csv");
     std::fs::remove_file(&lost).unwrap();
     let e = merge(&sharded, formats, &|_| {}).unwrap_err().to_string();
-    assert!(e.contains("part-000004.csv") && e.contains("nothing was merged"), "{e}");
+    assert!(
+        e.contains("part-000004.csv") && e.contains("nothing was merged"),
+        "{e}"
+    );
     let shard1 = Sweep::new(spec(6), &sharded)
         .unwrap()
         .with_shard(Some(Shard::parse("1/3").unwrap()));

@@ -4,27 +4,13 @@
 
 pub mod cpu;
 pub mod gpu;
+pub mod shared;
 
 use serde::{Deserialize, Serialize};
 use std::fmt::Debug;
 use std::ops::{Add, AddAssign, Div, Mul, MulAssign, Neg, Sub};
 
-/// Floating-point precision of a run.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
-#[serde(rename_all = "lowercase")]
-pub enum Precision {
-    F32,
-    F64,
-}
-
-impl Precision {
-    pub fn name(self) -> &'static str {
-        match self {
-            Precision::F32 => "f32",
-            Precision::F64 => "f64",
-        }
-    }
-}
+pub use crate::batch::Precision;
 
 /// The scalar a kernel computes in. Arithmetic is plain IEEE (no fused multiply-add), so every
 /// instruction set gives the same bits.
@@ -212,4 +198,17 @@ impl Engine {
             }
         }
     }
+}
+
+/// Runs a batch on the backend `--backend auto` picks: a hardware GPU for f32 when one is
+/// present, else the CPU (f64 always runs on the CPU). `BatchResult::backend` says which ran.
+/// To pin a backend use [`Engine`] (or [`cpu::run`]). `progress` is called
+/// with the number of instances finished by each chunk, from worker threads.
+pub fn simulate(
+    batch: &crate::Batch,
+    precision: Precision,
+    progress: Option<&(dyn Fn(usize) + Sync)>,
+) -> crate::Result<crate::BatchResult> {
+    let (engine, _notice) = Engine::select(BackendChoice::Auto, None, precision)?;
+    engine.simulate(batch, precision, progress)
 }

@@ -2,7 +2,7 @@
 //! disturbances without any prior information", modelled as i.i.d. values uniform in [-a, a],
 //! each held for `hold_steps` steps, added to d0_i, d1_i and (uniformly in x) to f_i.
 //!
-//! Values come from Philox4x32-10 ([`crate::ensemble::rng`]) with key = seed and counter =
+//! Values come from Philox4x32-10 ([`crate::rng`]) with key = seed and counter =
 //! (instance id low word, high word, `STREAM | agent`, hold interval k): one call gives agent i's
 //! three values of interval k, words 0, 1, 2 for d0, d1, f. The value at step s (time s dt)
 //! belongs to interval k = s / hold_steps, so it is held on [k hold dt, (k + 1) hold dt).
@@ -11,7 +11,7 @@
 //! in f32 and f64, so the CPU and the GPU (`shaders/philox.wgsl`, same functions) draw the same
 //! bits. The disturbance is a e, rounded once in the kernel's precision (a rounded to it first).
 
-use crate::ensemble::rng::{key_of, philox4x32_10};
+use crate::rng::{key_of, philox4x32_10};
 use serde::{Deserialize, Serialize};
 
 /// Third counter word of the noise draws, `STREAM | agent`: far from the sweep's parameter

@@ -25,8 +25,8 @@ pub use assemble::{ColumnSummary, Formats, Summary};
 pub use spec::SweepSpec;
 
 use crate::backend::{BackendChoice, Engine};
+use crate::batch::Batch;
 use crate::discretisation::Grid;
-use crate::ensemble::Batch;
 use crate::error::{Error, Result};
 use crate::model::{Instance, Scenario};
 use crate::reports::{self, sweep_table};

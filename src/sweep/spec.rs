@@ -2,9 +2,9 @@
 //! per instance from Philox4x32-10 so that an instance depends only on (seed, instance id).
 
 use crate::backend::Precision;
-use crate::ensemble::rng::uniform;
 use crate::error::{Error, Result};
 use crate::model::{Amplitudes, Instance, NoiseAmplitudes, PhaseShifts, Scenario};
+use crate::rng::uniform;
 use serde::{Deserialize, Serialize};
 use std::f64::consts::TAU;
 

@@ -8,10 +8,11 @@
 pub(crate) mod kernel;
 mod lane_signals;
 
+use super::shared::Shared;
 use super::{Precision, Real};
-use crate::ensemble::{Batch, BatchResult};
+use crate::batch::{Batch, BatchResult};
 use crate::error::Result;
-use kernel::{ChunkOutput, Shared, run_chunk};
+use kernel::{ChunkOutput, run_chunk};
 use rayon::prelude::*;
 use std::time::Instant;
 

@@ -1,5 +1,5 @@
 //! `shaders/philox.wgsl` run on its own, to test the GPU generator against the Random123
-//! known-answer vectors and against the CPU twin (`crate::ensemble::rng`) bit for bit.
+//! known-answer vectors and against the CPU twin (`crate::rng`) bit for bit.
 
 use super::context::Gpu;
 use super::layout::PHILOX;

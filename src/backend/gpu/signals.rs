@@ -8,7 +8,7 @@
 //! Outputs, in the order the shader reads them: r, q_i, d0_i, d1_i, the x-independent part of
 //! f_i, then for each travelling wave of f its sin(kappa x) and its cos(kappa x) coefficient.
 
-use crate::backend::cpu::kernel::Shared;
+use crate::backend::shared::Shared;
 use crate::model::Instance;
 use crate::signals::{Signal, Term};
 
@@ -93,7 +93,7 @@ pub struct SignalProgram {
 }
 
 impl SignalProgram {
-    pub(crate) fn new<R>(sh: &Shared<R>, batch: &crate::ensemble::Batch) -> SignalProgram {
+    pub(crate) fn new<R>(sh: &Shared<R>, batch: &crate::batch::Batch) -> SignalProgram {
         let sig = &batch.scenario.signals;
         let mut p = SignalProgram {
             columns: Vec::new(),
@@ -261,8 +261,8 @@ impl SignalProgram {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::batch::Batch;
     use crate::discretisation::Grid;
-    use crate::ensemble::Batch;
     use crate::model::{Amplitudes, PhaseShifts, Scenario};
 
     #[test]

@@ -1,12 +1,10 @@
-//! Batches of closed-loop instances: what to simulate, and what comes back.
+//! Batches of closed-loop instances: what to simulate, and what comes back — the type every
+//! backend consumes, below the backends.
 //!
 //! A batch shares (scenario shape, N, alpha, lambda, l, M, dt, T); each instance has its own
 //! gains, amplitudes and phase shifts. Memory is O(B N M) for the running states of the chunks
 //! in flight plus O(B N) for the metrics: no trajectory is stored beyond the requested traces.
 
-pub mod rng;
-
-use crate::backend::{self, Precision};
 use crate::discretisation::{Grid, steps_in};
 use crate::error::{Error, Result};
 use crate::metrics::{InstanceMetrics, Trace};
@@ -14,7 +12,24 @@ use crate::model::{Instance, Scenario};
 use crate::signals::noise::NoiseSpec;
 use crate::theory::SigmaGrid;
 use crate::theory::check::CheckSpec;
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
+
+/// Floating-point precision of a run.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
+#[serde(rename_all = "lowercase")]
+pub enum Precision {
+    F32,
+    F64,
+}
+
+impl Precision {
+    pub fn name(self) -> &'static str {
+        match self {
+            Precision::F32 => "f32",
+            Precision::F64 => "f64",
+        }
+    }
+}
 
 /// Which instances to trace, and how often.
 #[derive(Clone, Debug, Default, PartialEq, Serialize)]
@@ -154,17 +169,4 @@ pub struct BatchResult {
     pub backend: &'static str,
     /// The GPU adapter's name (None on the CPU).
     pub adapter: Option<String>,
-}
-
-/// Runs a batch on the backend `--backend auto` picks: a hardware GPU for f32 when one is
-/// present, else the CPU (f64 always runs on the CPU). `BatchResult::backend` says which ran.
-/// To pin a backend use [`backend::Engine`] (or [`backend::cpu::run`]). `progress` is called
-/// with the number of instances finished by each chunk, from worker threads.
-pub fn simulate(
-    batch: &Batch,
-    precision: Precision,
-    progress: Option<&(dyn Fn(usize) + Sync)>,
-) -> Result<BatchResult> {
-    let (engine, _notice) = backend::Engine::select(backend::BackendChoice::Auto, None, precision)?;
-    engine.simulate(batch, precision, progress)
 }
