@@ -2,14 +2,17 @@
 //! (N agents with Dirichlet boundary disturbances, disturbance observers and a shared reference,
 //! coupled over a directed cycle), to study its robust synchronisation statistically.
 //!
-//! Layout: [`model`] (the system and scenarios), [`signals`] (inputs as data),
-//! [`discretisation`] (the scheme), [`backend`] (the CPU and GPU backends), [`ensemble`]
-//! (batches), [`metrics`] (what is measured), [`theory`] (the theorems' constants and bounds),
-//! [`reports`] (files written), [`sweep`] (Monte Carlo sweeps over a run directory: run,
-//! resume, shards, merge), [`cli`] (the command line).
+//! Layout, every dependency pointing down: [`rng`] (Philox), [`signals`] (inputs as data),
+//! [`model`] (the system and scenarios), [`discretisation`] (the scheme), [`theory`] (the
+//! theorems' constants, bounds and check), [`metrics`] (what is measured), [`batch`] (what every
+//! backend consumes and returns), [`backend`] (CPU and GPU), [`reports`] (files written),
+//! [`sweep`] (Monte Carlo sweeps over a run directory: run, resume, shards, merge), and `cli`
+//! (the command line, behind the default cargo feature `cli`; `default-features = false` gives
+//! the library without clap and indicatif).
 
 pub mod backend;
 pub mod batch;
+#[cfg(feature = "cli")]
 pub mod cli;
 pub mod discretisation;
 pub mod error;

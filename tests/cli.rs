@@ -399,3 +399,35 @@ fn run_with_a_random_disturbance_records_it() {
     assert_eq!(s1["sup"], s2["sup"]);
     assert_ne!(s1["sup"], s3["sup"]);
 }
+
+#[test]
+fn figures_take_out_like_run_and_sweep() {
+    // --out and the positional form write the same figures; both at once is refused
+    let quick = [
+        "--grid",
+        "6",
+        "--dt",
+        "0.01",
+        "--t-end",
+        "0.1",
+        "--sample-every",
+        "0.05",
+        "--surface-every",
+        "0.05",
+        "--quiet",
+    ];
+    let a = scratch_dir("figures-out");
+    let b = scratch_dir("figures-positional");
+    let mut args = vec!["figures", "--out", a.to_str().unwrap()];
+    args.extend(quick);
+    assert!(pdesync(&args).status.success());
+    let mut args = vec!["figures", b.to_str().unwrap()];
+    args.extend(quick);
+    assert!(pdesync(&args).status.success());
+    for f in ["index.md", "fig6.csv", "fig8.csv"] {
+        let read = |d: &PathBuf| std::fs::read(d.join(f)).unwrap();
+        assert_eq!(read(&a), read(&b), "{f}");
+    }
+    let o = pdesync(&["figures", b.to_str().unwrap(), "--out", a.to_str().unwrap()]);
+    assert_eq!(o.status.code(), Some(2));
+}

@@ -78,7 +78,8 @@ impl_real!(f32, Precision::F32);
 impl_real!(f64, Precision::F64);
 
 /// The backend a command asks for.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[cfg_attr(feature = "cli", derive(clap::ValueEnum))]
 #[serde(rename_all = "lowercase")]
 pub enum BackendChoice {
     /// A hardware GPU when one is present and the precision is f32, else the CPU.

@@ -1,4 +1,4 @@
-//! `pdesync figures DIR`: the paper's Section 6 figures.
+//! `pdesync figures [DIR | --out DIR]`: the paper's Section 6 figures.
 
 use crate::error::Result;
 use crate::reports::figures::{FigureSettings, write_paper_figures};
@@ -7,9 +7,11 @@ use std::path::PathBuf;
 
 #[derive(Args, Debug)]
 pub struct FiguresArgs {
-    /// Output directory (created if missing).
-    #[arg(default_value = "out/figures")]
-    pub dir: PathBuf,
+    /// Output directory (created if missing; default out/figures). Same as --out.
+    pub dir: Option<PathBuf>,
+    /// Output directory, as for `run` and `sweep`.
+    #[arg(long, value_name = "DIR", conflicts_with = "dir")]
+    pub out: Option<PathBuf>,
     /// Grid intervals M.
     #[arg(long, value_name = "M", default_value_t = 100)]
     pub grid: usize,
@@ -32,6 +34,11 @@ pub struct FiguresArgs {
 
 pub fn figures(a: &FiguresArgs) -> Result<()> {
     let started = std::time::Instant::now();
+    let dir = a
+        .out
+        .clone()
+        .or_else(|| a.dir.clone())
+        .unwrap_or_else(|| PathBuf::from("out/figures"));
     let settings = FigureSettings {
         grid: a.grid,
         dt: a.dt,
@@ -39,7 +46,7 @@ pub fn figures(a: &FiguresArgs) -> Result<()> {
         sample_every: a.sample_every,
         surface_every: a.surface_every,
     };
-    let figs = write_paper_figures(&a.dir, settings)?;
+    let figs = write_paper_figures(&dir, settings)?;
     if !a.quiet {
         for f in &figs {
             println!(
@@ -52,9 +59,9 @@ pub fn figures(a: &FiguresArgs) -> Result<()> {
         println!(
             "pdesync figures: {} figures in {} ({:.1} s); index: {}",
             figs.len(),
-            a.dir.display(),
+            dir.display(),
             started.elapsed().as_secs_f64(),
-            a.dir.join("index.md").display()
+            dir.join("index.md").display()
         );
     }
     Ok(())

@@ -161,7 +161,7 @@ impl TheoremCheck {
         &self.data
     }
 
-    /// Replaces the initial-data norms (the check restarts the theorems at t0 = dt).
+    /// Replaces the initial-data norms (the check restarts the theorems at t0, the first checked step).
     pub fn set_initial(&mut self, initial: super::InitialNorms) {
         self.data.initial = initial;
     }

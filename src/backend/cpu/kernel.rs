@@ -924,7 +924,8 @@ pub(crate) fn run_chunk<R: Real, const L: usize>(
         chunk.absorb(step >= batch.settle_step);
         // The theorems assume compatible initial data (eq. `CC`); the given data need not be,
         // and the scheme imposes the boundary values from the first step on. So each theorem
-        // is applied to the trajectory from t0 = dt, with the state at t0 as its initial data
+        // is applied to the trajectory from t0 = start_step dt (default max(2 dt, 25 h^2 / alpha),
+        // docs/theorems.md), with the state at t0 as its initial data
         // (the system is autonomous: a bound from t0 holds for every t >= t0).
         if let Some(spec) = spec.filter(|_| step >= start_step) {
             let t0 = start_step as f64 * sh.t0_dt;
