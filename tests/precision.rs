@@ -74,8 +74,22 @@ fn every_instruction_set_gives_the_same_bits() {
     let batch = random_batch(19, 3, 30, 0.5);
     for precision in [Precision::F32, Precision::F64] {
         let base = cpu::run_with_isa(&batch, precision, "baseline").unwrap();
+        assert_eq!(base.isa, "baseline");
         for isa in ["avx2", "avx512"] {
-            let other = cpu::run_with_isa(&batch, precision, isa).unwrap();
+            let other = match cpu::run_with_isa(&batch, precision, isa) {
+                Ok(r) => r,
+                Err(e) => {
+                    // only a cpu without the set may refuse it
+                    let has = match isa {
+                        "avx2" => cpu::isa() != "baseline",
+                        _ => cpu::isa() == "avx512",
+                    };
+                    assert!(!has, "{isa} refused on a cpu with {}: {e}", cpu::isa());
+                    eprintln!("skipped {isa}: {e}");
+                    continue;
+                }
+            };
+            assert_eq!(other.isa, isa, "the kernel ran another instruction set");
             for (a, b) in base.metrics.iter().zip(&other.metrics) {
                 assert_eq!(numbers(a), numbers(b), "{isa} {precision:?}");
             }

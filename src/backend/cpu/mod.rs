@@ -98,7 +98,8 @@ pub fn run(
 }
 
 /// Runs with an explicit instruction set ("avx512", "avx2" or "baseline"); for the tests that
-/// check that every path gives the same bits. Unsupported sets fall back to "baseline".
+/// check that every path gives the same bits. A set this CPU lacks (or an unknown name) is
+/// refused, never silently replaced: `BatchResult::isa` is the set that ran.
 pub fn run_with_isa(
     batch: &Batch,
     precision: Precision,
@@ -107,9 +108,16 @@ pub fn run_with_isa(
     let supported = match isa_name {
         "avx512" => isa() == "avx512",
         "avx2" => isa() != "baseline",
-        _ => true,
+        "baseline" => true,
+        _ => false,
     };
-    let name = if supported { isa_name } else { "baseline" };
+    if !supported {
+        return Err(crate::Error::input(format!(
+            "instruction set '{isa_name}' is not available on this cpu (it has {})",
+            isa()
+        )));
+    }
+    let name = isa_name;
     match precision {
         Precision::F32 => run_on::<f32, LANES_F32>(batch, None, name),
         Precision::F64 => run_on::<f64, LANES_F64>(batch, None, name),
