@@ -6,6 +6,7 @@
 //! minimum over a grid of sigma values: the tightest bound the theorem gives at that time.
 
 pub mod check;
+mod constants;
 
 use crate::error::{Error, Result};
 use serde::Serialize;
@@ -52,65 +53,29 @@ impl Constants {
                 )));
             }
         }
-        // k(i) with 1-based cyclic index: k(0) = k_N, k(N+1) = k_1
-        let k = |i: isize| gains[(i - 1).rem_euclid(n as isize) as usize];
-        let ni = n as isize;
-        let cal_n = gains.iter().product::<f64>() / l.powi(n as i32);
+        // O(N^2) by the proof's recursion, every product range-safe (see `constants`)
+        let cycle = constants::Cycle::new(gains, l);
+        let cal_n = cycle.cal_n();
         if !(cal_n.abs() < 1.0) {
             return Err(Error::input(format!(
                 "prod k_i / l^N = {cal_n} is not below 1: the cycle does not contract and the theorems give no bound"
             )));
         }
-        // M_i = 1 + sum_{m=1}^{i} prod_{r=0}^{m-1} k_{i-r} / l^m
-        //         + sum_{m=i+1}^{N-1} (prod_{r=0}^{i-1} k_{i-r})(prod_{s=0}^{m-i-1} k_{N-s}) / l^m
-        let m: Vec<f64> = (1..=ni)
-            .map(|i| {
-                let first: f64 = (1..=i)
-                    .map(|mm| (0..mm).map(|r| k(i - r)).product::<f64>() / l.powi(mm as i32))
-                    .sum();
-                let head: f64 = (0..i).map(|r| k(i - r)).product();
-                let second: f64 = (i + 1..=ni - 1)
-                    .map(|mm| {
-                        head * (0..mm - i).map(|s| k(ni - s)).product::<f64>() / l.powi(mm as i32)
-                    })
-                    .sum();
-                1.0 + first + second
-            })
-            .collect();
+        let m = cycle.m();
         let c: Vec<f64> = m.iter().map(|&mi| mi / (1.0 - cal_n)).collect();
-        let c_of = |i: isize| c[(i - 1).rem_euclid(ni) as usize];
-        let c_tilde: Vec<f64> = (1..=ni).map(|i| 1.0 + k(i) / l * c_of(i - 1)).collect();
-        // K_{j,m} = (prod_{r=0}^{j-1} k_{j-r}) (prod_{s=1}^{m-j} k_{N+1-s})
-        let cal_k = |j: isize, mm: isize| -> f64 {
-            (0..j).map(|r| k(j - r)).product::<f64>()
-                * (1..=mm - j).map(|s| k(ni + 1 - s)).product::<f64>()
-        };
-        // H_{i,j} = |k_i - k_j|/l + sum_{m=1}^{j} (prod_{r=0}^{m-1} k_{j-r}) |k_{i-m} - k_{j-m}| / l^{m+1}
-        //         + sum_{m=j+1}^{N-1} K_{j,m} |k_{i-m+N} - k_{j-m+N}| / l^{m+1}
-        let h_of = |i: isize, j: isize| -> f64 {
-            let first: f64 = (1..=j)
-                .map(|mm| {
-                    (0..mm).map(|r| k(j - r)).product::<f64>() * (k(i - mm) - k(j - mm)).abs()
-                        / l.powi(mm as i32 + 1)
-                })
-                .sum();
-            let second: f64 = (j + 1..=ni - 1)
-                .map(|mm| {
-                    cal_k(j, mm) * (k(i - mm + ni) - k(j - mm + ni)).abs() / l.powi(mm as i32 + 1)
-                })
-                .sum();
-            (k(i) - k(j)).abs() / l + first + second
-        };
-        let h: Vec<Vec<f64>> = (1..=ni)
-            .map(|i| (1..=ni).map(|j| h_of(i, j)).collect())
+        // C~_i = 1 + (k_i / l) C_{i-1}, cyclic
+        let c_tilde: Vec<f64> = (0..n)
+            .map(|i| 1.0 + gains[i] / l * c[(i + n - 1) % n])
             .collect();
-        let h_tilde: Vec<Vec<f64>> = (1..=ni)
+        let h = cycle.h(gains, l);
+        // H~_{i,j} = k_j H_{i-1,j-1} / (l (1 - calN)) + |k_i - k_j| / l, cyclic
+        let h_tilde: Vec<Vec<f64>> = (0..n)
             .map(|i| {
-                (1..=ni)
+                let hm = &h[(i + n - 1) % n];
+                (0..n)
                     .map(|j| {
-                        let hm =
-                            h[(i - 2).rem_euclid(ni) as usize][(j - 2).rem_euclid(ni) as usize];
-                        k(j) * hm / (l * (1.0 - cal_n)) + (k(i) - k(j)).abs() / l
+                        gains[j] * hm[(j + n - 1) % n] / (l * (1.0 - cal_n))
+                            + (gains[i] - gains[j]).abs() / l
                     })
                     .collect()
             })
