@@ -136,3 +136,127 @@ fn bad_gains_are_refused() {
         assert!(stderr.starts_with("error"), "{args:?}: {stderr}");
     }
 }
+
+/// ln(k / l) summed with Neumaier's compensation, for the log-space reference.
+fn log_sum(terms: impl Iterator<Item = f64>) -> f64 {
+    let (mut s, mut c) = (0.0f64, 0.0f64);
+    for x in terms {
+        let t = s + x;
+        c += if s.abs() >= x.abs() {
+            (s - t) + x
+        } else {
+            (x - t) + s
+        };
+        s = t;
+    }
+    s + c
+}
+
+/// The printed H_{i,j} (0-based) straight from its definition, each term exp(ln ρ(j, m) +
+/// ln a): Σ_{m=0}^{N-1} ρ(j, m) |k_{i-m} - k_{j-m}| / l, plus 𝒩 |k_i - k_N| / l for j = N.
+fn h_log_space(gains: &[f64], l: f64, i: usize, j: usize) -> f64 {
+    let n = gains.len();
+    let lr: Vec<f64> = gains.iter().map(|k| (k / l).ln()).collect();
+    let at = |p: usize, m: usize| (p + n * 2 - m % n) % n;
+    let last = if j == n - 1 { n } else { n - 1 };
+    let mut log_rho = 0.0;
+    let mut terms = Vec::new();
+    for m in 0..=last {
+        let a = (gains[at(i, m)] - gains[at(j, m)]).abs() / l;
+        if a > 0.0 {
+            terms.push((log_rho + a.ln()).exp());
+        }
+        log_rho += lr[at(j, m)];
+    }
+    terms.sort_by(f64::total_cmp);
+    terms.iter().sum()
+}
+
+#[test]
+fn large_n_constants_are_finite_and_agree_with_log_space() {
+    // N = 2000: prod k_i and l^N leave f64's range (the O(N^4) formulas gave 0/0 or inf/inf
+    // for l != 1); ∏ k_i / l^N is representable for gains near l and underflows for small ones.
+    let n = 2000;
+    let mut rng = TestRng(2000);
+    for (what, lo, hi) in [("near l", 0.998, 0.9995), ("small", 0.001, 0.01)] {
+        for l in [1.0, 3.0, 0.25] {
+            let gains: Vec<f64> = (0..n).map(|_| rng.range(lo, hi) * l).collect();
+            let c = Constants::new(&gains, l, false).unwrap();
+            let lr: Vec<f64> = gains.iter().map(|k| (k / l).ln()).collect();
+            let cal_n = log_sum(lr.iter().copied()).exp();
+            // both sides round N times (log sums, sorted term sums; recursion): measured below 1e-13
+            let tol = 1e-12;
+            let rel = |got: f64, want: f64| (got - want).abs() <= tol * want.abs();
+            assert!(c.cal_n.is_finite() && c.cal_n >= 0.0);
+            assert!(
+                rel(c.cal_n, cal_n),
+                "{what} l {l}: calN {} vs {cal_n}",
+                c.cal_n
+            );
+            if what == "near l" {
+                assert!(c.cal_n > 0.05 && c.cal_n < 0.2, "{}", c.cal_n);
+            } else {
+                assert_eq!(c.cal_n, 0.0, "exp(-1e4) is below f64's range");
+            }
+            for i in 0..n {
+                // M_i = Σ_{m=0}^{N-1} ρ(i, m) (+ 𝒩 for i = N), ρ(i, m) = exp(Σ_{r<m} ln(k_{i-r}/l))
+                let last = if i == n - 1 { n } else { n - 1 };
+                let mut log_rho = 0.0;
+                let mut terms = Vec::with_capacity(n + 1);
+                for m in 0..=last {
+                    terms.push(f64::exp(log_rho));
+                    log_rho += lr[(i + n - m % n) % n];
+                }
+                terms.sort_by(f64::total_cmp);
+                let m: f64 = terms.iter().sum();
+                assert!(
+                    c.m[i].is_finite() && rel(c.m[i], m),
+                    "{what} l {l}: M_{} {} vs {m}",
+                    i + 1,
+                    c.m[i]
+                );
+                let ci = m / (1.0 - cal_n);
+                assert!(rel(c.c[i], ci), "{what} l {l}: C_{}", i + 1);
+                assert!(c.c_tilde[i].is_finite() && c.c_tilde[i] >= 1.0);
+            }
+            for i in 0..n {
+                let ct = 1.0 + gains[i] / l * c.c[(i + n - 1) % n];
+                assert!(rel(c.c_tilde[i], ct), "{what} l {l}: C~_{}", i + 1);
+            }
+            assert!(
+                c.h.iter()
+                    .flatten()
+                    .chain(c.h_tilde.iter().flatten())
+                    .all(|v| v.is_finite() && *v >= 0.0)
+            );
+            for j in [0, 1, n / 2, n - 1] {
+                for i in (0..n)
+                    .step_by(97)
+                    .chain([j, (j + 1) % n, (j + n - 1) % n, n - 1])
+                {
+                    let h = h_log_space(&gains, l, i, j);
+                    if i == j {
+                        assert_eq!(c.h[i][j], 0.0);
+                    } else {
+                        assert!(
+                            rel(c.h[i][j], h),
+                            "{what} l {l}: H_{},{} {} vs {h}",
+                            i + 1,
+                            j + 1,
+                            c.h[i][j]
+                        );
+                    }
+                    let (ip, jp) = ((i + 1) % n, (j + 1) % n);
+                    let ht =
+                        gains[jp] * h / (l * (1.0 - cal_n)) + (gains[ip] - gains[jp]).abs() / l;
+                    assert!(
+                        rel(c.h_tilde[ip][jp], ht),
+                        "{what} l {l}: H~_{},{}",
+                        ip + 1,
+                        jp + 1
+                    );
+                }
+            }
+        }
+    }
+}
