@@ -129,25 +129,7 @@ pub struct Observation<'a> {
 impl TheoremCheck {
     pub fn new(data: BoundData, h: f64, sigma_points: usize) -> TheoremCheck {
         let n = data.constants.n();
-        let c = &data.constants;
-        let mut all: Vec<(f64, f64)> = Vec::new();
-        for i in 0..n {
-            for j in 0..n {
-                if i != j {
-                    all.push((c.c_tilde[j], c.h_tilde[i][j] * c.c_tilde[i]));
-                }
-            }
-        }
-        let pairs: Vec<(f64, f64)> = all
-            .iter()
-            .enumerate()
-            .filter(|&(p, &(a, b))| {
-                !all.iter().enumerate().any(|(q, &(a2, b2))| {
-                    q != p && a2 >= a && b2 >= b && (a2 > a || b2 > b || q < p)
-                })
-            })
-            .map(|(_, &x)| x)
-            .collect();
+        let pairs = dominant_pairs(&data.constants);
         TheoremCheck {
             data,
             h2: h * h,
@@ -206,10 +188,7 @@ impl TheoremCheck {
             * descend(&mut self.argmin[n + 1], g.len(), |k| {
                 let a = d.theorem3_pair_factor(g[k], decay[k], inp);
                 let b = d.theorem2_factor(g[k], decay[k], inp);
-                pairs
-                    .iter()
-                    .map(|&(ca, cb)| ca * a + cb * b)
-                    .fold(0.0, f64::max)
+                theorem3_max(pairs, a, b)
             });
         self.outcomes[2].record(obs.sync, b3, tol, obs.t, None);
         violated[2] |= obs.sync > b3 + tol;
@@ -308,11 +287,7 @@ impl TheoremCheck {
         );
         t2.empirical_gain = Some((0..n).map(|i| div(settled_track[i], d0)).collect());
         t2.theorem_gain = Some(c.c_tilde.clone());
-        let b3 = self
-            .pairs
-            .iter()
-            .map(|&(a, b)| a * dt0 + b * d0)
-            .fold(0.0, f64::max);
+        let b3 = theorem3_max(&self.pairs, dt0, d0);
         let t3 = make(vec![settled_sync], vec![b3]);
         let t4 = make(
             settled_closed_loop.to_vec(),
@@ -326,6 +301,56 @@ impl TheoremCheck {
             tol: spec.tol,
         }
     }
+}
+
+/// max over the pairs of C~_j a + H~_ij C~_i b: Theorem 3's bound B_ij maximised over i != j,
+/// given a = the factor of C~_j and b = Theorem 2's factor (both >= 0).
+fn theorem3_max(pairs: &[(f64, f64)], a: f64, b: f64) -> f64 {
+    pairs
+        .iter()
+        .map(|&(ca, cb)| ca * a + cb * b)
+        .fold(0.0, f64::max)
+}
+
+/// Theorem 3's pair coefficients (C~_j, H~_ij C~_i), i != j, that no other pair dominates
+/// (>= in both, > in one; of equal ones the first), in the order of (i, j). With a, b >= 0,
+/// C~_j a + H~_ij C~_i b is monotone in both coefficients, also as rounded, so the maximum over
+/// these equals the maximum over all N(N - 1) pairs bit for bit.
+///
+/// O(N^2 + N log N): the pairs of column j share C~_j, so only the largest H~_ij C~_i of a column
+/// (its first i) can survive; the surviving candidates, sorted by C~_j descending, are those
+/// whose second coefficient exceeds every earlier one's. Pairs with a NaN coefficient are
+/// neither dominated nor dominating, and all kept.
+fn dominant_pairs(c: &super::Constants) -> Vec<(f64, f64)> {
+    let n = c.n();
+    let mut kept: Vec<(usize, f64, f64)> = Vec::new();
+    let mut cand: Vec<(usize, f64, f64)> = Vec::with_capacity(n);
+    for j in 0..n {
+        let a = c.c_tilde[j];
+        let mut best: Option<(usize, f64)> = None;
+        for i in (0..n).filter(|&i| i != j) {
+            let b = c.h_tilde[i][j] * c.c_tilde[i];
+            if a.is_nan() || b.is_nan() {
+                kept.push((i * n + j, a, b));
+            } else if best.is_none_or(|(_, bb)| b > bb) {
+                best = Some((i * n + j, b));
+            }
+        }
+        if let Some((p, b)) = best {
+            cand.push((p, a, b));
+        }
+    }
+    let desc = |x: f64, y: f64| y.partial_cmp(&x).expect("no NaN among the candidates");
+    cand.sort_by(|x, y| desc(x.1, y.1).then(desc(x.2, y.2)).then(x.0.cmp(&y.0)));
+    let mut top: Option<f64> = None;
+    for &(p, a, b) in &cand {
+        if top.is_none_or(|t| b > t) {
+            kept.push((p, a, b));
+            top = Some(b);
+        }
+    }
+    kept.sort_by_key(|&(p, _, _)| p);
+    kept.into_iter().map(|(_, a, b)| (a, b)).collect()
 }
 
 /// Local descent to the grid minimum of a convex function, starting at `*k`.
@@ -355,6 +380,115 @@ fn descend(k: &mut usize, len: usize, f: impl Fn(usize) -> f64) -> f64 {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::theory::{Constants, InitialNorms};
+
+    /// SplitMix64, uniform in [0, 1).
+    struct Rng(u64);
+    impl Rng {
+        fn next(&mut self) -> f64 {
+            self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
+            let mut z = self.0;
+            z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+            z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+            ((z ^ (z >> 31)) >> 11) as f64 / (1u64 << 53) as f64
+        }
+        fn range(&mut self, lo: f64, hi: f64) -> f64 {
+            lo + (hi - lo) * self.next()
+        }
+    }
+
+    /// The O(N^4) filter `TheoremCheck::new` applied before `dominant_pairs`: every ordered
+    /// pair, dropped when another pair is >= in both coefficients (and > in one, or earlier).
+    fn dominant_pairs_brute_force(c: &Constants) -> Vec<(f64, f64)> {
+        let n = c.n();
+        let mut all: Vec<(f64, f64)> = Vec::new();
+        for i in 0..n {
+            for j in 0..n {
+                if i != j {
+                    all.push((c.c_tilde[j], c.h_tilde[i][j] * c.c_tilde[i]));
+                }
+            }
+        }
+        all.iter()
+            .enumerate()
+            .filter(|&(p, &(a, b))| {
+                !all.iter().enumerate().any(|(q, &(a2, b2))| {
+                    q != p && a2 >= a && b2 >= b && (a2 > a || b2 > b || q < p)
+                })
+            })
+            .map(|(_, &x)| x)
+            .collect()
+    }
+
+    #[test]
+    fn dominant_pairs_equal_the_all_pairs_filter_and_maximum() {
+        let mut rng = Rng(314);
+        let mut fronts = [0usize; 4];
+        for case in 0..600 {
+            let n = 2 + case % 11;
+            let l = rng.range(0.2, 4.0);
+            let mut gains: Vec<f64> = (0..n).map(|_| rng.range(0.01, 0.99) * l).collect();
+            match case % 4 {
+                // repeated gains: equal coefficient pairs, ties in both coordinates
+                1 => (0..n).for_each(|i| gains[i] = gains[i % 3]),
+                2 => gains
+                    .iter_mut()
+                    .for_each(|k| *k = (*k * 4.0 / l).round() * l / 4.0 + 0.01),
+                // beyond l (--allow-unproven), where 𝒩 < 1
+                3 => gains.iter_mut().for_each(|k| *k *= rng.range(0.3, 1.8)),
+                _ => {}
+            }
+            let Ok(c) = Constants::new(&gains, l, true) else {
+                continue;
+            };
+            let pairs = dominant_pairs(&c);
+            assert_eq!(
+                pairs,
+                dominant_pairs_brute_force(&c),
+                "case {case}: {gains:?}"
+            );
+            fronts[pairs.len().min(3)] += 1;
+            let data = BoundData {
+                lambda: rng.range(0.5, 10.0),
+                l,
+                constants: c,
+                initial: InitialNorms {
+                    track_max: rng.next(),
+                    q_tilde_max: rng.next(),
+                    sync_max: rng.next(),
+                    q_tilde_sync_max: rng.next(),
+                    ..Default::default()
+                },
+            };
+            let check = TheoremCheck::new(data.clone(), 0.01, 64);
+            assert_eq!(check.pairs, pairs);
+            for k in 0..20 {
+                let zero = |x: f64| if k % 5 == 0 { 0.0 } else { x };
+                let inp = InputMeasures {
+                    f_max: rng.next(),
+                    d0_max: zero(rng.next()),
+                    d1_max: rng.next(),
+                    f_spread: zero(rng.next()),
+                    d0_spread: rng.next(),
+                    d1_spread: zero(rng.next()),
+                    ..Default::default()
+                };
+                let (g, decay) = (rng.range(0.1, 10.0), rng.next());
+                let all = (0..n)
+                    .flat_map(|i| (0..n).filter(move |&j| j != i).map(move |j| (i, j)))
+                    .map(|(i, j)| data.theorem3(i, j, g, decay, &inp))
+                    .fold(0.0, f64::max);
+                let a = data.theorem3_pair_factor(g, decay, &inp);
+                let b = data.theorem2_factor(g, decay, &inp);
+                assert_eq!(theorem3_max(&pairs, a, b), all, "case {case} k {k}");
+            }
+        }
+        // the fronts are not trivial: some have one pair, some two, some more
+        assert!(
+            fronts[1] > 0 && fronts[2] > 0 && fronts[3] > 0,
+            "{fronts:?}"
+        );
+    }
 
     #[test]
     fn descent_finds_the_grid_minimum_of_convex_functions() {
