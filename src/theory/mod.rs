@@ -200,10 +200,19 @@ impl InitialNorms {
             s.u_max = s.u_max.max(norm(&|j| u[i][j], len));
             s.v_max = s.v_max.max(norm(&|j| v[i][j], len));
             s.qh_max = s.qh_max.max(norm(&|j| qh[i][j], len));
-            for jj in 0..n {
-                s.sync_max = s.sync_max.max(norm(&|j| u[i][j] - u[jj][j], len));
-                s.q_tilde_sync_max = s.q_tilde_sync_max.max(norm(&|j| qt[i][j] - qt[jj][j], len));
-            }
+        }
+        // max_{i,i'} |u_i(x) - u_i'(x)| = max_i u_i(x) - min_i u_i(x) at every node, also as
+        // rounded (the rounded difference is monotone in both operands): O(N M), not O(N^2 M).
+        // f64::max and min skip NaN as the pairwise fold did; a node with no number adds nothing.
+        let spread = |f: &dyn Fn(usize) -> f64| {
+            let (hi, lo) = (0..n).fold((f64::NEG_INFINITY, f64::INFINITY), |(hi, lo), i| {
+                (hi.max(f(i)), lo.min(f(i)))
+            });
+            if hi >= lo { hi - lo } else { 0.0 }
+        };
+        for j in 0..len {
+            s.sync_max = s.sync_max.max(spread(&|i| u[i][j]));
+            s.q_tilde_sync_max = s.q_tilde_sync_max.max(spread(&|i| qt[i][j]));
         }
         s
     }
@@ -310,6 +319,51 @@ mod tests {
             .zip([1.177533, 1.235483, 1.370645, 1.548258, 1.774129])
         {
             assert!((got - want).abs() < 5e-7, "{got} vs {want}");
+        }
+    }
+
+    /// InitialNorms::new before the per-node spreads: every pair of agents at every node.
+    fn sync_norms_brute_force(u: &[Vec<f64>], v: &[Vec<f64>], qh: &[Vec<f64>]) -> (f64, f64) {
+        let n = u.len();
+        let len = u[0].len();
+        let norm = |f: &dyn Fn(usize) -> f64| (0..len).map(f).fold(0.0, |a: f64, b| a.max(b.abs()));
+        let qt = |i: usize, j: usize| u[i][j] - v[i][j] - qh[i][j];
+        let (mut sync, mut qt_sync) = (0.0f64, 0.0f64);
+        for i in 0..n {
+            for ii in 0..n {
+                sync = sync.max(norm(&|j| u[i][j] - u[ii][j]));
+                qt_sync = qt_sync.max(norm(&|j| qt(i, j) - qt(ii, j)));
+            }
+        }
+        (sync, qt_sync)
+    }
+
+    #[test]
+    fn initial_spreads_equal_the_pairwise_maxima() {
+        let mut seed = 5u64;
+        let mut next = || {
+            seed = seed
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            (seed >> 11) as f64 / (1u64 << 53) as f64 * 4.0 - 2.0
+        };
+        for case in 0..200 {
+            let (n, len) = (2 + case % 9, 1 + case % 13);
+            let mut field = |n: usize| -> Vec<Vec<f64>> {
+                (0..n).map(|_| (0..len).map(|_| next()).collect()).collect()
+            };
+            let (mut u, v, qh) = (field(n), field(n), field(n));
+            let uref = field(1).remove(0);
+            if case % 7 == 3 {
+                // non-numbers are skipped, as by the pairwise fold
+                u[0][0] = f64::NAN;
+                u[1 % n][len - 1] = f64::INFINITY;
+            }
+            let s = InitialNorms::new(&u, &v, &qh, &uref);
+            let (sync, qt_sync) = sync_norms_brute_force(&u, &v, &qh);
+            assert_eq!(s.sync_max, sync, "case {case}");
+            assert_eq!(s.q_tilde_sync_max, qt_sync, "case {case}");
+            assert!(sync > 0.0);
         }
     }
 
