@@ -29,8 +29,11 @@
 //! below f64's normal range, and inf only where it is above it (gains far beyond l, `--allow-unproven`). For gains in (0, l) every term is at most
 //! the term m = 0, so the constants are finite.
 
-/// x = m · 2^e with 1 <= |m| < 2, or m = 0 (e = 0), or m non-finite (e = 0).
-#[derive(Clone, Copy, Debug, PartialEq)]
+/// x = m · 2^e with 2^-500 <= |m| < 2^500, or m = 0 or non-finite (e = 0). The exponent moves
+/// only when the mantissa leaves that window, so while values stay in it (gains in (0, l) and
+/// moderate N: always) every operation is the plain f64 one plus a range test; a product of two
+/// mantissas in the window is a normal f64, so its rounding is the plain product's.
+#[derive(Clone, Copy, Debug)]
 pub(crate) struct Scaled {
     m: f64,
     e: i64,
@@ -42,17 +45,36 @@ fn pow2(e: i64) -> f64 {
     f64::from_bits(((e + 1023) as u64) << 52)
 }
 
+/// 2^-500 <= |m| < 2^500 (false for 0, subnormals and non-finite m).
+#[inline]
+fn in_window(m: f64) -> bool {
+    let biased = ((m.to_bits() >> 52) & 0x7ff) as u32;
+    biased.wrapping_sub(1023 - 500) < 1000
+}
+
 impl Scaled {
     pub const ZERO: Scaled = Scaled { m: 0.0, e: 0 };
     pub const ONE: Scaled = Scaled { m: 1.0, e: 0 };
 
     /// Exact: x = m 2^e.
+    #[cfg(test)]
     pub fn new(x: f64) -> Scaled {
         Scaled::norm(x, 0)
     }
 
-    /// m 2^e with the mantissa brought into [1, 2) (exactly: only the exponent changes).
+    /// m 2^e, exactly, with m brought into the window if it left it.
+    #[inline]
     fn norm(m: f64, e: i64) -> Scaled {
+        if in_window(m) {
+            Scaled { m, e }
+        } else {
+            Scaled::unit(m, e)
+        }
+    }
+
+    /// m 2^e with the mantissa in [1, 2), exactly (only the exponent changes).
+    #[cold]
+    fn unit(m: f64, e: i64) -> Scaled {
         if m == 0.0 || !m.is_finite() {
             return Scaled { m, e: 0 };
         }
@@ -60,7 +82,7 @@ impl Scaled {
         let biased = ((bits >> 52) & 0x7ff) as i64;
         if biased == 0 {
             // subnormal: 2^64 m is normal and exact
-            return Scaled::norm(m * pow2(64), e - 64);
+            return Scaled::unit(m * pow2(64), e - 64);
         }
         Scaled {
             m: f64::from_bits((bits & !(0x7ff << 52)) | (1023 << 52)),
@@ -70,45 +92,73 @@ impl Scaled {
 
     /// x / y for finite y != 0, rounded once (as f64 division would be, without its range).
     pub fn ratio(x: f64, y: f64) -> Scaled {
-        let (a, b) = (Scaled::new(x), Scaled::new(y));
+        if in_window(x) && in_window(y) {
+            // the quotient lies in (2^-1000, 2^1000): a normal f64
+            return Scaled::norm(x / y, 0);
+        }
+        let (a, b) = (Scaled::unit(x, 0), Scaled::unit(y, 0));
         Scaled::norm(a.m / b.m, a.e - b.e)
     }
 
+    #[inline]
     pub fn mul(self, o: Scaled) -> Scaled {
         Scaled::norm(self.m * o.m, self.e + o.e)
     }
 
     /// self + o, rounded once.
+    #[inline]
     pub fn add(self, o: Scaled) -> Scaled {
+        if self.e == o.e {
+            // both in the window (or 0 with e = 0): the sum is 0 or at least ulp(2^-500)
+            return Scaled::norm(self.m + o.m, self.e);
+        }
+        self.add_apart(o)
+    }
+
+    #[cold]
+    fn add_apart(self, o: Scaled) -> Scaled {
         if self.m == 0.0 || !o.m.is_finite() {
             return o;
         }
         if o.m == 0.0 || !self.m.is_finite() {
             return self;
         }
-        let (big, small) = if self.e >= o.e { (self, o) } else { (o, self) };
+        // both mantissas are normal: |x| in [2^(p - 1023), 2^(p - 1022)) with p = e + biased
+        // exponent; 55 binades apart the smaller is below a quarter of the larger's ulp
+        let p = |x: Scaled| x.e + ((x.m.to_bits() >> 52) & 0x7ff) as i64;
+        if p(self) > p(o) + 55 {
+            return self;
+        }
+        if p(o) > p(self) + 55 {
+            return o;
+        }
+        let (a, b) = (Scaled::unit(self.m, self.e), Scaled::unit(o.m, o.e));
+        let (big, small) = if a.e >= b.e { (a, b) } else { (b, a) };
         let d = small.e - big.e;
-        if d < -1000 {
-            // below half an ulp of big: the rounded sum is big
+        if d < -55 {
+            // |small| < 2^-54 <= a quarter of big's ulp: the rounded sum is big
             return big;
         }
-        // small.m 2^d >= 2^-1000 is normal, so the scaling is exact
+        // small.m 2^d >= 2^-55 is normal, so the scaling is exact
         Scaled::norm(big.m + small.m * pow2(d), big.e)
     }
 
     /// The nearest f64 (0 below its range, inf above it), rounded once.
+    #[inline]
     pub fn to_f64(self) -> f64 {
-        if self.m == 0.0 || !self.m.is_finite() {
-            self.m
-        } else if self.e > 1023 {
-            self.m * f64::INFINITY
-        } else if self.e >= -1022 {
-            self.m * pow2(self.e)
-        } else if self.e < -1080 {
-            self.m * 0.0
+        if self.e == 0 {
+            return self.m;
+        }
+        let u = Scaled::unit(self.m, self.e);
+        if u.e > 1023 {
+            u.m * f64::INFINITY
+        } else if u.e >= -1022 {
+            u.m * pow2(u.e)
+        } else if u.e < -1080 {
+            u.m * 0.0
         } else {
             // m 2^-1022 is normal and exact; the second factor rounds into the subnormals once
-            self.m * pow2(-1022) * pow2(self.e + 1022)
+            u.m * pow2(-1022) * pow2(u.e + 1022)
         }
     }
 }
