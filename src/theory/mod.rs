@@ -6,6 +6,7 @@
 //! minimum over a grid of sigma values: the tightest bound the theorem gives at that time.
 
 pub mod check;
+mod constants;
 
 use crate::error::{Error, Result};
 use serde::Serialize;
@@ -52,65 +53,29 @@ impl Constants {
                 )));
             }
         }
-        // k(i) with 1-based cyclic index: k(0) = k_N, k(N+1) = k_1
-        let k = |i: isize| gains[(i - 1).rem_euclid(n as isize) as usize];
-        let ni = n as isize;
-        let cal_n = gains.iter().product::<f64>() / l.powi(n as i32);
+        // O(N^2) by the proof's recursion, every product range-safe (see `constants`)
+        let cycle = constants::Cycle::new(gains, l);
+        let cal_n = cycle.cal_n();
         if !(cal_n.abs() < 1.0) {
             return Err(Error::input(format!(
                 "prod k_i / l^N = {cal_n} is not below 1: the cycle does not contract and the theorems give no bound"
             )));
         }
-        // M_i = 1 + sum_{m=1}^{i} prod_{r=0}^{m-1} k_{i-r} / l^m
-        //         + sum_{m=i+1}^{N-1} (prod_{r=0}^{i-1} k_{i-r})(prod_{s=0}^{m-i-1} k_{N-s}) / l^m
-        let m: Vec<f64> = (1..=ni)
-            .map(|i| {
-                let first: f64 = (1..=i)
-                    .map(|mm| (0..mm).map(|r| k(i - r)).product::<f64>() / l.powi(mm as i32))
-                    .sum();
-                let head: f64 = (0..i).map(|r| k(i - r)).product();
-                let second: f64 = (i + 1..=ni - 1)
-                    .map(|mm| {
-                        head * (0..mm - i).map(|s| k(ni - s)).product::<f64>() / l.powi(mm as i32)
-                    })
-                    .sum();
-                1.0 + first + second
-            })
-            .collect();
+        let m = cycle.m();
         let c: Vec<f64> = m.iter().map(|&mi| mi / (1.0 - cal_n)).collect();
-        let c_of = |i: isize| c[(i - 1).rem_euclid(ni) as usize];
-        let c_tilde: Vec<f64> = (1..=ni).map(|i| 1.0 + k(i) / l * c_of(i - 1)).collect();
-        // K_{j,m} = (prod_{r=0}^{j-1} k_{j-r}) (prod_{s=1}^{m-j} k_{N+1-s})
-        let cal_k = |j: isize, mm: isize| -> f64 {
-            (0..j).map(|r| k(j - r)).product::<f64>()
-                * (1..=mm - j).map(|s| k(ni + 1 - s)).product::<f64>()
-        };
-        // H_{i,j} = |k_i - k_j|/l + sum_{m=1}^{j} (prod_{r=0}^{m-1} k_{j-r}) |k_{i-m} - k_{j-m}| / l^{m+1}
-        //         + sum_{m=j+1}^{N-1} K_{j,m} |k_{i-m+N} - k_{j-m+N}| / l^{m+1}
-        let h_of = |i: isize, j: isize| -> f64 {
-            let first: f64 = (1..=j)
-                .map(|mm| {
-                    (0..mm).map(|r| k(j - r)).product::<f64>() * (k(i - mm) - k(j - mm)).abs()
-                        / l.powi(mm as i32 + 1)
-                })
-                .sum();
-            let second: f64 = (j + 1..=ni - 1)
-                .map(|mm| {
-                    cal_k(j, mm) * (k(i - mm + ni) - k(j - mm + ni)).abs() / l.powi(mm as i32 + 1)
-                })
-                .sum();
-            (k(i) - k(j)).abs() / l + first + second
-        };
-        let h: Vec<Vec<f64>> = (1..=ni)
-            .map(|i| (1..=ni).map(|j| h_of(i, j)).collect())
+        // C~_i = 1 + (k_i / l) C_{i-1}, cyclic
+        let c_tilde: Vec<f64> = (0..n)
+            .map(|i| 1.0 + gains[i] / l * c[(i + n - 1) % n])
             .collect();
-        let h_tilde: Vec<Vec<f64>> = (1..=ni)
+        let h = cycle.h(gains, l);
+        // H~_{i,j} = k_j H_{i-1,j-1} / (l (1 - calN)) + |k_i - k_j| / l, cyclic
+        let h_tilde: Vec<Vec<f64>> = (0..n)
             .map(|i| {
-                (1..=ni)
+                let hm = &h[(i + n - 1) % n];
+                (0..n)
                     .map(|j| {
-                        let hm =
-                            h[(i - 2).rem_euclid(ni) as usize][(j - 2).rem_euclid(ni) as usize];
-                        k(j) * hm / (l * (1.0 - cal_n)) + (k(i) - k(j)).abs() / l
+                        gains[j] * hm[(j + n - 1) % n] / (l * (1.0 - cal_n))
+                            + (gains[i] - gains[j]).abs() / l
                     })
                     .collect()
             })
@@ -235,10 +200,19 @@ impl InitialNorms {
             s.u_max = s.u_max.max(norm(&|j| u[i][j], len));
             s.v_max = s.v_max.max(norm(&|j| v[i][j], len));
             s.qh_max = s.qh_max.max(norm(&|j| qh[i][j], len));
-            for jj in 0..n {
-                s.sync_max = s.sync_max.max(norm(&|j| u[i][j] - u[jj][j], len));
-                s.q_tilde_sync_max = s.q_tilde_sync_max.max(norm(&|j| qt[i][j] - qt[jj][j], len));
-            }
+        }
+        // max_{i,i'} |u_i(x) - u_i'(x)| = max_i u_i(x) - min_i u_i(x) at every node, also as
+        // rounded (the rounded difference is monotone in both operands): O(N M), not O(N^2 M).
+        // f64::max and min skip NaN as the pairwise fold did; a node with no number adds nothing.
+        let spread = |f: &dyn Fn(usize) -> f64| {
+            let (hi, lo) = (0..n).fold((f64::NEG_INFINITY, f64::INFINITY), |(hi, lo), i| {
+                (hi.max(f(i)), lo.min(f(i)))
+            });
+            if hi >= lo { hi - lo } else { 0.0 }
+        };
+        for j in 0..len {
+            s.sync_max = s.sync_max.max(spread(&|i| u[i][j]));
+            s.q_tilde_sync_max = s.q_tilde_sync_max.max(spread(&|i| qt[i][j]));
         }
         s
     }
@@ -345,6 +319,51 @@ mod tests {
             .zip([1.177533, 1.235483, 1.370645, 1.548258, 1.774129])
         {
             assert!((got - want).abs() < 5e-7, "{got} vs {want}");
+        }
+    }
+
+    /// InitialNorms::new before the per-node spreads: every pair of agents at every node.
+    fn sync_norms_brute_force(u: &[Vec<f64>], v: &[Vec<f64>], qh: &[Vec<f64>]) -> (f64, f64) {
+        let n = u.len();
+        let len = u[0].len();
+        let norm = |f: &dyn Fn(usize) -> f64| (0..len).map(f).fold(0.0, |a: f64, b| a.max(b.abs()));
+        let qt = |i: usize, j: usize| u[i][j] - v[i][j] - qh[i][j];
+        let (mut sync, mut qt_sync) = (0.0f64, 0.0f64);
+        for i in 0..n {
+            for ii in 0..n {
+                sync = sync.max(norm(&|j| u[i][j] - u[ii][j]));
+                qt_sync = qt_sync.max(norm(&|j| qt(i, j) - qt(ii, j)));
+            }
+        }
+        (sync, qt_sync)
+    }
+
+    #[test]
+    fn initial_spreads_equal_the_pairwise_maxima() {
+        let mut seed = 5u64;
+        let mut next = || {
+            seed = seed
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            (seed >> 11) as f64 / (1u64 << 53) as f64 * 4.0 - 2.0
+        };
+        for case in 0..200 {
+            let (n, len) = (2 + case % 9, 1 + case % 13);
+            let mut field = |n: usize| -> Vec<Vec<f64>> {
+                (0..n).map(|_| (0..len).map(|_| next()).collect()).collect()
+            };
+            let (mut u, v, qh) = (field(n), field(n), field(n));
+            let uref = field(1).remove(0);
+            if case % 7 == 3 {
+                // non-numbers are skipped, as by the pairwise fold
+                u[0][0] = f64::NAN;
+                u[1 % n][len - 1] = f64::INFINITY;
+            }
+            let s = InitialNorms::new(&u, &v, &qh, &uref);
+            let (sync, qt_sync) = sync_norms_brute_force(&u, &v, &qh);
+            assert_eq!(s.sync_max, sync, "case {case}");
+            assert_eq!(s.q_tilde_sync_max, qt_sync, "case {case}");
+            assert!(sync > 0.0);
         }
     }
 
