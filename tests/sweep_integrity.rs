@@ -88,24 +88,26 @@ const CASES: [&str; 7] = [
     "no integrity record",
 ];
 
-#[test]
-fn resume_runs_damaged_parts_again_and_gives_the_clean_tables() {
-    let d = dir("damage");
+/// A scratch directory with the spec, a finished sweep of it in chunks of 7, and a finished
+/// sweep of another spec (seed 12).
+fn finished_sweeps(name: &str) -> (PathBuf, PathBuf, PathBuf, PathBuf) {
+    let d = dir(name);
     let spec = write_spec(&d, SPEC);
-    let clean = d.join("clean");
+    let (clean, other) = (d.join("clean"), d.join("other"));
     ok(&sweep(
         &spec,
         &clean,
         &["--set", "chunk=7", "--no-plot"],
         None,
     ));
-    let other = d.join("other");
-    ok(&sweep(
-        &spec,
-        &other,
-        &["--set", "chunk=7", "--set", "seed=12", "--no-plot"],
-        None,
-    ));
+    let seed = ["--set", "chunk=7", "--set", "seed=12", "--no-plot"];
+    ok(&sweep(&spec, &other, &seed, None));
+    (d, spec, clean, other)
+}
+
+#[test]
+fn resume_runs_damaged_parts_again_and_gives_the_clean_tables() {
+    let (d, spec, clean, other) = finished_sweeps("damage");
     let table = read(&clean.join("instances.csv"));
     let summary = read(&clean.join("summary.json"));
     for case in CASES {
@@ -154,22 +156,7 @@ fn resume_runs_damaged_parts_again_and_gives_the_clean_tables() {
 
 #[test]
 fn merge_refuses_a_damaged_shard_part_naming_the_file() {
-    let d = dir("merge-damage");
-    let spec = write_spec(&d, SPEC);
-    let whole = d.join("whole");
-    ok(&sweep(
-        &spec,
-        &whole,
-        &["--set", "chunk=7", "--no-plot"],
-        None,
-    ));
-    let other = d.join("other");
-    ok(&sweep(
-        &spec,
-        &other,
-        &["--set", "chunk=7", "--set", "seed=12", "--no-plot"],
-        None,
-    ));
+    let (d, spec, whole, other) = finished_sweeps("merge-damage");
     let sharded = d.join("sharded");
     for i in 0..3 {
         let shard = format!("{i}/3");

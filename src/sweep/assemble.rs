@@ -42,6 +42,7 @@ pub struct ColumnSummary {
     /// Infinite values (a ratio to a zero bound).
     pub infinite: u64,
     /// Empty fields (values that do not exist); count + infinite + missing = instances.
+    #[serde(default)]
     pub missing: u64,
     pub mean: Option<f64>,
     pub std: Option<f64>,
@@ -297,7 +298,7 @@ fn summarize(dir: &Path, chunks: u64, header: &[String], rows: u64) -> Result<Su
             ColumnSummary {
                 count: c.count,
                 infinite: c.infinite,
-                missing: rows - c.count - c.infinite,
+                missing: rows.saturating_sub(c.count + c.infinite),
                 mean: some(c.mean),
                 std: some(c.std),
                 min: some(c.min),
