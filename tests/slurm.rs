@@ -97,9 +97,11 @@ fn a_slurm_array_and_its_merge_equal_an_unsharded_run() {
     eprintln!("{}", log.trim());
 
     // three shards ran as array tasks, each with its own manifest, and the merge completed
+    // (the shards' manifests; their lock files lie beside them)
     let shards: Vec<_> = std::fs::read_dir(sharded.join("shards"))
         .unwrap()
         .flatten()
+        .filter(|e| e.path().extension().is_some_and(|x| x == "json"))
         .collect();
     assert_eq!(shards.len(), 3);
     for s in &shards {
