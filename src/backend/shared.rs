@@ -40,6 +40,8 @@ pub(crate) struct Shared<R> {
     pub(crate) wave_range: Vec<(usize, usize)>,
     /// The x-independent terms of each f_i.
     pub(crate) f_time: Vec<Signal>,
+    /// Tabulated inputs (f64, rounded to the kernel's precision where they are added).
+    pub(crate) inputs: Option<std::sync::Arc<crate::signals::table::StepInputs>>,
     /// Initial data on the grid (f64, j = 0..M): u_ref, then u_i, w_i, qh_i per agent.
     pub(crate) init_uref: Vec<f64>,
     pub(crate) init_u: Vec<Vec<f64>>,
@@ -121,6 +123,7 @@ impl<R: Real> Shared<R> {
             waves,
             wave_range,
             f_time,
+            inputs: batch.inputs.clone(),
             init_uref: on_grid(&sc.initial.u_ref),
             init_u,
             init_w,

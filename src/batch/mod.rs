@@ -10,9 +10,11 @@ use crate::error::{Error, Result};
 use crate::metrics::{InstanceMetrics, Trace};
 use crate::model::{Instance, Scenario};
 use crate::signals::noise::NoiseSpec;
+use crate::signals::table::{InputTable, StepInputs};
 use crate::theory::SigmaGrid;
 use crate::theory::check::CheckSpec;
 use serde::{Deserialize, Serialize};
+use std::sync::Arc;
 
 /// Floating-point precision of a run.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
@@ -59,6 +61,9 @@ pub struct Batch {
     /// Global id of instance 0: instance b draws its noise as instance `first_id + b`, so a
     /// sweep's chunks draw what one batch of all instances would.
     pub first_id: u64,
+    /// Tabulated inputs added to every instance's signals (the same for all instances), resolved
+    /// on the batch's grid; see [`crate::signals::table`].
+    pub inputs: Option<Arc<StepInputs>>,
 }
 
 impl Batch {
@@ -102,6 +107,7 @@ impl Batch {
             theorems: Some(CheckSpec::new(sigma, None)?),
             noise: NoiseSpec::default(),
             first_id: 0,
+            inputs: None,
         })
     }
 
@@ -118,6 +124,15 @@ impl Batch {
             return Err(Error::input(format!("instance id {first_id} is too large")));
         }
         self.first_id = first_id;
+        Ok(self)
+    }
+
+    /// Adds tabulated inputs to every instance's d0, d1 and f (checked against N, M and the
+    /// number of steps). Tabulated inputs run on the CPU backend.
+    pub fn with_inputs(mut self, table: &InputTable) -> Result<Batch> {
+        let resolved =
+            table.resolve(self.n_agents(), self.grid.m, self.grid.steps, self.grid.dt)?;
+        self.inputs = Some(Arc::new(resolved));
         Ok(self)
     }
 

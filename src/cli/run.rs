@@ -1,10 +1,11 @@
 //! `pdesync run`: one instance, traced, with its summary and manifest.
 
 use super::{BackendArgs, SystemArgs, backend_json};
-use crate::backend::Precision;
+use crate::backend::{BackendChoice, Precision};
 use crate::error::Result;
 use crate::metrics::max_of;
 use crate::reports;
+use crate::signals::table::InputTable;
 use clap::Args;
 use serde_json::json;
 use std::path::PathBuf;
@@ -34,6 +35,11 @@ pub struct RunArgs {
     /// Do not draw trace.png / trace.svg (`pdesync plot DIR` draws them later).
     #[arg(long)]
     pub no_plot: bool,
+    /// Tabulated d0_i, d1_i, f_i (uniform) or f_i_j (node j) inputs, added to the scenario's
+    /// signals: a CSV with one row per step plus one for t = 0, or a `t` column of hold start
+    /// times (CPU backend).
+    #[arg(long, value_name = "FILE.csv")]
+    pub inputs: Option<PathBuf>,
     /// Print nothing on success.
     #[arg(long, short)]
     pub quiet: bool,
@@ -41,12 +47,20 @@ pub struct RunArgs {
 
 pub fn run(a: &RunArgs) -> Result<()> {
     let started = Instant::now();
-    let batch =
+    let mut batch =
         a.system
             .batch(a.t_end, a.t_settle, 1)?
             .with_trace(vec![0], a.sample_every, false)?;
+    if let Some(path) = &a.inputs {
+        batch = batch.with_inputs(&InputTable::read_csv(path)?)?;
+    }
     reports::prepare_dir(&a.out)?;
-    let engine = a.backend.engine(a.precision, a.quiet)?;
+    // tabulated inputs run on the cpu: auto picks it, an explicit gpu is refused by the backend
+    let engine = if batch.inputs.is_some() && a.backend.backend == BackendChoice::Auto {
+        crate::backend::Engine::Cpu
+    } else {
+        a.backend.engine(a.precision, a.quiet)?
+    };
     let backend = engine.name();
     let res = engine.simulate(&batch, a.precision, None)?;
     let m = &res.metrics[0];
@@ -91,6 +105,7 @@ pub fn run(a: &RunArgs) -> Result<()> {
             "t_end": batch.grid.t_end(),
             "t_settle": t_settle,
             "sample_every": a.sample_every,
+            "inputs": a.inputs.as_ref().map(|p| p.display().to_string()),
             "precision": a.precision.name(),
             "allow_unproven": a.system.allow_unproven,
             "theorem_check": batch.theorems.as_ref().map(|c| json!({

@@ -9,6 +9,7 @@
 //! signal and differ by an amplitude (D0, D1, A, A0, A1) and a phase shift added to every sine.
 
 pub mod noise;
+pub mod table;
 
 use serde::{Deserialize, Serialize};
 use std::f64::consts::FRAC_PI_2;

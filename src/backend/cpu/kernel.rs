@@ -247,6 +247,8 @@ struct Chunk<'a, R: Real, const L: usize> {
     /// max over nodes of max_i f_i - min_i f_i in this step, per lane.
     f_spread: Vec<R>,
     has_f: bool,
+    /// The row of the tabulated inputs the current step uses.
+    tab_row: usize,
     // controls and the boundary cycle
     u0: Vec<R>,
     u1: Vec<R>,
@@ -432,7 +434,8 @@ impl<'a, R: Real, const L: usize> Chunk<'a, R, L> {
         let f_terms = !sh.waves.is_empty() || sh.f_time.iter().any(|s| !s.terms.is_empty());
         let in_chunk = || (first..first + count).map(|b| &batch.instances[b]);
         let has_f = (f_terms && in_chunk().any(|i| i.amplitudes.A != 0.0))
-            || in_chunk().any(|i| i.noise.f != 0.0);
+            || in_chunk().any(|i| i.noise.f != 0.0)
+            || sh.inputs.as_ref().is_some_and(|t| t.has_f());
         let nw = sh.waves.len();
         let lane_of = |lane: usize| first + lane.min(count - 1);
         let lanes: [&Instance; L] = std::array::from_fn(|lane| &batch.instances[lane_of(lane)]);
@@ -464,6 +467,7 @@ impl<'a, R: Real, const L: usize> Chunk<'a, R, L> {
             src: zeros(n),
             f_max: zeros(n),
             has_f,
+            tab_row: 0,
             u0: zeros(n),
             u1: zeros(n),
             z: zeros(n),
@@ -496,8 +500,8 @@ impl<'a, R: Real, const L: usize> Chunk<'a, R, L> {
         }
     }
 
-    /// Evaluates every signal at time t = step dt for every lane (in f64, then rounded), then
-    /// adds the random term a e (a and e rounded, one product in R: the GPU's operations;
+    /// Evaluates every signal at time t = step dt for every lane (in f64, then rounded), adds
+    /// the tabulated inputs of the step (rounded, the same for every lane), then adds the random term a e (a and e rounded, one product in R: the GPU's operations;
     /// drawn once per hold interval).
     /// Families with a zero amplitude are skipped.
     #[inline(always)]
@@ -519,6 +523,26 @@ impl<'a, R: Real, const L: usize> Chunk<'a, R, L> {
                 let at = w * L..(w + 1) * L;
                 let (fs, fc) = (&mut self.f_sin[at.clone()], &mut self.f_cos[at]);
                 wave.eval(t, fs, fc);
+            }
+        }
+        let sh = self.sh;
+        if let Some(tab) = sh.inputs.as_deref() {
+            let row = tab.row_of_step[step] as usize;
+            self.tab_row = row;
+            let add = |dst: &mut [R], values: &Option<Vec<f64>>| {
+                if let Some(v) = values {
+                    for i in 0..n {
+                        let x = R::of(v[row * n + i]);
+                        for lane in 0..L {
+                            dst[i * L + lane] += x;
+                        }
+                    }
+                }
+            };
+            add(&mut self.d0, &tab.d0);
+            add(&mut self.d1, &tab.d1);
+            if self.has_f {
+                add(&mut self.f_const, &tab.f);
             }
         }
         if let Some(nz) = self.noise.as_mut() {
@@ -552,6 +576,8 @@ impl<'a, R: Real, const L: usize> Chunk<'a, R, L> {
     fn source_at(&mut self, j: usize) {
         // accumulate in local packs: locals cannot alias the chunk's arrays, so the compiler
         // keeps them in vector registers
+        let tab = self.sh.inputs.as_deref();
+        let f_node = tab.and_then(|t| t.f_node.as_deref().map(|v| (v, t.nodes)));
         for i in 0..self.sh.n {
             let mut acc: [R; L] = self.f_const[i * L..(i + 1) * L]
                 .try_into()
@@ -564,6 +590,12 @@ impl<'a, R: Real, const L: usize> Chunk<'a, R, L> {
                 let fc: [R; L] = self.f_cos[w * L..(w + 1) * L].try_into().expect("one pack");
                 for lane in 0..L {
                     acc[lane] += fs[lane] * s + fc[lane] * c;
+                }
+            }
+            if let Some((v, nodes)) = f_node {
+                let x = R::of(v[(self.tab_row * self.sh.n + i) * nodes + j]);
+                for lane in 0..L {
+                    acc[lane] += x;
                 }
             }
             self.src[i * L..(i + 1) * L].copy_from_slice(&acc);

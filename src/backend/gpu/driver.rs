@@ -320,6 +320,12 @@ pub fn run(
 ) -> Result<BatchResult> {
     let start = Instant::now();
     let steps = batch.grid.steps;
+    if let Some(tab) = &batch.inputs {
+        return Err(Error::input(format!(
+            "tabulated inputs ('{}') run on the cpu backend only: use --backend cpu",
+            tab.origin
+        )));
+    }
     if steps >= u32::MAX as usize {
         return Err(Error::input(format!(
             "{steps} steps are too many for the gpu backend"
