@@ -16,6 +16,7 @@ pub mod batch;
 pub mod cli;
 pub mod discretisation;
 pub mod error;
+pub mod gains;
 pub mod metrics;
 pub mod model;
 pub mod reports;

@@ -5,6 +5,7 @@ mod adapters;
 mod bench;
 pub mod constants;
 mod figures;
+pub mod gains;
 mod plot;
 mod run;
 pub mod sweep;
@@ -48,6 +49,9 @@ pub enum Command {
     Adapters(adapters::AdaptersArgs),
     /// Print the constants of Theorems 2-3 (calN, M_i, C_i, C~_i, H~) for given gains.
     Constants(constants::ConstantsArgs),
+    /// Exact worst-case ISS gains of the discretised loop (batched impulse responses) against
+    /// the theorem constants, with an optional certificate.
+    Gains(gains::GainsArgs),
 }
 
 /// Where a batch runs: `--backend auto|cpu|gpu` and `--adapter NAME`.
@@ -267,6 +271,7 @@ pub fn main_with_args(args: impl IntoIterator<Item = std::ffi::OsString>) -> i32
         Command::Bench(a) => bench::bench(&a),
         Command::Adapters(a) => adapters::adapters(&a),
         Command::Constants(a) => constants::constants(&a),
+        Command::Gains(a) => gains::gains(&a),
         Command::Sweep(a) => sweep::sweep(&a),
         Command::Figures(a) => figures::figures(&a),
         Command::Plot(a) => plot::plot(&a),
