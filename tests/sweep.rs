@@ -123,11 +123,13 @@ fn an_interrupted_sweep_resumes_to_the_same_tables() {
                         .unwrap()
                         .path()
                         .extension()
-                        .is_some_and(|x| x == "csv")
+                        .is_some_and(|x| x == "json")
                 })
                 .count()
             })
             .unwrap_or(0);
+        // a part is finished once its record (written atomically, after the part) exists:
+        // counting the csv files raced with the record of the third one
         if n >= 3 || t0.elapsed().as_secs() > 60 {
             break;
         }
