@@ -238,3 +238,69 @@ fn the_cli_prints_and_writes_the_documented_json() {
     assert_eq!(printed["certificate"][0]["ok"], true);
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+mod common;
+
+#[test]
+fn a_gains_sweep_writes_one_row_per_gain_vector_equal_to_compute_and_resumes() {
+    use common::sweeps::{dir, ok, sweep, write_spec};
+    use pdesync::sweep::{Sweep, SweepSpec};
+    let text = "scenario = \"paper\"\nagents = 3\nanalysis = \"gains\"\ninstances = 5\nchunk = 2\ngrid = 12\ndt = 2e-3\n\n[gains]\ncommon = { dist = \"grid\", low = 0.2, high = 0.9, points = 5 }\n";
+    let d = dir("gains");
+    let spec_file = write_spec(&d, text);
+    let out = d.join("run");
+    ok(&sweep(&spec_file, &out, &[], None));
+    let csv = std::fs::read_to_string(out.join("instances.csv")).unwrap();
+    let mut lines = csv.lines();
+    let header: Vec<&str> = lines.next().unwrap().split(',').collect();
+    assert_eq!(
+        header,
+        pdesync::reports::gains_table::columns(3)
+            .iter()
+            .map(String::as_str)
+            .collect::<Vec<_>>()
+    );
+    let rows: Vec<Vec<f64>> = lines
+        .map(|l| l.split(',').map(|v| v.parse().unwrap()).collect())
+        .collect();
+    assert_eq!(rows.len(), 5);
+    let col = |name: &str| header.iter().position(|h| *h == name).unwrap();
+    for (b, row) in rows.iter().enumerate() {
+        // a common gain: every agent has the grid point b
+        let k = 0.2 + 0.7 * b as f64 / 4.0;
+        for i in 1..=3 {
+            assert!((row[col(&format!("k_{i}"))] - k).abs() < 1e-12);
+        }
+        // the row is what the library computes for that gain vector
+        let r = compute(&GainsSpec {
+            gains: vec![row[col("k_1")]; 3],
+            ..spec(3, &[0.0; 3], 12, 2e-3)
+        })
+        .unwrap();
+        for i in 0..3 {
+            assert_eq!(row[col(&format!("gamma_{}", i + 1))], r.tracking.gamma[i]);
+            assert_eq!(row[col(&format!("G_d1_{}", i + 1))], r.tracking.G.d1[i]);
+            assert_eq!(
+                row[col(&format!("C_tilde_{}", i + 1))],
+                r.tracking.C_tilde[i]
+            );
+        }
+        assert_eq!(row[col("sync_bound")], r.synchronisation.bound);
+    }
+    assert!(out.join("plots/exact_gain_curve.png").exists());
+    // a lost part is recomputed on resume, to the same table
+    std::fs::remove_file(out.join("chunks/part-000001.csv")).unwrap();
+    let s = Sweep::new(SweepSpec::parse(text, &[], "spec").unwrap(), &out).unwrap();
+    let outcome = s.run(true, &|_| {}).unwrap();
+    assert_eq!(outcome.chunks_run, 1);
+    assert_eq!(
+        std::fs::read_to_string(out.join("instances.csv")).unwrap(),
+        csv
+    );
+    // a horizon belongs to the gains analysis only
+    let e = SweepSpec::parse("instances = 2\nhorizon = 1.0\n", &[], "spec")
+        .and_then(|s| Sweep::new(s, d.join("x")).map(|_| ()))
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("horizon"), "{e}");
+}

@@ -129,6 +129,10 @@ fn print_dry_run(plan: &sweep::Plan, spec: &SweepSpec) {
 }
 
 fn print_theorems(summary: &Summary) {
+    // a gains table (analysis = "gains") has no theorem check
+    if summary.violations.is_empty() {
+        return;
+    }
     for k in 1..=4 {
         let s = summary
             .columns

@@ -3,6 +3,7 @@
 //! half-written file and an interrupted run never leaves one.
 
 pub mod figures;
+pub mod gains_table;
 #[cfg(feature = "parquet")]
 pub mod parquet;
 pub mod plots;

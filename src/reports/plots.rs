@@ -37,6 +37,13 @@ pub enum Panel {
         y_label: String,
         series: Vec<Series>,
     },
+    /// Lines on a logarithmic y axis (values <= 0 are left out).
+    LogLines {
+        title: String,
+        x_label: String,
+        y_label: String,
+        series: Vec<Series>,
+    },
     /// z[i][j] over (x = xs[i], y = ys[j]) as coloured cells, with a colour bar.
     Heat {
         title: String,
@@ -176,6 +183,67 @@ where
                 .map_err(draw_err)?;
             draw_lines(&mut chart, series, 0)?;
             draw_legend(&mut chart, SeriesLabelPosition::UpperRight)?;
+        }
+        Panel::LogLines {
+            title,
+            x_label,
+            y_label,
+            series,
+        } => {
+            let positive = |s: &Series| -> Vec<(f64, f64)> {
+                s.x.iter()
+                    .copied()
+                    .zip(s.y.iter().copied())
+                    .filter(|&(x, y)| x.is_finite() && y.is_finite() && y > 0.0)
+                    .collect()
+            };
+            let (x0, x1) = range(
+                series
+                    .iter()
+                    .flat_map(|s| positive(s).into_iter().map(|p| p.0)),
+            );
+            let (y0, y1) = range(
+                series
+                    .iter()
+                    .flat_map(|s| positive(s).into_iter().map(|p| p.1)),
+            );
+            let (y0, y1) = if y0 > 0.0 && y1 > y0 {
+                (y0 / 1.25, y1 * 1.25)
+            } else {
+                (1e-3, 1.0)
+            };
+            let mut chart = ChartBuilder::on(area)
+                .caption(title, font)
+                .margin(10)
+                .x_label_area_size(40)
+                .y_label_area_size(70)
+                .build_cartesian_2d(x0..x1, (y0..y1).log_scale())
+                .map_err(draw_err)?;
+            chart
+                .configure_mesh()
+                .x_desc(x_label.as_str())
+                .y_desc(y_label.as_str())
+                .label_style(("sans-serif", 13))
+                .draw()
+                .map_err(draw_err)?;
+            for (k, s) in series.iter().enumerate() {
+                let color = PALETTE[k % PALETTE.len()];
+                chart
+                    .draw_series(LineSeries::new(positive(s), color.stroke_width(2)))
+                    .map_err(draw_err)?
+                    .label(s.label.as_str())
+                    .legend(move |(x, y)| {
+                        PathElement::new(vec![(x, y), (x + 20, y)], color.stroke_width(2))
+                    });
+            }
+            chart
+                .configure_series_labels()
+                .background_style(WHITE.mix(0.85))
+                .border_style(BLACK)
+                .label_font(("sans-serif", 13))
+                .position(SeriesLabelPosition::UpperLeft)
+                .draw()
+                .map_err(draw_err)?;
         }
         Panel::Heat {
             title,

@@ -2,6 +2,7 @@
 //! measure D with the theorem line C̃·D, empirical against theorem gains with the diagonal, and
 //! histograms of bound tightness (observed / (bound + tol)) per theorem.
 
+use super::gains_table::{GAMMA_PREFIX, RATIO_PREFIX};
 use super::plots::{Panel, Series, write_figure};
 use super::sweep_table::{C_TILDE_PREFIX, D_MEASURE, TRACK_MAX_SETTLED, theorem_column};
 use super::table::Columns;
@@ -33,6 +34,9 @@ pub fn write_sweep_plots(run_dir: &Path) -> Result<Vec<String>> {
     let cols = Columns::read(&table)?;
     let out = run_dir.join("plots");
     super::prepare_dir(&out)?;
+    if cols.has(&format!("{GAMMA_PREFIX}1")) {
+        return write_gain_curve_plots(&cols, &table, &out);
+    }
     let d = cols.col(D_MEASURE)?;
     let track = cols.col(TRACK_MAX_SETTLED)?;
     let ct = cols.max_of_prefix(C_TILDE_PREFIX);
@@ -157,4 +161,86 @@ pub fn write_sweep_plots(run_dir: &Path) -> Result<Vec<String>> {
     write_atomic(&out.join("index.md"), index.as_bytes())?;
     files.push("index.md".into());
     Ok(files)
+}
+
+/// The plots of a gains table (`analysis = "gains"`): per agent, the exact gain gamma_i and C̃_i
+/// against the first gain k_1 (log y), and the conservatism ratio C̃_i / gamma_i.
+fn write_gain_curve_plots(cols: &Columns, table: &Path, out: &Path) -> Result<Vec<String>> {
+    let k = cols.col("k_1")?;
+    let mut order: Vec<usize> = (0..k.len()).filter(|&r| k[r].is_finite()).collect();
+    order.sort_by(|&a, &b| k[a].total_cmp(&k[b]));
+    let xs: Vec<f64> = order.iter().map(|&r| k[r]).collect();
+    let sorted = |v: &[f64]| order.iter().map(|&r| v[r]).collect::<Vec<f64>>();
+    let n = (1..)
+        .take_while(|i| cols.has(&format!("{GAMMA_PREFIX}{i}")))
+        .count();
+    let per_agent = |prefix: &str| -> Result<Vec<Vec<f64>>> {
+        (1..=n)
+            .map(|i| Ok(sorted(&cols.col(&format!("{prefix}{i}"))?)))
+            .collect()
+    };
+    let fold = |v: &[Vec<f64>], f: fn(f64, f64) -> f64| -> Vec<f64> {
+        (0..xs.len())
+            .map(|r| v.iter().map(|a| a[r]).reduce(f).unwrap_or(f64::NAN))
+            .collect()
+    };
+    let line = |label: &str, y: Vec<f64>| Series {
+        label: label.into(),
+        x: xs.clone(),
+        y,
+    };
+    let (ct, gamma, ratio) = (
+        per_agent(C_TILDE_PREFIX)?,
+        per_agent(GAMMA_PREFIX)?,
+        per_agent(RATIO_PREFIX)?,
+    );
+    let gains = vec![
+        line("max_i C̃_i (Theorem 2)", fold(&ct, f64::max)),
+        line("min_i C̃_i", fold(&ct, f64::min)),
+        line("max_i gamma_i (exact)", fold(&gamma, f64::max)),
+        line("min_i gamma_i", fold(&gamma, f64::min)),
+        line(
+            "sync: Theorem 3 bound per unit D",
+            sorted(&cols.col("sync_bound")?),
+        ),
+        line("sync: exact gamma", sorted(&cols.col("sync_gamma")?)),
+    ];
+    let ratios = vec![
+        line("max_i C̃_i / gamma_i", fold(&ratio, f64::max)),
+        line("min_i C̃_i / gamma_i", fold(&ratio, f64::min)),
+        line("sync: bound / gamma", sorted(&cols.col("sync_ratio")?)),
+    ];
+    write_figure(
+        &out.join("exact_gain_curve"),
+        &[
+            Panel::LogLines {
+                title: "Exact worst-case tracking gain against the theorem constant".into(),
+                x_label: "gain k_1".into(),
+                y_label: "gain per unit D (log)".into(),
+                series: gains,
+            },
+            Panel::LogLines {
+                title: "Conservatism of Theorem 2: C̃_i / gamma_i".into(),
+                x_label: "gain k_1".into(),
+                y_label: "C̃_i / gamma_i (log)".into(),
+                series: ratios,
+            },
+        ],
+        900,
+        450,
+    )?;
+    let index = format!(
+        "# Gain curve\n\nFrom `{}` ({} gain vectors).\n\n![](exact_gain_curve.png)\n\n\
+         Top: the exact worst-case gain gamma_i of |u_i - u_ref| per unit of the theorems' input \
+         measure D (sigma -> 0), computed from the discrete impulse responses, and Theorem 2's \
+         constant C̃_i. Bottom: their ratio, how conservative the theorem is.\n",
+        table.display(),
+        cols.rows()
+    );
+    write_atomic(&out.join("index.md"), index.as_bytes())?;
+    Ok(vec![
+        "exact_gain_curve.png".into(),
+        "exact_gain_curve.svg".into(),
+        "index.md".into(),
+    ])
 }

@@ -310,14 +310,13 @@ fn summarize(dir: &Path, chunks: u64, header: &[String], rows: u64) -> Result<Su
         );
     }
     // total violations per theorem: steps with a violation, summed over the instances
+    // (a gains table has no theorem check: no violations to count)
     let mut violations = BTreeMap::new();
     for k in 1..=4 {
         let name = sweep_table::theorem_column(k, "violations");
-        let col = header
-            .iter()
-            .position(|h| *h == name)
-            .ok_or_else(|| Error::input(format!("the table has no column {name}")))?;
-        violations.insert(k.to_string(), stats[col].sum as u64);
+        if let Some(col) = header.iter().position(|h| *h == name) {
+            violations.insert(k.to_string(), stats[col].sum as u64);
+        }
     }
     let summary = Summary {
         instances: rows,

@@ -22,14 +22,15 @@ pub mod parts;
 pub mod spec;
 
 pub use assemble::{ColumnSummary, Formats, Summary};
-pub use spec::SweepSpec;
+pub use spec::{Analysis, SweepSpec};
 
 use crate::backend::{BackendChoice, Engine};
 use crate::batch::Batch;
 use crate::discretisation::Grid;
 use crate::error::{Error, Result};
+use crate::gains::GainsSpec;
 use crate::model::{Instance, Scenario};
-use crate::reports::{self, sweep_table};
+use crate::reports::{self, gains_table, sweep_table};
 use crate::theory::SigmaGrid;
 use crate::theory::check::CheckSpec;
 use parts::{Expected, PartState};
@@ -187,7 +188,10 @@ impl Sweep {
         )?
         .with_noise(spec.seed, spec.noise_hold(), 0)?;
         let fingerprint = Sweep::fingerprint_of(&spec);
-        let header = sweep_table::columns(scenario.system.n_agents);
+        let header = match spec.analysis {
+            Analysis::Simulate => sweep_table::columns(scenario.system.n_agents),
+            Analysis::Gains => gains_table::columns(scenario.system.n_agents),
+        };
         Ok(Sweep {
             spec,
             scenario,
@@ -380,8 +384,13 @@ impl Sweep {
             parts::remove_temporaries(dir);
         }
         let choice = BackendChoice::parse(&self.spec.backend).expect("validated with the spec");
-        let (engine, notice) =
-            Engine::select(choice, self.adapter.as_deref(), self.spec.precision)?;
+        // the gains analysis runs its impulse engine on the cpu in f64 (`crate::gains`)
+        let (engine, notice) = match self.spec.analysis {
+            Analysis::Simulate => {
+                Engine::select(choice, self.adapter.as_deref(), self.spec.precision)?
+            }
+            Analysis::Gains => (Engine::Cpu, None),
+        };
         if let Some(n) = notice {
             on(Event::Notice(&n));
         }
@@ -467,8 +476,12 @@ impl Sweep {
         })
     }
 
-    /// Simulates chunk `c` and writes its part; returns the simulation's wall time.
+    /// Simulates chunk `c` (or computes its gains) and writes its part; returns the wall time of
+    /// the computation.
     fn run_chunk(&self, engine: &Engine, c: u64, progress: &(dyn Fn(usize) + Sync)) -> Result<f64> {
+        if self.spec.analysis == Analysis::Gains {
+            return self.gains_chunk(c, progress);
+        }
         let (first, count) = self.chunk_range(c);
         let instances: Vec<Instance> = (first..first + count).map(|b| self.instance(b)).collect();
         let mut batch = Batch::new(
@@ -500,6 +513,34 @@ impl Sweep {
             .collect();
         parts::write_part(&self.dir, &self.expected(c), &rows)?;
         Ok(res.wall_s)
+    }
+}
+
+impl Sweep {
+    /// The exact gains of every gain vector of chunk `c`, one row each.
+    fn gains_chunk(&self, c: u64, progress: &(dyn Fn(usize) + Sync)) -> Result<f64> {
+        let started = Instant::now();
+        let (first, count) = self.chunk_range(c);
+        let mut rows = Vec::with_capacity(count as usize);
+        for b in first..first + count {
+            let spec = GainsSpec {
+                system: self.scenario.system,
+                gains: self.instance(b).gains,
+                grid: self.spec.grid,
+                dt: self.spec.dt,
+                horizon: self.spec.horizon,
+                certify: false,
+                allow_unproven: self.spec.allow_unproven,
+            };
+            let report = crate::gains::compute(&spec).map_err(|e| match e {
+                Error::Input(m) => Error::input(format!("instance {b}: {m}")),
+                other => other,
+            })?;
+            rows.push(gains_table::row(b, &report));
+            progress(1);
+        }
+        parts::write_part(&self.dir, &self.expected(c), &rows)?;
+        Ok(started.elapsed().as_secs_f64())
     }
 }
 

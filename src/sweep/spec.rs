@@ -181,13 +181,16 @@ impl Default for NoiseSettings {
     }
 }
 
-/// Gains: one distribution shared by every agent (drawn independently per agent), or one per
-/// agent; neither = the scenario's gains.
+/// Gains: one distribution shared by every agent (drawn independently per agent), one value
+/// common to all agents (`common`: k_1 = .. = k_N, e.g. a grid for a gain curve), or one
+/// distribution per agent; none = the scenario's gains.
 #[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct GainSpec {
     pub shared: Option<Dist>,
     pub per_agent: Option<Vec<Dist>>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub common: Option<Dist>,
 }
 
 /// The theorem check of a sweep.
@@ -261,6 +264,32 @@ pub struct SweepSpec {
     pub allow_unproven: bool,
     #[serde(default)]
     pub theorems: CheckSettings,
+    /// What an instance is: a simulation (the default) or, with `"gains"`, one gain vector whose
+    /// exact worst-case gains are computed (`crate::gains`; amplitudes, noise and the theorem
+    /// check do not apply, t_end is not used).
+    #[serde(default, skip_serializing_if = "Analysis::is_simulate")]
+    pub analysis: Analysis,
+    /// Horizon of the impulse responses with `analysis = "gains"` (default: chosen per gain
+    /// vector from its decay rate).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub horizon: Option<f64>,
+}
+
+/// What each instance of a sweep computes.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Analysis {
+    /// Simulate the instance and check the theorems on the fly (one row of `sweep_table`).
+    #[default]
+    Simulate,
+    /// The exact gains of the instance's gain vector (one row of `gains_table`).
+    Gains,
+}
+
+impl Analysis {
+    pub fn is_simulate(&self) -> bool {
+        *self == Analysis::Simulate
+    }
 }
 
 fn paper() -> String {
@@ -374,6 +403,9 @@ impl SweepSpec {
         if let Some(d) = &self.gains.shared {
             d.validate("gains.shared", lo, hi, open, open)?;
         }
+        if let Some(d) = &self.gains.common {
+            d.validate("gains.common", lo, hi, open, open)?;
+        }
         if let Some(v) = &self.gains.per_agent {
             if v.len() != sc.system.n_agents {
                 return Err(Error::input(format!(
@@ -386,9 +418,23 @@ impl SweepSpec {
                 d.validate(&format!("gains.per_agent[{i}]"), lo, hi, open, open)?;
             }
         }
-        if self.gains.shared.is_some() && self.gains.per_agent.is_some() {
+        if let Some(t) = self.horizon {
+            if self.analysis != Analysis::Gains {
+                return Err(Error::input(
+                    "horizon: applies to analysis = \"gains\" only (a simulation runs to t_end)",
+                ));
+            }
+            crate::model::positive("horizon", t)?;
+            crate::discretisation::steps_in("horizon", t, self.dt)?;
+        }
+        let given = [
+            self.gains.shared.is_some(),
+            self.gains.per_agent.is_some(),
+            self.gains.common.is_some(),
+        ];
+        if given.iter().filter(|&&g| g).count() > 1 {
             return Err(Error::input(
-                "gains: give either shared or per_agent, not both",
+                "gains: give one of shared, per_agent and common",
             ));
         }
         Ok(sc)
@@ -398,10 +444,13 @@ impl SweepSpec {
     pub fn instance(&self, sc: &Scenario, b: u64) -> Instance {
         let n = sc.system.n_agents;
         let a = &self.amplitudes;
-        let gain_dists: Vec<&Dist> = match (&self.gains.shared, &self.gains.per_agent) {
-            (Some(d), _) => vec![d; n],
-            (None, Some(v)) => v.iter().collect(),
-            (None, None) => vec![],
+        let g = &self.gains;
+        let gain_dists: Vec<&Dist> = match (&g.shared, &g.per_agent, &g.common) {
+            (Some(d), _, _) => vec![d; n],
+            (None, Some(v), _) => v.iter().collect(),
+            // one value for every agent: one grid dimension, one draw
+            (None, None, Some(d)) => vec![d],
+            (None, None, None) => vec![],
         };
         // grid strides, in the order D0, D1, A, A0, A1, k_1..k_N, noise d0, d1, f
         let z = &self.noise;
@@ -434,6 +483,8 @@ impl SweepSpec {
         };
         let gains = if gain_dists.is_empty() {
             sc.gains.clone()
+        } else if g.common.is_some() {
+            vec![draw(STREAM_GAIN, dists[5], grid_index[5]); n]
         } else {
             (0..n)
                 .map(|i| draw(STREAM_GAIN + i as u32, dists[5 + i], grid_index[5 + i]))
