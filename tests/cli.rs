@@ -431,3 +431,57 @@ fn figures_take_out_like_run_and_sweep() {
     let o = pdesync(&["figures", b.to_str().unwrap(), "--out", a.to_str().unwrap()]);
     assert_eq!(o.status.code(), Some(2));
 }
+
+#[test]
+fn a_run_too_large_for_the_memory_is_refused_before_it_allocates() {
+    // M = 10^8: about 160 GB of state and operators, more than any CI machine has
+    assert_refused(&["--grid", "100000000", "--t-end", "0.001"], "needs about");
+    // under an address-space limit (ulimit -v, in KiB) a run that would fit the machine but not
+    // the limit is refused naming the limit, instead of aborting in the allocator
+    let exe = env!("CARGO_BIN_EXE_pdesync");
+    let dir = scratch_dir("ulimit");
+    let out = Command::new("sh")
+        .arg("-c")
+        .arg(format!(
+            "ulimit -v 2000000 && exec '{exe}' run --grid 3000000 --t-end 0.001 --no-plot --quiet --out '{}'",
+            dir.display()
+        ))
+        .output()
+        .unwrap();
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "{stderr}");
+    assert_eq!(stderr.trim_end().lines().count(), 1, "{stderr}");
+    assert!(
+        stderr.contains("ulimit -v") && stderr.contains("lower --grid"),
+        "{stderr}"
+    );
+    assert!(!stderr.contains("memory allocation"), "{stderr}");
+    // the gains engine declares its memory too
+    let out = pdesync(&["gains", "--grid", "100000"]);
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "{stderr}");
+    assert!(stderr.contains("needs about"), "{stderr}");
+}
+
+#[test]
+fn a_dry_run_prints_the_memory_of_a_chunk() {
+    let out = pdesync(&[
+        "sweep",
+        "examples/sweeps/paper_amplitudes.toml",
+        "--dry-run",
+    ]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let text = String::from_utf8_lossy(&out.stdout);
+    let line = text
+        .lines()
+        .find(|l| l.contains("memory per chunk"))
+        .unwrap_or_else(|| panic!("{text}"));
+    assert!(
+        line.contains("chunk state") && line.contains("available"),
+        "{line}"
+    );
+}

@@ -5,6 +5,8 @@
 //! gains, amplitudes and phase shifts. Memory is O(B N M) for the running states of the chunks
 //! in flight plus O(B N) for the metrics: no trajectory is stored beyond the requested traces.
 
+pub mod memory;
+
 use crate::discretisation::{Grid, steps_in};
 use crate::error::{Error, Result};
 use crate::metrics::{InstanceMetrics, Trace};
@@ -161,6 +163,54 @@ impl Batch {
 
     pub fn n_agents(&self) -> usize {
         self.scenario.system.n_agents
+    }
+
+    /// What running this batch allocates: `lanes` instances per chunk, `in_flight` chunks at
+    /// once (0 where the state lives on a device).
+    pub fn footprint(
+        &self,
+        precision: Precision,
+        lanes: usize,
+        in_flight: usize,
+    ) -> memory::Footprint {
+        let waves = self
+            .scenario
+            .signals
+            .f
+            .iter()
+            .flat_map(|s| &s.terms)
+            .filter(|t| t.kappa() != 0.0)
+            .count();
+        let tr = &self.trace;
+        let samples = if tr.every == 0 {
+            0
+        } else {
+            self.grid.steps / tr.every + 1
+        };
+        let tabulated = self.inputs.as_ref().map_or(0, |t| {
+            [&t.d0, &t.d1, &t.f, &t.f_node]
+                .iter()
+                .map(|v| v.as_ref().map_or(0, |v| v.len()))
+                .sum::<usize>()
+                + t.row_of_step.len() / 2
+        });
+        memory::footprint(&memory::Shape {
+            agents: self.n_agents(),
+            grid: self.grid.m,
+            instances: self.instances.len(),
+            waves,
+            value_bytes: match precision {
+                Precision::F32 => 4,
+                Precision::F64 => 8,
+            },
+            lanes,
+            in_flight,
+            theorems: self.theorems.is_some(),
+            traced: tr.instances.len(),
+            samples,
+            profiles: tr.fields,
+            tabulated,
+        })
     }
 
     /// Node-updates per step: B (3N + 1) M, one grid value of one field advanced by one step.

@@ -113,6 +113,17 @@ fn print_dry_run(plan: &sweep::Plan, spec: &SweepSpec) {
         "  {:.3e} node-updates to run; {} of these chunks already finished in {}",
         plan.node_updates, plan.chunks_already_finished, plan.out
     );
+    println!(
+        "  memory per chunk (cpu, {} threads): {} ({}), available {}",
+        rayon::current_num_threads(),
+        crate::batch::memory::bytes(plan.chunk_memory.total()),
+        plan.chunk_memory.describe(),
+        crate::batch::memory::available().map_or("unknown".to_string(), |l| format!(
+            "{} ({})",
+            crate::batch::memory::bytes(l.bytes),
+            l.source
+        ))
+    );
     if !plan.chunks_damaged.is_empty() {
         println!(
             "  damaged parts (run again on --resume): chunks {:?}",

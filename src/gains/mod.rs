@@ -23,6 +23,7 @@ mod steady;
 pub use certify::Certificate;
 pub use impulse::Family;
 
+use crate::batch::memory::Footprint;
 use crate::discretisation::{Grid, Operators};
 use crate::error::{Error, Result};
 use crate::model::SystemParams;
@@ -243,9 +244,36 @@ fn system(spec: &GainsSpec) -> Result<(System, Constants)> {
     Ok((System::new(ops, &spec.gains), constants))
 }
 
+/// What [`compute`] allocates for `steps` steps (the horizon is known after the decay estimate,
+/// `None`: the part that does not depend on it).
+pub fn footprint(spec: &GainsSpec, steps: Option<usize>) -> Footprint {
+    let (n, nodes) = (spec.system.n_agents as u64, spec.grid as u64 + 1);
+    let lanes = LANES as u64;
+    let in_flight = rayon::current_num_threads() as u64;
+    let sums = (n * nodes + n * n.saturating_sub(1) / 2 * nodes + n) * 8;
+    let mut f = Footprint::default();
+    // per chunk: u, w, qh of L lanes, its own and its early sums; every chunk's sums are kept
+    // until they are added in order
+    f.add("impulse state", in_flight * 3 * n * nodes * lanes * 8);
+    let chunks = (n * nodes).div_ceil(lanes) + 2;
+    f.add("l1 sums", 2 * sums * (chunks + 3));
+    // the stationary check: two dense (M+1)^2 matrices and their LU factors
+    f.add("stationary check", 4 * nodes * nodes * 8);
+    if spec.certify
+        && let Some(steps) = steps
+    {
+        // every f source's recorded kernel, the worst-case table and its resolved copy
+        let sources = n * (nodes - 1);
+        f.add("certificate", 3 * sources * (steps as u64 + 1) * 8);
+    }
+    f
+}
+
 /// Computes the exact gains (and, with `spec.certify`, their certificates).
 pub fn compute(spec: &GainsSpec) -> Result<GainsReport> {
     let started = Instant::now();
+    let lower = "--grid or --agents";
+    footprint(spec, None).check("this gains computation", lower)?;
     let (sys, constants) = system(spec)?;
     let (n, m, dt) = (sys.n, sys.m, spec.dt);
     let nodes = m + 1;
@@ -277,6 +305,7 @@ pub fn compute(spec: &GainsSpec) -> Result<GainsReport> {
         }
     };
     let mut horizon_rule = horizon_rule;
+    footprint(spec, Some(steps)).check("this gains computation", lower)?;
     let (run, tail) = loop {
         let run = run_families(&sys, steps);
         let tail = tail_of(&run, n, nodes, sys.pairs());

@@ -26,6 +26,7 @@ pub use spec::{Analysis, SweepSpec};
 
 use crate::backend::{BackendChoice, Engine};
 use crate::batch::Batch;
+use crate::batch::memory::Footprint;
 use crate::discretisation::Grid;
 use crate::error::{Error, Result};
 use crate::gains::GainsSpec;
@@ -124,6 +125,8 @@ pub struct Plan {
     /// This share's chunks whose parts are damaged (they would run again on resume).
     pub chunks_damaged: Vec<u64>,
     pub node_updates: f64,
+    /// What one chunk allocates while it runs (on the cpu, with this process's threads).
+    pub chunk_memory: Footprint,
     pub first_instances: Vec<Instance>,
 }
 
@@ -325,7 +328,55 @@ impl Sweep {
                 * (3 * self.scenario.system.n_agents + 1) as f64
                 * s.grid as f64
                 * self.grid.steps as f64,
+            chunk_memory: self.chunk_footprint(),
             first_instances: (0..s.instances.min(3)).map(|b| self.instance(b)).collect(),
+        }
+    }
+
+    /// What one chunk allocates while it runs on the cpu (its first instance's shape).
+    pub fn chunk_footprint(&self) -> Footprint {
+        let s = &self.spec;
+        match s.analysis {
+            Analysis::Gains => crate::gains::footprint(
+                &GainsSpec {
+                    system: self.scenario.system,
+                    gains: self.instance(0).gains,
+                    grid: s.grid,
+                    dt: s.dt,
+                    horizon: s.horizon,
+                    certify: false,
+                    allow_unproven: s.allow_unproven,
+                },
+                None,
+            ),
+            Analysis::Simulate => {
+                let (bytes, lanes) = match s.precision {
+                    crate::Precision::F32 => (4, crate::backend::cpu::LANES_F32),
+                    crate::Precision::F64 => (8, crate::backend::cpu::LANES_F64),
+                };
+                let waves = self
+                    .scenario
+                    .signals
+                    .f
+                    .iter()
+                    .flat_map(|f| &f.terms)
+                    .filter(|t| t.kappa() != 0.0)
+                    .count();
+                crate::batch::memory::footprint(&crate::batch::memory::Shape {
+                    agents: self.scenario.system.n_agents,
+                    grid: s.grid,
+                    instances: s.chunk.min(s.instances) as usize,
+                    waves,
+                    value_bytes: bytes,
+                    lanes,
+                    in_flight: rayon::current_num_threads(),
+                    theorems: self.check.is_some(),
+                    traced: 0,
+                    samples: 0,
+                    profiles: false,
+                    tabulated: 0,
+                })
+            }
         }
     }
 

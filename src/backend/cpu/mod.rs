@@ -137,6 +137,13 @@ fn run_on<R: Real, const L: usize>(
     isa_name: &'static str,
 ) -> Result<BatchResult> {
     let start = Instant::now();
+    // refuse what cannot be allocated before allocating it
+    batch
+        .footprint(R::PRECISION, L, rayon::current_num_threads())
+        .check(
+            "this batch",
+            "--grid, the instances per run (--batch, a sweep's chunk) or --threads",
+        )?;
     let shared = Shared::<R>::new(batch);
     let b = batch.instances.len();
     let chunks = b.div_ceil(L);

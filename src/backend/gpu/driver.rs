@@ -331,6 +331,11 @@ pub fn run(
             "{steps} steps are too many for the gpu backend"
         )));
     }
+    // the host's share (the state lives on the device, checked against its limits below)
+    batch.footprint(crate::Precision::F32, 1, 0).check(
+        "this batch",
+        "--grid or the instances per run (--batch, a sweep's chunk)",
+    )?;
     let plan = Plan::new(batch);
     let layout = &plan.layout;
     let device = &gpu.device;
