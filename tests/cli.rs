@@ -158,11 +158,46 @@ fn run_writes_trace_summary_and_manifest() {
         .to_vec();
     expect.extend((1..=5).map(|i| format!("track_{i}")));
     expect.extend((1..=5).map(|i| format!("est_{i}")));
+    // then each theorem's bound at the sample (the check is on by default) and the tolerance
+    expect.extend((1..=5).map(|i| format!("t1_bound_{i}")));
+    expect.extend((1..=5).map(|i| format!("t2_bound_{i}")));
+    expect.push("t3_bound".into());
+    expect.extend((1..=5).map(|i| format!("t4_bound_{i}")));
+    expect.push("tol".into());
     assert_eq!(header, expect);
+    // empty fields (before the check starts, at t = 0) read as NaN
     let rows: Vec<Vec<f64>> = reader
         .records()
-        .map(|r| r.unwrap().iter().map(|v| v.parse().unwrap()).collect())
+        .map(|r| {
+            r.unwrap()
+                .iter()
+                .map(|v| {
+                    if v.is_empty() {
+                        f64::NAN
+                    } else {
+                        v.parse().unwrap()
+                    }
+                })
+                .collect()
+        })
         .collect();
+    assert!(rows[0][15].is_nan(), "no bound at t = 0");
+    for row in &rows[1..] {
+        // the run has no violation, so every sample lies under bound + tol
+        let tol = row[31];
+        for i in 0..5 {
+            assert!(
+                row[10 + i] <= row[15 + i] + tol,
+                "Theorem 1, agent {i}: {row:?}"
+            );
+            assert!(
+                row[5 + i] <= row[20 + i] + tol,
+                "Theorem 2, agent {i}: {row:?}"
+            );
+        }
+        assert!(row[3] <= row[25] + tol, "Theorem 3: {row:?}");
+        assert!(tol > 0.0);
+    }
     assert_eq!(rows.len(), 11, "t = 0, 0.1, ..., 1");
     for row in &rows {
         let track_max = row[5..10].iter().copied().fold(0.0, f64::max);

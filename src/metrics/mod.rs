@@ -116,4 +116,7 @@ pub struct Trace {
     pub instance: usize,
     pub samples: Vec<Snapshot>,
     pub fields: Vec<FieldSample>,
+    /// Each theorem's bound at every sample (NaN before the check starts); empty where the
+    /// check is off or the backend does not report them (the GPU computes its check on chip).
+    pub bounds: Vec<crate::theory::check::Bounds>,
 }

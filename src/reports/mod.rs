@@ -59,7 +59,8 @@ pub fn write_json(path: &Path, value: &impl Serialize) -> Result<()> {
     write_atomic(path, &text)
 }
 
-/// The columns of `trace.csv`: t, track_max, est_max, sync, J, track_1..N, est_1..N.
+/// The columns of `trace.csv`: t, track_max, est_max, sync, J, track_1..N, est_1..N (then the
+/// bounds of [`trace_bound_header`] when the check reported them).
 pub fn trace_header(n: usize) -> Vec<String> {
     let mut h: Vec<String> = ["t", "track_max", "est_max", "sync", "J"]
         .iter()
@@ -70,11 +71,42 @@ pub fn trace_header(n: usize) -> Vec<String> {
     h
 }
 
+/// The bound columns `trace.csv` has when the run's theorem check reported them: Theorem 1's
+/// bound per agent (`t1_bound_i`, on est_i), Theorem 2's (`t2_bound_i`, on track_i), Theorem 3's
+/// (`t3_bound`, on sync) and Theorem 4's (`t4_bound_i`, on J_i), and the discretisation
+/// tolerance `tol` (a violation is observed > bound + tol); empty before the check starts.
+pub fn trace_bound_header(n: usize) -> Vec<String> {
+    let mut h: Vec<String> = (1..=n).map(|i| format!("t1_bound_{i}")).collect();
+    h.extend((1..=n).map(|i| format!("t2_bound_{i}")));
+    h.push("t3_bound".into());
+    h.extend((1..=n).map(|i| format!("t4_bound_{i}")));
+    h.push("tol".into());
+    h
+}
+
 fn trace_row(s: &Snapshot) -> Vec<f64> {
     let mut row = vec![s.t, s.track_max(), s.est_max(), s.sync, s.j];
     row.extend(&s.track);
     row.extend(&s.est);
     row
+}
+
+fn bound_row(b: &crate::theory::check::Bounds) -> Vec<f64> {
+    let mut row = b.est.clone();
+    row.extend(&b.track);
+    row.push(b.sync);
+    row.extend(&b.closed_loop);
+    row.push(b.tol);
+    row
+}
+
+/// A CSV field: shortest round-trip decimal, empty for NaN.
+fn csv_number(v: f64) -> String {
+    if v.is_nan() {
+        String::new()
+    } else {
+        v.to_string()
+    }
 }
 
 /// The decimated trace as CSV (full precision, shortest round-trip decimal form).
@@ -84,9 +116,18 @@ pub fn trace_csv(trace: &Trace, n: usize) -> Result<Vec<u8>> {
         path: "trace.csv".into(),
         message: e.to_string(),
     };
-    w.write_record(trace_header(n)).map_err(enc)?;
-    for s in &trace.samples {
-        w.write_record(trace_row(s).iter().map(|v| v.to_string()))
+    let with_bounds = !trace.bounds.is_empty() && trace.bounds.len() == trace.samples.len();
+    let mut header = trace_header(n);
+    if with_bounds {
+        header.extend(trace_bound_header(n));
+    }
+    w.write_record(header).map_err(enc)?;
+    for (k, s) in trace.samples.iter().enumerate() {
+        let mut row = trace_row(s);
+        if with_bounds {
+            row.extend(bound_row(&trace.bounds[k]));
+        }
+        w.write_record(row.iter().map(|&v| csv_number(v)))
             .map_err(enc)?;
     }
     w.into_inner().map_err(|e| Error::Encode {
@@ -207,6 +248,7 @@ mod tests {
             instance: 0,
             samples: vec![s],
             fields: vec![],
+            bounds: vec![],
         };
         let text = String::from_utf8(trace_csv(&trace, 2).unwrap()).unwrap();
         let mut lines = text.lines();

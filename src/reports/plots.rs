@@ -223,6 +223,7 @@ where
                 .configure_mesh()
                 .x_desc(x_label.as_str())
                 .y_desc(y_label.as_str())
+                .y_label_formatter(&|v| format!("{v:.0e}"))
                 .label_style(("sans-serif", 13))
                 .draw()
                 .map_err(draw_err)?;

@@ -104,6 +104,31 @@ impl TheoremOutcome {
     }
 }
 
+/// Each theorem's bound at the last observed step (minimised over sigma, as checked): per agent
+/// for Theorems 1, 2 and 4, one value for Theorem 3.
+#[derive(Clone, Debug, Default, PartialEq, Serialize)]
+pub struct Bounds {
+    pub est: Vec<f64>,
+    pub track: Vec<f64>,
+    pub sync: f64,
+    pub closed_loop: Vec<f64>,
+    /// The discretisation tolerance of that step: a violation is observed > bound + tol.
+    pub tol: f64,
+}
+
+impl Bounds {
+    /// NaN everywhere: no bound applies yet (before the check's first step).
+    pub fn none(n: usize) -> Bounds {
+        Bounds {
+            est: vec![f64::NAN; n],
+            track: vec![f64::NAN; n],
+            sync: f64::NAN,
+            closed_loop: vec![f64::NAN; n],
+            tol: f64::NAN,
+        }
+    }
+}
+
 /// One instance's check state.
 #[derive(Clone, Debug)]
 pub struct TheoremCheck {
@@ -114,6 +139,8 @@ pub struct TheoremCheck {
     /// Theorem 3's pair coefficients (C~_j, H~_ij C~_i) that are not dominated by another pair.
     pairs: Vec<(f64, f64)>,
     pub outcomes: [TheoremOutcome; 4],
+    /// The bounds of the last observed step.
+    pub last: Bounds,
 }
 
 /// What the kernel observed of one instance at one time.
@@ -136,6 +163,7 @@ impl TheoremCheck {
             argmin: vec![sigma_points / 2; 2 * n + 2],
             pairs,
             outcomes: Default::default(),
+            last: Bounds::none(n),
         }
     }
 
@@ -166,6 +194,7 @@ impl TheoremCheck {
         let inp = obs.inputs;
         let d = &self.data;
         let mut violated = [false; 4];
+        self.last.tol = tol;
 
         for i in 0..n {
             let b = scale
@@ -173,6 +202,7 @@ impl TheoremCheck {
                     d.theorem1(i, g[k], decay[k], inp)
                 });
             self.outcomes[0].record(obs.est[i], b, tol, obs.t, Some(i + 1));
+            self.last.est[i] = b;
             violated[0] |= obs.est[i] > b + tol;
         }
         let factor = descend(&mut self.argmin[n], g.len(), |k| {
@@ -181,6 +211,7 @@ impl TheoremCheck {
         for i in 0..n {
             let b = scale * d.constants.c_tilde[i] * factor;
             self.outcomes[1].record(obs.track[i], b, tol, obs.t, Some(i + 1));
+            self.last.track[i] = b;
             violated[1] |= obs.track[i] > b + tol;
         }
         let pairs = &self.pairs;
@@ -191,6 +222,7 @@ impl TheoremCheck {
                 theorem3_max(pairs, a, b)
             });
         self.outcomes[2].record(obs.sync, b3, tol, obs.t, None);
+        self.last.sync = b3;
         violated[2] |= obs.sync > b3 + tol;
         for i in 0..n {
             let b = scale
@@ -198,6 +230,7 @@ impl TheoremCheck {
                     d.theorem4(i, g[k], decay[k], inp)
                 });
             self.outcomes[3].record(obs.closed_loop[i], b, tol, obs.t, Some(i + 1));
+            self.last.closed_loop[i] = b;
             violated[3] |= obs.closed_loop[i] > b + tol;
         }
         for (o, v) in self.outcomes.iter_mut().zip(violated) {

@@ -991,6 +991,14 @@ pub(crate) fn run_chunk<R: Real, const L: usize>(
             for &(lane, k) in &traced {
                 chunk.snapshot(lane, t);
                 traces[k].samples.push(chunk.snap.clone());
+                if let Some(check) = &checks[lane] {
+                    let active = spec.is_some() && step >= start_step;
+                    traces[k].bounds.push(if active {
+                        check.last.clone()
+                    } else {
+                        crate::theory::check::Bounds::none(n)
+                    });
+                }
                 if tr.fields {
                     let sample = chunk.field_sample(lane, t);
                     traces[k].fields.push(sample);
