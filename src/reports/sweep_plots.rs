@@ -22,7 +22,40 @@ fn thin(points: Vec<(f64, f64)>) -> Vec<(f64, f64)> {
     keep.into_iter().step_by(step).collect()
 }
 
+/// max_i gamma_i and the gain vector of `run_dir/gains.json` (written by `pdesync gains --out`),
+/// if there is one.
+fn exact_gain(run_dir: &Path) -> Result<Option<(f64, String)>> {
+    let path = run_dir.join("gains.json");
+    if !path.exists() {
+        return Ok(None);
+    }
+    let text = std::fs::read(&path).map_err(|e| Error::io(&path, e))?;
+    let v: serde_json::Value = serde_json::from_slice(&text)
+        .map_err(|e| Error::input(format!("{}: {e}", path.display())))?;
+    let gamma = v
+        .pointer("/tracking/gamma")
+        .and_then(|g| g.as_array())
+        .map(|g| g.iter().filter_map(|x| x.as_f64()).fold(f64::NAN, f64::max))
+        .filter(|g| g.is_finite())
+        .ok_or_else(|| Error::input(format!("{}: no tracking.gamma", path.display())))?;
+    let gains = v
+        .pointer("/parameters/gains")
+        .and_then(|g| g.as_array())
+        .map(|g| {
+            let k: Vec<String> = g
+                .iter()
+                .filter_map(|x| x.as_f64())
+                .map(|x| x.to_string())
+                .collect();
+            format!("({})", k.join(", "))
+        })
+        .unwrap_or_default();
+    Ok(Some((gamma, gains)))
+}
+
 /// Writes the sweep plots of `run_dir` into `run_dir/plots` and returns the files written.
+/// With a `gains.json` of `pdesync gains --out run_dir`, the tracking plot also draws the exact
+/// gain's line γ·D beside C̃·D.
 pub fn write_sweep_plots(run_dir: &Path) -> Result<Vec<String>> {
     let table = run_dir.join("instances.csv");
     if !table.exists() {
@@ -72,6 +105,15 @@ pub fn write_sweep_plots(run_dir: &Path) -> Result<Vec<String>> {
                 y: vec![0.0, c * dmax],
             });
         }
+    }
+    // the exact worst-case gain, when a `pdesync gains --out DIR` result is at hand
+    let exact = exact_gain(run_dir)?;
+    if let Some((gamma, gains)) = &exact {
+        lines.push(Series {
+            label: format!("γ·D, exact gain γ = max_i γ_i = {gamma:.4} for k = {gains}"),
+            x: vec![0.0, dmax],
+            y: vec![0.0, gamma * dmax],
+        });
     }
     write_figure(
         &out.join("track_vs_D"),
