@@ -517,3 +517,38 @@ fn a_shader_stopped_by_the_driver_is_an_error_not_a_result() {
         Err(e) => panic!("{e}"),
     }
 }
+
+/// Tabulated d0, d1 and uniform f (`Batch::with_inputs`) on the GPU: one more signal column per
+/// tabulated channel with coefficient 1, the same for every instance; parity with the CPU as for
+/// closed-form signals, held values crossing dispatches. f per node is refused with the reason.
+#[test]
+fn gpu_agrees_with_cpu_under_tabulated_inputs() {
+    use pdesync::signals::table::{Channel, InputTable};
+    let Some(gpu) = device() else { return };
+    let text =
+        "t,d0_1,d0_3,d1_2,f_4,f_5\n0,0.5,-1,0,2,0\n0.3,-0.25,0,1.5,0,-1\n0.61,1,0.5,-2,1,0.5\n";
+    let table = InputTable::from_csv_reader(text.as_bytes(), "held.csv").unwrap();
+    let batch = random_batch(40, 3, 30, 1.0).with_inputs(&table).unwrap();
+    assert_parity(gpu, &batch, "40 random instances with tabulated inputs");
+    let options = GpuOptions {
+        steps_per_dispatch: Some(7),
+        ..Default::default()
+    };
+    let a = run_gpu(gpu, &batch, options);
+    let b = run_gpu(gpu, &batch, GpuOptions::default());
+    assert_eq!(a.metrics, b.metrics, "dispatch length changed the bits");
+    let per_node = InputTable::per_step(
+        vec![(Channel::FNode(0, 3), vec![1.0; batch.grid.steps + 1])],
+        "nodes.csv",
+    )
+    .unwrap();
+    let e = gpu::run(
+        gpu,
+        &batch.clone().with_inputs(&per_node).unwrap(),
+        GpuOptions::default(),
+        None,
+    )
+    .unwrap_err()
+    .to_string();
+    assert!(e.contains("per node") && e.contains("--backend cpu"), "{e}");
+}

@@ -202,7 +202,7 @@ impl Engine {
 }
 
 /// Runs a batch on the backend `--backend auto` picks: a hardware GPU for f32 when one is
-/// present, else the CPU (f64, and batches with tabulated inputs, always run on the CPU). `BatchResult::backend` says which ran.
+/// present, else the CPU (f64, and batches with tabulated f per node, always run on the CPU). `BatchResult::backend` says which ran.
 /// To pin a backend use [`Engine`] (or [`cpu::run`]). `progress` is called
 /// with the number of instances finished by each chunk, from worker threads.
 pub fn simulate(
@@ -210,7 +210,7 @@ pub fn simulate(
     precision: Precision,
     progress: Option<&(dyn Fn(usize) + Sync)>,
 ) -> crate::Result<crate::BatchResult> {
-    if batch.inputs.is_some() {
+    if batch.inputs.as_ref().is_some_and(|t| t.f_node.is_some()) {
         return cpu::run(batch, precision, progress);
     }
     let (engine, _notice) = Engine::select(BackendChoice::Auto, None, precision)?;

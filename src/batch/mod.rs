@@ -130,7 +130,7 @@ impl Batch {
     }
 
     /// Adds tabulated inputs to every instance's d0, d1 and f (checked against N, M and the
-    /// number of steps). Tabulated inputs run on the CPU backend.
+    /// number of steps). f per node (`f_i_j` columns) runs on the CPU backend only.
     pub fn with_inputs(mut self, table: &InputTable) -> Result<Batch> {
         let resolved =
             table.resolve(self.n_agents(), self.grid.m, self.grid.steps, self.grid.dt)?;

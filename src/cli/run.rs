@@ -55,8 +55,9 @@ pub fn run(a: &RunArgs) -> Result<()> {
         batch = batch.with_inputs(&InputTable::read_csv(path)?)?;
     }
     reports::prepare_dir(&a.out)?;
-    // tabulated inputs run on the cpu: auto picks it, an explicit gpu is refused by the backend
-    let engine = if batch.inputs.is_some() && a.backend.backend == BackendChoice::Auto {
+    // tabulated f per node runs on the cpu: auto picks it, an explicit gpu is refused by the backend
+    let per_node = batch.inputs.as_ref().is_some_and(|t| t.f_node.is_some());
+    let engine = if per_node && a.backend.backend == BackendChoice::Auto {
         crate::backend::Engine::Cpu
     } else {
         a.backend.engine(a.precision, a.quiet)?

@@ -260,7 +260,7 @@ impl<'a> Plan<'a> {
         let t0 = self.check_from as f64 * dt;
         for r in 0..rows {
             let t = (first + r) as f64 * dt;
-            self.program.row(t, &mut row);
+            self.program.row(first + r, t, &mut row);
             let o = &mut out[r * width..(r + 1) * width];
             for (a, &b) in o.iter_mut().zip(&row) {
                 *a = b as f32;
@@ -279,7 +279,8 @@ impl<'a> Plan<'a> {
         let f_terms = !sh.waves.is_empty() || sh.f_time.iter().any(|s| !s.terms.is_empty());
         let in_chunk = || b.instances[first..first + count].iter();
         let has_f = (f_terms && in_chunk().any(|i| i.amplitudes.A != 0.0))
-            || in_chunk().any(|i| i.noise.f != 0.0);
+            || in_chunk().any(|i| i.noise.f != 0.0)
+            || b.inputs.as_ref().is_some_and(|t| t.has_f());
         let has_noise = in_chunk().any(|i| !i.noise.is_zero());
         let first_id = b.first_id + first as u64;
         Dims {
@@ -320,9 +321,9 @@ pub fn run(
 ) -> Result<BatchResult> {
     let start = Instant::now();
     let steps = batch.grid.steps;
-    if let Some(tab) = &batch.inputs {
+    if let Some(tab) = batch.inputs.as_deref().filter(|t| t.f_node.is_some()) {
         return Err(Error::input(format!(
-            "tabulated inputs ('{}') run on the cpu backend only: use --backend cpu",
+            "tabulated f per node (f_i_j columns of '{}') runs on the cpu backend only: use --backend cpu",
             tab.origin
         )));
     }

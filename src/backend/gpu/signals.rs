@@ -22,11 +22,14 @@ enum Column {
     },
     Sin(f64),
     Cos(f64),
+    /// A tabulated input: its value at each step (`crate::signals::table`).
+    Table(Vec<f64>),
 }
 
 impl Column {
-    fn at(&self, t: f64) -> f64 {
+    fn at(&self, step: usize, t: f64) -> f64 {
         match self {
+            Column::Table(v) => v[step],
             Column::Base {
                 constant,
                 slope,
@@ -74,6 +77,8 @@ enum Output {
         family: Family,
         sines: Vec<(f64, f64)>,
         empty: bool,
+        /// A tabulated input added to it: one last column, coefficient 1 for every instance.
+        tabulated: bool,
     },
     /// A amp cos(theta) with theta = omega t + phase + shift: columns (cos wt, sin wt).
     WaveSin { amp: f64, phase: f64 },
@@ -105,16 +110,30 @@ impl SignalProgram {
                 .map(|&(a, b)| (a as u32, b as u32))
                 .collect(),
         };
-        p.signal(&sig.r, Family::R);
-        for (signals, family) in [
-            (&sig.q, Family::Q),
-            (&sig.d0, Family::D0),
-            (&sig.d1, Family::D1),
-            (&sh.f_time, Family::F),
-        ] {
-            for s in signals.iter() {
-                p.signal(s, family);
-            }
+        // tabulated d0_i, d1_i, f_i (uniform) as one more column of their signal, per step
+        let n = sh.n;
+        let tab = batch.inputs.as_deref();
+        let column = |values: Option<&Vec<f64>>, i: usize| -> Option<Column> {
+            let (t, v) = (tab?, values?);
+            Some(Column::Table(
+                t.row_of_step
+                    .iter()
+                    .map(|&row| v[row as usize * n + i])
+                    .collect(),
+            ))
+        };
+        p.signal(&sig.r, Family::R, None);
+        for s in sig.q.iter() {
+            p.signal(s, Family::Q, None);
+        }
+        for (i, s) in sig.d0.iter().enumerate() {
+            p.signal(s, Family::D0, column(tab.and_then(|t| t.d0.as_ref()), i));
+        }
+        for (i, s) in sig.d1.iter().enumerate() {
+            p.signal(s, Family::D1, column(tab.and_then(|t| t.d1.as_ref()), i));
+        }
+        for (i, s) in sh.f_time.iter().enumerate() {
+            p.signal(s, Family::F, column(tab.and_then(|t| t.f.as_ref()), i));
         }
         for w in &sh.waves {
             p.push(
@@ -144,8 +163,9 @@ impl SignalProgram {
         self.outputs.push(out);
     }
 
-    /// One x-independent signal (its wave terms, if any, are ignored: f's waves are separate).
-    fn signal(&mut self, s: &Signal, family: Family) {
+    /// One x-independent signal (its wave terms, if any, are ignored: f's waves are separate),
+    /// plus a tabulated column.
+    fn signal(&mut self, s: &Signal, family: Family, table: Option<Column>) {
         let (mut constant, mut slope, mut exps, mut sines) = (0.0, 0.0, Vec::new(), Vec::new());
         let mut cols = Vec::new();
         for term in &s.terms {
@@ -179,11 +199,14 @@ impl SignalProgram {
                 },
             );
         }
+        let tabulated = table.is_some();
+        cols.extend(table);
         self.push(
             Output::Signal {
                 family,
                 sines,
                 empty,
+                tabulated,
             },
             cols,
         );
@@ -198,10 +221,10 @@ impl SignalProgram {
         self.wave_range.last().map_or(0, |r| r.1 as usize)
     }
 
-    /// The columns at time t, in f64.
-    pub fn row(&self, t: f64, out: &mut [f64]) {
+    /// The columns of step `step` (time t), in f64.
+    pub fn row(&self, step: usize, t: f64, out: &mut [f64]) {
         for (o, c) in out.iter_mut().zip(&self.columns) {
-            *o = c.at(t);
+            *o = c.at(step, t);
         }
     }
 
@@ -214,16 +237,19 @@ impl SignalProgram {
                     family,
                     sines,
                     empty,
+                    tabulated,
                 } => {
-                    if *empty {
-                        continue;
+                    if !*empty {
+                        let (scale, shift) = family.scale_and_shift(inst);
+                        out.push(scale);
+                        for &(amp, phase) in sines {
+                            let (s, c) = (phase + shift).sin_cos();
+                            out.push(scale * amp * c);
+                            out.push(scale * amp * s);
+                        }
                     }
-                    let (scale, shift) = family.scale_and_shift(inst);
-                    out.push(scale);
-                    for &(amp, phase) in sines {
-                        let (s, c) = (phase + shift).sin_cos();
-                        out.push(scale * amp * c);
-                        out.push(scale * amp * s);
+                    if *tabulated {
+                        out.push(1.0);
                     }
                 }
                 Output::WaveSin { amp, phase } | Output::WaveCos { amp, phase } => {
@@ -300,7 +326,7 @@ mod tests {
         let s = &sc.signals;
         let (a, ph) = (&inst.amplitudes, &inst.phases);
         for &t in &[0.0, 0.37, 4.2, 9.99] {
-            p.row(t, &mut row);
+            p.row(0, t, &mut row);
             let close = |o: usize, want: f64| {
                 let got = p.output(o, &row, &coef);
                 assert!(
