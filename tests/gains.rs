@@ -7,20 +7,13 @@ use pdesync::gains::{GainsReport, GainsSpec, compute};
 use pdesync::model::SystemParams;
 
 fn spec(n: usize, gains: &[f64], m: usize, dt: f64) -> GainsSpec {
-    GainsSpec {
-        system: SystemParams {
-            n_agents: n,
-            alpha: 1.0,
-            lambda: 5.0,
-            l: 1.0,
-        },
-        gains: gains.to_vec(),
-        grid: m,
-        dt,
-        horizon: None,
-        certify: false,
-        allow_unproven: false,
-    }
+    let system = SystemParams {
+        n_agents: n,
+        alpha: 1.0,
+        lambda: 5.0,
+        l: 1.0,
+    };
+    GainsSpec::new(system, gains.to_vec(), m, dt)
 }
 
 fn gains(s: &GainsSpec) -> GainsReport {

@@ -552,3 +552,35 @@ fn gpu_agrees_with_cpu_under_tabulated_inputs() {
     .to_string();
     assert!(e.contains("per node") && e.contains("--backend cpu"), "{e}");
 }
+
+/// The exact gains' certificate on the GPU: the d0 and d1 worst-case inputs (tabulated) run in
+/// f32 on the adapter and reach the CPU f64 gains to 1e-4 (f32 rounding over the horizon);
+/// f's per-node worst case runs on the CPU in f32.
+#[test]
+fn gains_certificates_hold_on_the_gpu_in_f32() {
+    use pdesync::gains::{GainsSpec, compute};
+    let Some(_gpu) = device() else { return };
+    let system = pdesync::SystemParams {
+        n_agents: 3,
+        alpha: 1.0,
+        lambda: 5.0,
+        l: 1.0,
+    };
+    let spec = GainsSpec {
+        certify: true,
+        backend: pdesync::backend::BackendChoice::Gpu,
+        precision: Precision::F32,
+        ..GainsSpec::new(system, vec![0.2, 0.5, 0.8], 24, 2e-3)
+    };
+    let r = compute(&spec).unwrap();
+    let certs = r.certificate.unwrap();
+    let on = |fam: &str| certs.iter().find(|c| c.family == fam).unwrap();
+    for fam in ["d0", "d1"] {
+        assert_eq!(on(fam).backend, "gpu");
+    }
+    assert_eq!(on("f").backend, "cpu");
+    for c in &certs {
+        assert_eq!(c.precision, "f32");
+        assert!(c.ok && c.rel_error <= 1e-4, "{c:?}");
+    }
+}

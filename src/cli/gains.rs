@@ -1,5 +1,7 @@
 //! `pdesync gains`: the exact worst-case ISS gains (library: [`crate::gains`]).
 
+use crate::Precision;
+use crate::backend::BackendChoice;
 use crate::error::Result;
 use crate::gains::{GainsReport, GainsSpec, compute};
 use crate::model::Scenario;
@@ -41,6 +43,13 @@ pub struct GainsArgs {
     /// attained error against G (to 1e-9 relative).
     #[arg(long)]
     pub certify: bool,
+    /// Where the certificates' simulations run (the impulse responses always run on the CPU in
+    /// f64): cpu, or gpu (f32; the f family's per-node worst case still runs on the CPU).
+    #[arg(long, value_enum, default_value_t = BackendChoice::Cpu)]
+    pub backend: BackendChoice,
+    /// Precision of the certificates' simulations.
+    #[arg(long, value_enum, default_value_t = Precision::F64)]
+    pub precision: Precision,
     /// Allow gains outside (0, l), where the theorems do not apply.
     #[arg(long)]
     pub allow_unproven: bool,
@@ -63,6 +72,8 @@ impl GainsArgs {
             dt: self.dt,
             horizon: self.horizon,
             certify: self.certify,
+            backend: self.backend,
+            precision: self.precision,
             allow_unproven: self.allow_unproven,
         })
     }
@@ -156,13 +167,16 @@ pub fn table(r: &GainsReport) -> String {
     if let Some(certs) = &r.certificate {
         for c in certs {
             s += &format!(
-                "  certificate {:<2}: worst-case input for u_{}(x_{}) reaches {:.12e} at T, G = {:.12e} (relative {:.1e}) {}\n",
+                "  certificate {:<2} ({} {}): worst-case input for u_{}(x_{}) reaches {:.12e} at T, G = {:.12e} (relative {:.1e}, tol {:.0e}) {}\n",
                 c.family,
+                c.backend,
+                c.precision,
                 c.agent,
                 c.node,
                 c.attained,
                 c.G,
                 c.rel_error,
+                c.tol,
                 if c.ok { "ok" } else { "FAILED" }
             );
         }

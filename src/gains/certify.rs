@@ -8,6 +8,7 @@
 
 use super::impulse::{self, Family, LANES, Source, System};
 use super::{GainsReport, GainsSpec};
+use crate::backend::Engine;
 use crate::batch::{Batch, Precision};
 use crate::discretisation::Grid;
 use crate::error::{Error, Result};
@@ -19,6 +20,11 @@ use serde::Serialize;
 
 /// Relative agreement the certificate must reach in f64.
 pub const CERTIFY_TOL: f64 = 1e-9;
+/// ... and in f32 (GPU or CPU f32 against the f64 gain): the f32 state carries ~5e-6 of its
+/// scale (tests/precision.rs) and the attained value accumulates rounding over ~4000 steps;
+/// measured at the paper's size (M = 100): 3.8e-5 for f (CPU f32), 1.5e-5 for d1 (llvmpipe),
+/// 0 for d0; 1.3e-5 and 6e-6 at M = 30. So 1e-4.
+pub const CERTIFY_TOL_F32: f64 = 1e-4;
 
 #[derive(Clone, Debug, PartialEq, Serialize)]
 #[allow(non_snake_case)]
@@ -32,8 +38,13 @@ pub struct Certificate {
     /// u_agent(x_node, T) of the simulation under the worst-case input.
     pub attained: f64,
     pub rel_error: f64,
-    /// rel_error <= 1e-9.
+    /// The tolerance it must meet: 1e-9 in f64, 1e-4 in f32.
+    pub tol: f64,
+    /// rel_error <= tol.
     pub ok: bool,
+    /// Where the certificate's simulation ran ("cpu" or "gpu") and in which precision.
+    pub backend: &'static str,
+    pub precision: &'static str,
 }
 
 fn channel(s: Source) -> Option<Channel> {
@@ -92,6 +103,7 @@ pub(crate) fn certify(
     sys: &System,
     report: &GainsReport,
     family: Family,
+    engine: &Engine,
 ) -> Result<Certificate> {
     let g = report.tracking.G.get(family);
     let nodes = report.tracking.node.get(family);
@@ -137,7 +149,11 @@ pub(crate) fn certify(
         .with_inputs(&table)?
         .with_trace(vec![0], t_end, true)?;
     batch.theorems = None;
-    let res = crate::backend::cpu::run(&batch, Precision::F64, None)?;
+    // f's worst case is per node: the cpu backend (in the requested precision) takes it
+    let res = match (engine, family) {
+        (Engine::Gpu(_), Family::F) => crate::backend::cpu::run(&batch, spec.precision, None)?,
+        _ => engine.simulate(&batch, spec.precision, None)?,
+    };
     let last = res.traces[0]
         .fields
         .last()
@@ -146,6 +162,10 @@ pub(crate) fn certify(
     let attained = last.fields[(1 + agent) * (sys.m + 1) + node];
     let want = g[agent];
     let rel_error = (attained - want).abs() / want;
+    let tol = match res.precision {
+        Precision::F64 => CERTIFY_TOL,
+        Precision::F32 => CERTIFY_TOL_F32,
+    };
     Ok(Certificate {
         family: family.name(),
         agent: agent + 1,
@@ -153,6 +173,9 @@ pub(crate) fn certify(
         G: want,
         attained,
         rel_error,
-        ok: rel_error <= CERTIFY_TOL,
+        tol,
+        ok: rel_error <= tol,
+        backend: res.backend,
+        precision: res.precision.name(),
     })
 }

@@ -48,7 +48,40 @@ pub struct GainsSpec {
     pub horizon: Option<f64>,
     /// Also replay the worst-case inputs through the simulation (`--certify`).
     pub certify: bool,
+    /// Where the certificates' simulations run (the impulse engine is the CPU's, f64): a GPU
+    /// runs the d0 and d1 certificates in f32; f's worst case is per node, which only the CPU
+    /// backend takes.
+    #[serde(default = "cpu_choice")]
+    pub backend: crate::backend::BackendChoice,
+    #[serde(default = "f64_precision")]
+    pub precision: crate::Precision,
     pub allow_unproven: bool,
+}
+
+impl GainsSpec {
+    /// The gains of `gains` on grid M with step dt; the horizon chosen automatically, no
+    /// certificate (certificates on the CPU in f64 when asked for), gains in (0, l).
+    pub fn new(system: SystemParams, gains: Vec<f64>, grid: usize, dt: f64) -> GainsSpec {
+        GainsSpec {
+            system,
+            gains,
+            grid,
+            dt,
+            horizon: None,
+            certify: false,
+            backend: cpu_choice(),
+            precision: f64_precision(),
+            allow_unproven: false,
+        }
+    }
+}
+
+fn cpu_choice() -> crate::backend::BackendChoice {
+    crate::backend::BackendChoice::Cpu
+}
+
+fn f64_precision() -> crate::Precision {
+    crate::Precision::F64
 }
 
 /// One number per family.
@@ -454,9 +487,13 @@ pub fn compute(spec: &GainsSpec) -> Result<GainsReport> {
         wall_s: 0.0,
     };
     if spec.certify {
+        let (engine, notice) = crate::backend::Engine::select(spec.backend, None, spec.precision)?;
+        if let Some(n) = notice {
+            report.warnings.push(n);
+        }
         let certs = Family::ALL
             .iter()
-            .map(|&fam| certify::certify(spec, &sys, &report, fam))
+            .map(|&fam| certify::certify(spec, &sys, &report, fam, &engine))
             .collect::<Result<Vec<_>>>()?;
         report.certificate = Some(certs);
     }

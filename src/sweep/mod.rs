@@ -339,13 +339,9 @@ impl Sweep {
         match s.analysis {
             Analysis::Gains => crate::gains::footprint(
                 &GainsSpec {
-                    system: self.scenario.system,
-                    gains: self.instance(0).gains,
-                    grid: s.grid,
-                    dt: s.dt,
                     horizon: s.horizon,
-                    certify: false,
                     allow_unproven: s.allow_unproven,
+                    ..GainsSpec::new(self.scenario.system, self.instance(0).gains, s.grid, s.dt)
                 },
                 None,
             ),
@@ -575,13 +571,14 @@ impl Sweep {
         let mut rows = Vec::with_capacity(count as usize);
         for b in first..first + count {
             let spec = GainsSpec {
-                system: self.scenario.system,
-                gains: self.instance(b).gains,
-                grid: self.spec.grid,
-                dt: self.spec.dt,
                 horizon: self.spec.horizon,
-                certify: false,
                 allow_unproven: self.spec.allow_unproven,
+                ..GainsSpec::new(
+                    self.scenario.system,
+                    self.instance(b).gains,
+                    self.spec.grid,
+                    self.spec.dt,
+                )
             };
             let report = crate::gains::compute(&spec).map_err(|e| match e {
                 Error::Input(m) => Error::input(format!("instance {b}: {m}")),
