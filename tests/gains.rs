@@ -297,3 +297,21 @@ fn a_gains_sweep_writes_one_row_per_gain_vector_equal_to_compute_and_resumes() {
         .to_string();
     assert!(e.contains("horizon"), "{e}");
 }
+
+#[test]
+fn a_sweep_plot_draws_the_exact_gain_beside_the_theorem_line() {
+    use common::sweeps::{SPEC, dir, ok, pdesync, sweep, write_spec};
+    let d = dir("gains-line");
+    let spec_file = write_spec(&d, SPEC);
+    let out = d.join("run");
+    ok(&sweep(&spec_file, &out, &["--no-plot"], None));
+    ok(&pdesync()
+        .args(["gains", "--grid", "24", "--out"])
+        .arg(&out)
+        .output()
+        .unwrap());
+    ok(&pdesync().arg("plot").arg(&out).output().unwrap());
+    let svg = std::fs::read_to_string(out.join("plots/track_vs_D.svg")).unwrap();
+    assert!(svg.contains("exact gain"), "no exact gain line in the plot");
+    assert!(svg.contains("(0.1, 0.2, 0.3, 0.4, 0.5)"), "the line names its gains");
+}
