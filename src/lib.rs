@@ -12,6 +12,7 @@
 
 pub mod backend;
 pub mod batch;
+pub mod bench;
 #[cfg(feature = "cli")]
 pub mod cli;
 pub mod discretisation;

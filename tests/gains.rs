@@ -313,5 +313,8 @@ fn a_sweep_plot_draws_the_exact_gain_beside_the_theorem_line() {
     ok(&pdesync().arg("plot").arg(&out).output().unwrap());
     let svg = std::fs::read_to_string(out.join("plots/track_vs_D.svg")).unwrap();
     assert!(svg.contains("exact gain"), "no exact gain line in the plot");
-    assert!(svg.contains("(0.1, 0.2, 0.3, 0.4, 0.5)"), "the line names its gains");
+    assert!(
+        svg.contains("(0.1, 0.2, 0.3, 0.4, 0.5)"),
+        "the line names its gains"
+    );
 }

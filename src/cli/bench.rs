@@ -31,6 +31,14 @@ pub struct BenchArgs {
     /// Print the result as one JSON object.
     #[arg(long)]
     pub json: bool,
+    /// The scaling study instead of one batch: node-updates/s against B (16 .. 65 536),
+    /// M (25 .. 800), N (2 .. 1000) and the horizon, check on and off, f32 and f64 (CPU), with
+    /// the amplitude flags given (default D0 = D1 = 1; issue 14 uses --A 2 --A0 3 --A1 3).
+    #[arg(long)]
+    pub scaling: bool,
+    /// With --scaling: also write scaling.csv, scaling.json and scaling.png/.svg here.
+    #[arg(long, value_name = "DIR")]
+    pub out: Option<std::path::PathBuf>,
 }
 
 /// The processor's name, for the record.
@@ -50,6 +58,9 @@ pub fn bench(a: &BenchArgs) -> Result<()> {
     if a.repeat == 0 {
         return Err(Error::input("--repeat must be at least 1"));
     }
+    if a.scaling {
+        return scaling(a);
+    }
     let batch = a.system.batch(a.t_end, None, a.batch)?;
     let warm = a.system.batch(a.t_end, None, (a.batch / 10).max(1))?;
     let mut pool = rayon::ThreadPoolBuilder::new();
@@ -64,18 +75,10 @@ pub fn bench(a: &BenchArgs) -> Result<()> {
         .map_err(|e| Error::input(format!("cannot start worker threads: {e}")))?;
     let engine = a.backend.engine(a.precision, a.json)?;
     let backend = engine.name();
-    let (walls, last) = pool.install(|| -> Result<_> {
-        engine.simulate(&warm, a.precision, None)?;
-        let mut walls = Vec::with_capacity(a.repeat);
-        let mut last = None;
-        for _ in 0..a.repeat {
-            let res = engine.simulate(&batch, a.precision, None)?;
-            walls.push(res.wall_s);
-            last = Some(res);
-        }
-        Ok((walls, last.expect("repeat >= 1")))
-    })?;
-    let wall = walls.iter().copied().fold(f64::INFINITY, f64::min);
+    let m = pool
+        .install(|| crate::bench::measure(&engine, &batch, Some(&warm), a.precision, a.repeat))?;
+    let (wall, walls) = (m.wall_s, m.wall_s_all.clone());
+    let last = m;
     let steps = batch.grid.steps as f64;
     let node_updates = batch.node_updates_per_step() as f64 * steps;
     let instance_steps = batch.instances.len() as f64 * steps;
@@ -155,6 +158,89 @@ pub fn bench(a: &BenchArgs) -> Result<()> {
             kernel_bytes / wall / 1e9,
             min_bytes / wall / 1e9
         );
+    }
+    Ok(())
+}
+
+/// `bench --scaling`: the study of [`crate::bench::scaling`], printed as it goes.
+fn scaling(a: &BenchArgs) -> Result<()> {
+    use crate::bench::{ScalingPoint, ScalingSpec};
+    let spec = ScalingSpec {
+        repeat: a.repeat,
+        amplitudes: a.system.amplitudes(),
+        ..ScalingSpec::default()
+    };
+    if let Some(dir) = &a.out {
+        crate::reports::prepare_dir(dir)?;
+    }
+    let mut pool = rayon::ThreadPoolBuilder::new();
+    if let Some(t) = a.threads {
+        pool = pool.num_threads(t.max(1));
+    }
+    let pool = pool
+        .build()
+        .map_err(|e| Error::input(format!("cannot start worker threads: {e}")))?;
+    let engine = crate::backend::Engine::Cpu;
+    if !a.json {
+        println!(
+            "pdesync bench --scaling: cpu on {} ({} threads), {:.0e} node-updates per point, best of {}",
+            cpu_name(),
+            pool.current_num_threads(),
+            spec.work,
+            spec.repeat
+        );
+        println!(
+            "  {:<6} {:>7} {:>5} {:>6} {:>7} {:>5} {:>6} {:>6} {:>14}",
+            "axis", "value", "prec", "check", "B", "M", "N", "steps", "node-updates/s"
+        );
+    }
+    let quiet = a.json;
+    let show = |p: &ScalingPoint| {
+        if !quiet {
+            println!(
+                "  {:<6} {:>7} {:>5} {:>6} {:>7} {:>5} {:>6} {:>6} {:>14.3e}",
+                p.axis,
+                p.value,
+                p.precision,
+                if p.theorems { "on" } else { "off" },
+                p.batch,
+                p.grid,
+                p.agents,
+                p.steps,
+                p.node_updates_per_s
+            );
+        }
+    };
+    let points = pool.install(|| crate::bench::scaling(&spec, &engine, &show))?;
+    let out = json!({
+        "cpu": cpu_name(),
+        "threads": pool.current_num_threads(),
+        "isa": crate::backend::cpu::isa(),
+        "spec": spec,
+        "points": points,
+        "pdesync_version": env!("CARGO_PKG_VERSION"),
+    });
+    if a.json {
+        println!("{out}");
+    }
+    if let Some(dir) = &a.out {
+        crate::reports::write_json(&dir.join("scaling.json"), &out)?;
+        let mut w = csv::Writer::from_writer(Vec::new());
+        let enc = |e: csv::Error| Error::input(format!("scaling.csv: {e}"));
+        for p in &points {
+            w.serialize(p).map_err(enc)?;
+        }
+        let bytes = w
+            .into_inner()
+            .map_err(|e| Error::input(format!("scaling.csv: {e}")))?;
+        crate::reports::write_atomic(&dir.join("scaling.csv"), &bytes)?;
+        crate::reports::plots::write_scaling_plot(&dir.join("scaling"), &points)?;
+        if !a.json {
+            println!(
+                "  wrote {}/{{scaling.csv, scaling.json, scaling.png, scaling.svg}}",
+                dir.display()
+            );
+        }
     }
     Ok(())
 }

@@ -445,3 +445,50 @@ fn rename(e: Error, path: &Path) -> Error {
         other => other,
     }
 }
+
+/// The scaling study's figure: node-updates/s against log10 of each axis, one panel per axis,
+/// one line per precision and theorem-check setting.
+pub fn write_scaling_plot(
+    stem: &Path,
+    points: &[crate::bench::ScalingPoint],
+) -> Result<[PathBuf; 2]> {
+    let mut panels = Vec::new();
+    for (axis, name) in [
+        ("B", "batch size B"),
+        ("M", "grid intervals M"),
+        ("N", "agents N"),
+        ("steps", "steps per run"),
+    ] {
+        let mut series = Vec::new();
+        for precision in ["f32", "f64"] {
+            for theorems in [true, false] {
+                let pts: Vec<&crate::bench::ScalingPoint> = points
+                    .iter()
+                    .filter(|p| {
+                        p.axis == axis && p.precision == precision && p.theorems == theorems
+                    })
+                    .collect();
+                if pts.is_empty() {
+                    continue;
+                }
+                series.push(Series {
+                    label: format!(
+                        "{precision}, theorem check {}",
+                        if theorems { "on" } else { "off" }
+                    ),
+                    x: pts.iter().map(|p| (p.value as f64).log10()).collect(),
+                    y: pts.iter().map(|p| p.node_updates_per_s).collect(),
+                });
+            }
+        }
+        if !series.is_empty() {
+            panels.push(Panel::Lines {
+                title: format!("Throughput against the {name}"),
+                x_label: format!("log10 {axis}"),
+                y_label: "node-updates/s".into(),
+                series,
+            });
+        }
+    }
+    write_figure(stem, &panels, 900, 320)
+}
