@@ -210,10 +210,13 @@ fn forward_dirichlet_robin() {
             let c = dr[dri(j, 0u)] + mj * carry[0];
             dr[dri(j, 0u)] = c;
             carry[0] = c;
+            // (x + m prev) + dt f, the no-f path's expression plus the source: an instance with
+            // f = 0 gets the same bits in an f chunk as in a chunk without f, whatever the
+            // compiler contracts (fma(dt, 0, t) = t)
             for (var i = 0u; i < N; i++) {
                 let s = d.dt * src[i];
-                let cu = dr[dri(j, 1u + i)] + (s + mj * carry[1u + i]);
-                let cw = dr[dri(j, 1u + N + i)] + (s + mj * carry[1u + N + i]);
+                let cu = (dr[dri(j, 1u + i)] + mj * carry[1u + i]) + s;
+                let cw = (dr[dri(j, 1u + N + i)] + mj * carry[1u + N + i]) + s;
                 dr[dri(j, 1u + i)] = cu;
                 dr[dri(j, 1u + N + i)] = cw;
                 carry[1u + i] = cu;

@@ -584,3 +584,19 @@ fn gains_certificates_hold_on_the_gpu_in_f32() {
         assert!(c.ok && c.rel_error <= 1e-4, "{c:?}");
     }
 }
+
+/// Issue 12: has_f is decided per chunk; an instance with A = 0 gives the same bits alone and
+/// among A > 0 neighbours on the GPU too (the f path is the no-f expression plus dt f).
+#[test]
+fn gpu_an_instance_without_f_gives_the_same_bits_among_instances_with_f() {
+    let Some(gpu) = device() else { return };
+    let alone = paper_batch(Amplitudes::default(), 40, 2e-3, 0.5, 0.1);
+    let mut mixed = alone.clone();
+    let mut with_f = mixed.instances[0].clone();
+    with_f.amplitudes.A = 3.0;
+    mixed.instances.extend(std::iter::repeat_n(with_f, 20));
+    let a = run_gpu(gpu, &alone, GpuOptions::default());
+    let m = run_gpu(gpu, &mixed, GpuOptions::default());
+    assert_eq!(a.metrics[0], m.metrics[0]);
+    assert_eq!(a.traces[0].samples, m.traces[0].samples);
+}

@@ -82,7 +82,8 @@ fn tabulated_closed_forms_give_the_same_bits_in_f64() {
     let tabulated = batch(0.0).with_inputs(&table()).unwrap();
     let tab = cpu_run(&tabulated, Precision::F64, None).unwrap();
     assert_eq!(closed.metrics, tab.metrics);
-    assert_eq!(closed.traces, tab.traces);
+    // (Debug text: the bounds before the check starts are NaN, which == would call unequal)
+    assert_eq!(format!("{:?}", closed.traces), format!("{:?}", tab.traces));
     // and the inputs did something: without them the run differs
     let none = cpu_run(&batch(0.0), Precision::F64, None).unwrap();
     assert_ne!(none.metrics[0].last.track, tab.metrics[0].last.track);

@@ -124,3 +124,32 @@ fn an_instance_does_not_depend_on_its_batch() {
         }
     }
 }
+
+/// Issue 12: whether a chunk takes the f path depends on its instances; an instance with A = 0
+/// must give the same bits alone and among A > 0 neighbours (the f path adds the source to the
+/// no-f expression, so f = 0 changes nothing), in both precisions on the CPU (the GPU twin:
+/// tests/gpu.rs).
+#[test]
+fn an_instance_without_f_gives_the_same_bits_among_instances_with_f() {
+    for precision in [Precision::F32, Precision::F64] {
+        let alone = paper_batch(Amplitudes::default(), 40, 2e-3, 0.5, 0.1);
+        let mut mixed = alone.clone();
+        let mut with_f = mixed.instances[0].clone();
+        with_f.amplitudes.A = 3.0;
+        // lanes 1.. of the same chunk have f
+        mixed.instances.extend(std::iter::repeat_n(with_f, 20));
+        let a = cpu_run(&alone, precision, None).unwrap();
+        let m = cpu_run(&mixed, precision, None).unwrap();
+        assert_eq!(a.metrics[0], m.metrics[0], "{precision:?}");
+        // (Debug text: the bounds before the check starts are NaN, which == would call unequal)
+        assert_eq!(
+            format!("{:?}", a.traces[0]),
+            format!("{:?}", m.traces[0]),
+            "{precision:?}"
+        );
+        assert_ne!(
+            m.metrics[1].sup.j, m.metrics[0].sup.j,
+            "the neighbours do have f"
+        );
+    }
+}

@@ -390,6 +390,23 @@ fn a_gpu_sweep_matches_the_cpu_sweep() {
     ));
     let table = |p: &Path| std::fs::read(p.join("instances.csv")).unwrap();
     assert_eq!(table(&g7), table(&g64));
+    // 8 chunks, one shader compile (the pipelines are cached on the device), each chunk timed
+    let g5 = d.join("g5");
+    ok(&sweep(
+        &spec,
+        &g5,
+        &["--set", "backend=gpu", "--set", "chunk=5"],
+        None,
+    ));
+    assert_eq!(table(&g5), table(&g64));
+    let m5: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(g5.join("manifest.json")).unwrap()).unwrap();
+    assert_eq!(m5["gpu"]["shader_compiles"], 1, "{}", m5["gpu"]);
+    assert_eq!(m5["timings"]["chunk_s"].as_array().unwrap().len(), 8);
+    eprintln!(
+        "gpu sweep of 8 chunks: compile {} s, chunks {}",
+        m5["gpu"]["compile_s"], m5["timings"]["chunk_s"]
+    );
     let m: serde_json::Value =
         serde_json::from_slice(&std::fs::read(g7.join("manifest.json")).unwrap()).unwrap();
     assert_eq!(m["backend"]["name"], "gpu");

@@ -174,6 +174,14 @@ impl Engine {
         })
     }
 
+    /// How many step shaders the GPU compiled so far and the seconds it took (None on the CPU).
+    pub fn shader_compiles(&self) -> Option<(u64, f64)> {
+        match self {
+            Engine::Cpu => None,
+            Engine::Gpu(g) => Some(g.shader_compiles()),
+        }
+    }
+
     /// The adapter's description (None on the CPU).
     pub fn adapter(&self) -> Option<&gpu::AdapterSummary> {
         match self {

@@ -466,6 +466,7 @@ impl Sweep {
             on(Event::Progress { done: d, total });
         };
         let (mut ran, mut kept, mut rerun, mut simulate_s) = (0u64, 0u64, 0u64, 0.0);
+        let mut chunk_s = Vec::new();
         for c in self.my_chunks() {
             let count = self.chunk_range(c).1;
             if resume {
@@ -486,7 +487,9 @@ impl Sweep {
                     }
                 }
             }
-            simulate_s += self.run_chunk(&engine, c, &|k| advance(k as u64))?;
+            let s = self.run_chunk(&engine, c, &|k| advance(k as u64))?;
+            simulate_s += s;
+            chunk_s.push(s);
             ran += 1;
         }
 
@@ -507,9 +510,13 @@ impl Sweep {
         manifest["complete"] = json!(true);
         manifest["timings"] = json!({
             "chunks": self.spec.chunks(), "chunks_run": ran, "chunks_resumed": kept,
-            "chunks_rerun": rerun, "simulate_s": simulate_s,
+            "chunks_rerun": rerun, "simulate_s": simulate_s, "chunk_s": chunk_s,
             "total_s": started.elapsed().as_secs_f64(),
         });
+        if let Some((compiles, compile_s)) = engine.shader_compiles() {
+            // the step shader is compiled once per device and shape, not once per chunk
+            manifest["gpu"] = json!({ "shader_compiles": compiles, "compile_s": compile_s });
+        }
         reports::write_json(&manifest_path, &manifest)?;
         Ok(Outcome {
             summary,

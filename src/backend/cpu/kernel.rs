@@ -288,7 +288,10 @@ fn back_substitute<R: Real>(cur: &mut [R], next: &[R], p: R, s: R) {
     }
 }
 
-/// Forward step of u_i and w_i with the source: `cu += dt src + m pu`, `cw += dt src + m pw`.
+/// Forward step of u_i and w_i with the source: `cu = (cu + m pu) + dt src`, the same for w:
+/// the no-source step's expression plus the source, so that a lane whose f is 0 gets the same
+/// bits in a chunk with f as in one without (the GPU twin is written the same way, where it
+/// also holds under any contraction into fused multiply-adds).
 #[inline(always)]
 fn forward_with_source<R: Real>(
     cu: &mut [R],
@@ -301,8 +304,8 @@ fn forward_with_source<R: Real>(
 ) {
     for ((((cu, cw), &pu), &pw), &f) in cu.iter_mut().zip(cw.iter_mut()).zip(pu).zip(pw).zip(src) {
         let s = dt * f;
-        *cu += s + m * pu;
-        *cw += s + m * pw;
+        *cu = (*cu + m * pu) + s;
+        *cw = (*cw + m * pw) + s;
     }
 }
 

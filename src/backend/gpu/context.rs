@@ -102,9 +102,26 @@ pub struct Gpu {
     pub limits: wgpu::Limits,
     /// The first uncaptured error or device loss, if any.
     failure: Arc<Mutex<Option<String>>>,
+    /// Compiled step shaders by their generated source: a sweep's chunks (one `gpu::run`
+    /// each) share one layout, so the shader is compiled once per device and shape.
+    pub(crate) pipelines: Mutex<std::collections::HashMap<String, Arc<Pipelines>>>,
+    /// How many times a step shader was compiled, and the seconds it took.
+    pub(crate) compiles: Mutex<(u64, f64)>,
+}
+
+/// A compiled step shader: its bind group layout and the two entry points' pipelines.
+pub(crate) struct Pipelines {
+    pub(crate) bind_layout: wgpu::BindGroupLayout,
+    pub(crate) init: wgpu::ComputePipeline,
+    pub(crate) advance: wgpu::ComputePipeline,
 }
 
 impl Gpu {
+    /// How many step shaders this device compiled so far, and the seconds they took.
+    pub fn shader_compiles(&self) -> (u64, f64) {
+        *self.compiles.lock().unwrap_or_else(|e| e.into_inner())
+    }
+
     /// Opens the best adapter, or the first whose name contains `name` (case-insensitive).
     /// `None` when no adapter is present (or none matches); `software` = accept adapters such
     /// as llvmpipe when no hardware one is present.
@@ -164,6 +181,8 @@ impl Gpu {
             adapter: summary,
             limits,
             failure,
+            pipelines: Mutex::new(Default::default()),
+            compiles: Mutex::new((0, 0.0)),
         }))
     }
 

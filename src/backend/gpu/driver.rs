@@ -3,7 +3,7 @@
 //! many steps per dispatch (one small table of signal columns per dispatch, no per-step round
 //! trip), and one readback path for the summaries (and the requested traces).
 
-use super::context::Gpu;
+use super::context::{Gpu, Pipelines};
 use super::layout::{Dims, Layout};
 use super::signals::SignalProgram;
 use crate::backend::Precision;
@@ -312,6 +312,54 @@ impl<'a> Plan<'a> {
     }
 }
 
+/// The step shader of `layout`, compiled once per device and shape (the generated source is the
+/// key: everything in it is fixed before the module is built; the chunk size is a uniform).
+fn pipelines(gpu: &Gpu, layout: &Layout) -> Result<std::sync::Arc<Pipelines>> {
+    let source = layout.shader_source();
+    let mut cache = gpu.pipelines.lock().unwrap_or_else(|e| e.into_inner());
+    if let Some(p) = cache.get(&source) {
+        return Ok(p.clone());
+    }
+    let started = Instant::now();
+    let device = &gpu.device;
+    let shader_scope = device.push_error_scope(wgpu::ErrorFilter::Validation);
+    let module = device.create_shader_module(wgpu::ShaderModuleDescriptor {
+        label: Some("step.wgsl"),
+        source: wgpu::ShaderSource::Wgsl(source.as_str().into()),
+    });
+    let bind_layout = bind_layout(device);
+    let pl = device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
+        label: Some("pdesync step"),
+        bind_group_layouts: &[Some(&bind_layout)],
+        immediate_size: 0,
+    });
+    let pipeline = |entry: &str| {
+        device.create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
+            label: Some(entry),
+            layout: Some(&pl),
+            module: &module,
+            entry_point: Some(entry),
+            compilation_options: Default::default(),
+            cache: None,
+        })
+    };
+    let init = pipeline("init");
+    let advance = pipeline("advance");
+    if let Some(e) = pollster::block_on(shader_scope.pop()) {
+        return Err(Error::Gpu(format!("the step shader was refused: {e}")));
+    }
+    let p = std::sync::Arc::new(Pipelines {
+        bind_layout,
+        init,
+        advance,
+    });
+    cache.insert(source, p.clone());
+    let mut c = gpu.compiles.lock().unwrap_or_else(|e| e.into_inner());
+    c.0 += 1;
+    c.1 += started.elapsed().as_secs_f64();
+    Ok(p)
+}
+
 /// Runs a batch on the GPU (f32).
 pub fn run(
     gpu: &Gpu,
@@ -343,32 +391,8 @@ pub fn run(
     let b = batch.instances.len();
     let mut cap = chunk_capacity(layout, &gpu.limits, b, options.max_chunk)?;
 
-    let shader_scope = device.push_error_scope(wgpu::ErrorFilter::Validation);
-    let module = device.create_shader_module(wgpu::ShaderModuleDescriptor {
-        label: Some("step.wgsl"),
-        source: wgpu::ShaderSource::Wgsl(layout.shader_source().into()),
-    });
-    let bgl = bind_layout(device);
-    let pl = device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
-        label: Some("pdesync step"),
-        bind_group_layouts: &[Some(&bgl)],
-        immediate_size: 0,
-    });
-    let pipeline = |entry: &str| {
-        device.create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
-            label: Some(entry),
-            layout: Some(&pl),
-            module: &module,
-            entry_point: Some(entry),
-            compilation_options: Default::default(),
-            cache: None,
-        })
-    };
-    let init = pipeline("init");
-    let advance = pipeline("advance");
-    if let Some(e) = pollster::block_on(shader_scope.pop()) {
-        return Err(Error::Gpu(format!("the step shader was refused: {e}")));
-    }
+    let pipes = pipelines(gpu, layout)?;
+    let (bgl, init, advance) = (&pipes.bind_layout, &pipes.init, &pipes.advance);
 
     let shared = device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
         label: Some("shared"),
@@ -421,7 +445,7 @@ pub fn run(
                 }
                 let bind = device.create_bind_group(&wgpu::BindGroupDescriptor {
                     label: Some("pdesync step"),
-                    layout: &bgl,
+                    layout: bgl,
                     entries: &[
                         entry(0, &dims),
                         entry(1, &shared),
@@ -462,8 +486,8 @@ pub fn run(
         gpu,
         plan: &plan,
         bufs: &bufs,
-        init: &init,
-        advance: &advance,
+        init,
+        advance,
         stride: cap,
         table: Vec::new(),
         options,
