@@ -173,14 +173,7 @@ impl Batch {
         lanes: usize,
         in_flight: usize,
     ) -> memory::Footprint {
-        let waves = self
-            .scenario
-            .signals
-            .f
-            .iter()
-            .flat_map(|s| &s.terms)
-            .filter(|t| t.kappa() != 0.0)
-            .count();
+        let waves = self.scenario.signals.f_waves();
         let tr = &self.trace;
         let samples = if tr.every == 0 {
             0

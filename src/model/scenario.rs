@@ -17,6 +17,17 @@ pub struct SignalSet {
     pub d1: Vec<Signal>,
 }
 
+impl SignalSet {
+    /// The travelling-wave terms of f (kappa != 0), which keep profiles on the grid.
+    pub fn f_waves(&self) -> usize {
+        self.f
+            .iter()
+            .flat_map(|s| &s.terms)
+            .filter(|t| t.kappa() != 0.0)
+            .count()
+    }
+}
+
 /// Initial data u_i(x,0), v_i(x,0), qh_i(x,0), u_ref(x,0). They need not satisfy the
 /// compatibility conditions (eq. `CC`): boundary values are imposed from the first step on.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]

@@ -350,14 +350,7 @@ impl Sweep {
                     crate::Precision::F32 => (4, crate::backend::cpu::LANES_F32),
                     crate::Precision::F64 => (8, crate::backend::cpu::LANES_F64),
                 };
-                let waves = self
-                    .scenario
-                    .signals
-                    .f
-                    .iter()
-                    .flat_map(|f| &f.terms)
-                    .filter(|t| t.kappa() != 0.0)
-                    .count();
+                let waves = self.scenario.signals.f_waves();
                 crate::batch::memory::footprint(&crate::batch::memory::Shape {
                     agents: self.scenario.system.n_agents,
                     grid: s.grid,
