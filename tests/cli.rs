@@ -384,6 +384,18 @@ fn run_on_the_gpu_backend_records_the_adapter() {
     assert!(b["adapter"]["name"].is_string());
     assert!(b["node_updates_per_s"].as_f64().unwrap() > 0.0);
     assert!(b["kernel_bytes_per_s"].as_f64().unwrap() > 0.0);
+    // issue 12's honest figures: the kernel's own rate (two horizons), the host's share, the
+    // one compile, the kernel's global traffic per node-update and the variant
+    for key in [
+        "kernel_node_updates_per_s",
+        "compile_s",
+        "bytes_per_node_update",
+    ] {
+        assert!(b[key].as_f64().unwrap() > 0.0, "{key}: {}", b[key]);
+    }
+    assert!(b["host_s"].as_f64().unwrap() >= 0.0);
+    assert_eq!(b["shader_compiles"], 1);
+    assert_eq!(b["gpu_kernel"], "global");
 }
 
 /// `--noise-*`: the random term reaches the inputs the run reports, the manifest records it,

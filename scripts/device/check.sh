@@ -3,11 +3,14 @@
 # (see prepare.sh): the adapter, the GPU test suite against the CPU backend, and `pdesync bench`
 # on the GPU beside the CPU backend on the same machine. Everything lands in $OUT:
 # gpu.txt, adapters.json, gpu-tests.log, bench-*.json, check.log. Sizes can be lowered for a
-# trial on a software adapter: BATCH=4096 T_END=0.02 OUT=/tmp/out bash scripts/device/check.sh
+# trial on a software adapter:
+# SMALL=256 BATCH=512 MID=1024 BIG=2048 T_END=0.02 OUT=/tmp/out bash scripts/device/check.sh
 set -uo pipefail
 OUT=${OUT:?set OUT}
 BATCH=${BATCH:-65536}
 BIG=${BIG:-1048576}
+SMALL=${SMALL:-16384}
+MID=${MID:-262144}
 T_END=${T_END:-0.2}
 exec > >(tee "$OUT/check.log") 2>&1
 echo "commit $(cat .device/commit 2>/dev/null)"
@@ -27,10 +30,14 @@ echo "gpu tests: $? ($(grep -c ' ok$' "$OUT/gpu-tests.log") ok)"
 grep -E 'gpu vs cpu|test result' "$OUT/gpu-tests.log"
 bench() {
   local name=$1; shift
-  timeout 120 "$B" bench "$@" --t-end "$T_END" --json > "$OUT/bench-$name.json"
-  echo "bench $name: $? $(python3 -c "import json,sys; d=json.load(open(sys.argv[1])); print('%.3g node-updates/s, %.3g GB/s kernel traffic, wall %.2f s' % (d['node_updates_per_s'], d['kernel_bytes_per_s']/1e9, d['wall_s']))" "$OUT/bench-$name.json" 2>/dev/null)"
+  timeout 150 "$B" bench "$@" --t-end "${T:-$T_END}" --json > "$OUT/bench-$name.json"
+  echo "bench $name: $? $(python3 -c "import json,sys; d=json.load(open(sys.argv[1])); print('%.3g node-updates/s end to end, %.3g kernel only (two horizons), host %.3g s, compile %.3g s, %.3g B/node-update, wall %.2f s' % (d['node_updates_per_s'], d.get('kernel_node_updates_per_s', float('nan')), d.get('host_s', float('nan')), d.get('compile_s', float('nan')), d.get('bytes_per_node_update', float('nan')), d['wall_s']))" "$OUT/bench-$name.json" 2>/dev/null)"
 }
-bench gpu --backend gpu --batch "$BATCH"
-bench gpu-big --backend gpu --batch "$BIG"
+# the GPU at four batch sizes (each bench runs the horizons T and 2T for the kernel-only rate);
+# the two largest once each, the largest over a quarter of the horizon, to stay in the time box
+bench "gpu-$SMALL" --backend gpu --batch "$SMALL" --repeat 2
+bench "gpu-$BATCH" --backend gpu --batch "$BATCH" --repeat 2
+bench "gpu-$MID" --backend gpu --batch "$MID" --repeat 1
+T=$(python3 -c "print($T_END / 4)") bench "gpu-$BIG" --backend gpu --batch "$BIG" --repeat 1
 bench gpu-noise --backend gpu --batch "$BATCH" --noise-d0 1 --noise-d1 1 --noise-f 1
 bench cpu --backend cpu --batch "$BATCH"

@@ -93,7 +93,31 @@ pub fn bench(a: &BenchArgs) -> Result<()> {
     // Dirichlet-Robin fields and qh_i and writes u_i: (M+1)(5(2N+1) + N + 5N) values.
     let min_bytes = word * 2.0 * m1 * (3.0 * n + 1.0) * instance_steps;
     let kernel_bytes = word * m1 * (5.0 * (2.0 * n + 1.0) + 6.0 * n) * instance_steps;
-    let out = json!({
+    // On the GPU: the kernel's own rate from the difference of two horizons (T and 2T: the
+    // per-run costs, buffer set-up, uploads, read-backs and host decoding, cancel), the host's
+    // share of a run, and the one shader compile (cached on the device after the warm-up).
+    let gpu_keys = match engine.shader_compiles() {
+        None => json!(null),
+        Some((compiles, compile_s)) => {
+            let long = a.system.batch(2.0 * a.t_end, None, a.batch)?;
+            let m2 = pool
+                .install(|| crate::bench::measure(&engine, &long, None, a.precision, a.repeat))?;
+            let extra = m2.node_updates - node_updates;
+            let kernel_rate = extra / (m2.wall_s - wall).max(1e-12);
+            json!({
+                "kernel_node_updates_per_s": kernel_rate,
+                "kernel_s": node_updates / kernel_rate,
+                "host_s": (wall - node_updates / kernel_rate).max(0.0),
+                "compile_s": compile_s,
+                "shader_compiles": compiles,
+                "two_horizons_wall_s": [wall, m2.wall_s],
+                // global traffic the kernel moves per node-update (the layout's passes, below)
+                "bytes_per_node_update": kernel_bytes / node_updates,
+                "gpu_kernel": "global",
+            })
+        }
+    };
+    let mut out = json!({
         "backend": backend,
         "adapter": engine.adapter(),
         "min_bytes_per_s": min_bytes / wall,
@@ -118,6 +142,11 @@ pub fn bench(a: &BenchArgs) -> Result<()> {
         "noise_hold_steps": batch.noise.hold_steps,
         "pdesync_version": env!("CARGO_PKG_VERSION"),
     });
+    if let Some(keys) = gpu_keys.as_object() {
+        for (k, v) in keys {
+            out[k] = v.clone();
+        }
+    }
     if a.json {
         println!("{out}");
     } else {
@@ -158,6 +187,15 @@ pub fn bench(a: &BenchArgs) -> Result<()> {
             kernel_bytes / wall / 1e9,
             min_bytes / wall / 1e9
         );
+        if let Some(k) = gpu_keys.get("kernel_node_updates_per_s") {
+            println!(
+                "  kernel only (two horizons): {:.3e} node-updates/s; host {:.3} s of a run; shader compile {:.3} s ({} compile)",
+                k.as_f64().unwrap_or(f64::NAN),
+                gpu_keys["host_s"].as_f64().unwrap_or(f64::NAN),
+                gpu_keys["compile_s"].as_f64().unwrap_or(f64::NAN),
+                gpu_keys["shader_compiles"]
+            );
+        }
     }
     Ok(())
 }
