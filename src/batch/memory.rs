@@ -196,42 +196,56 @@ pub struct Shape {
 /// What a batch of this shape allocates (within a few tens of per cent: every array the run
 /// holds is counted, the small per-agent ones per agent).
 pub fn footprint(s: &Shape) -> Footprint {
-    let (n, nodes, r) = (s.agents as u64, s.grid as u64 + 1, s.value_bytes as u64);
+    // saturating throughout: a shape too large to count is too large to run
+    let mul = |xs: &[u64]| xs.iter().fold(1u64, |a, &x| a.saturating_mul(x));
+    let (n, nodes, r) = (
+        s.agents as u64,
+        (s.grid as u64).saturating_add(1),
+        s.value_bytes as u64,
+    );
     let lanes = s.lanes as u64;
     let chunks = (s.instances as u64).div_ceil(lanes.max(1));
     let in_flight = chunks.min(s.in_flight as u64);
+    let fields = mul(&[3, n]).saturating_add(1);
     let mut f = Footprint::default();
     // each chunk: the 3N + 1 fields on the grid for its lanes, plus per-agent scratch
     f.add(
         "chunk state",
-        in_flight * ((3 * n + 1) * nodes * lanes * r + 64 * n * lanes * r),
+        mul(&[in_flight, fields, nodes, lanes, r])
+            .saturating_add(mul(&[in_flight, 64, n, lanes, r])),
     );
     if s.theorems {
         // per instance in flight: H and H~ (N^2 each), the dominant pairs (<= N^2), vectors
-        f.add(
-            "theorem check",
-            in_flight * lanes * (2 * n * n * 8 + n * n * 16 + 64 * n * 8),
-        );
+        let per = mul(&[n, n, 32]).saturating_add(mul(&[64, n, 8]));
+        f.add("theorem check", mul(&[in_flight, lanes, per]));
     }
     // the factored operators and phi, psi in f64 and in the kernel's precision, the initial data
     // on the grid (and its v = u - w), the waves' spatial parts
     f.add(
         "operators and initial data",
-        nodes * (8 * 8 + 8 * r) + (4 * n + 1) * nodes * 8 * 2 + s.waves as u64 * 2 * nodes * r,
+        mul(&[nodes, 64 + 8 * r])
+            .saturating_add(mul(&[mul(&[4, n]).saturating_add(1), nodes, 16]))
+            .saturating_add(mul(&[s.waves as u64, 2, nodes, r])),
     );
     // per instance: sups, settled sups, inputs, the last snapshot and the theorem report, about
     // 80 N + 100 values in small vectors, held twice while the chunks' outputs are gathered
     // (measured: 512 MB peak for 65 536 instances of N = 5, i.e. 7.8 kB each)
-    f.add("metrics", s.instances as u64 * 2 * (80 * n + 100) * 8);
-    let per_sample = (11 * n + 8) * 8
-        + if s.profiles {
-            (3 * n + 1) * nodes * 8
-        } else {
-            0
-        };
-    f.add("traces", s.traced as u64 * s.samples as u64 * per_sample);
+    f.add(
+        "metrics",
+        mul(&[s.instances as u64, 2, mul(&[80, n]).saturating_add(100), 8]),
+    );
+    let profile = if s.profiles {
+        mul(&[fields, nodes, 8])
+    } else {
+        0
+    };
+    let per_sample = mul(&[mul(&[11, n]).saturating_add(8), 8]).saturating_add(profile);
+    f.add(
+        "traces",
+        mul(&[s.traced as u64, s.samples as u64, per_sample]),
+    );
     if s.tabulated > 0 {
-        f.add("tabulated inputs", s.tabulated as u64 * 8);
+        f.add("tabulated inputs", mul(&[s.tabulated as u64, 8]));
     }
     f
 }

@@ -165,7 +165,9 @@ pub(crate) fn run_chunk(
     let mut d1 = vec![[0.0f64; L]; n];
     let mut all = Sums::zeros(sys);
     let mut early = Sums::zeros(sys);
-    let early_steps = steps - steps / 10;
+    // the last tenth of the horizon, at least the last step (so a short horizon cannot pass
+    // the tail criterion by having no tail)
+    let early_steps = steps - (steps / 10).max(1);
     let (mut min_track, mut min_est) = (f64::INFINITY, f64::INFINITY);
     let mut max_track = 0.0f64;
     let mut recorded = if record.is_some() {

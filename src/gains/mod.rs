@@ -280,24 +280,36 @@ fn system(spec: &GainsSpec) -> Result<(System, Constants)> {
 /// What [`compute`] allocates for `steps` steps (the horizon is known after the decay estimate,
 /// `None`: the part that does not depend on it).
 pub fn footprint(spec: &GainsSpec, steps: Option<usize>) -> Footprint {
-    let (n, nodes) = (spec.system.n_agents as u64, spec.grid as u64 + 1);
+    // (saturating: the spec is not validated yet, and nothing should overflow on the way to
+    // refusing it)
+    let mul = |xs: &[u64]| xs.iter().fold(1u64, |a, &x| a.saturating_mul(x));
+    let (n, nodes) = (
+        spec.system.n_agents as u64,
+        (spec.grid as u64).saturating_add(1),
+    );
     let lanes = LANES as u64;
     let in_flight = rayon::current_num_threads() as u64;
-    let sums = (n * nodes + n * n.saturating_sub(1) / 2 * nodes + n) * 8;
+    let pairs = mul(&[n, n.saturating_sub(1)]) / 2;
+    let sums = mul(&[
+        mul(&[n, nodes])
+            .saturating_add(mul(&[pairs, nodes]))
+            .saturating_add(n),
+        8,
+    ]);
     let mut f = Footprint::default();
     // per chunk: u, w, qh of L lanes, its own and its early sums; every chunk's sums are kept
     // until they are added in order
-    f.add("impulse state", in_flight * 3 * n * nodes * lanes * 8);
-    let chunks = (n * nodes).div_ceil(lanes) + 2;
-    f.add("l1 sums", 2 * sums * (chunks + 3));
+    f.add("impulse state", mul(&[in_flight, 3, n, nodes, lanes, 8]));
+    let chunks = mul(&[n, nodes]).div_ceil(lanes).saturating_add(5);
+    f.add("l1 sums", mul(&[2, sums, chunks]));
     // the stationary check: two dense (M+1)^2 matrices and their LU factors
-    f.add("stationary check", 4 * nodes * nodes * 8);
+    f.add("stationary check", mul(&[4, nodes, nodes, 8]));
     if spec.certify
         && let Some(steps) = steps
     {
         // every f source's recorded kernel, the worst-case table and its resolved copy
-        let sources = n * (nodes - 1);
-        f.add("certificate", 3 * sources * (steps as u64 + 1) * 8);
+        let sources = mul(&[n, nodes.saturating_sub(1)]);
+        f.add("certificate", mul(&[3, sources, steps as u64 + 1, 8]));
     }
     f
 }
