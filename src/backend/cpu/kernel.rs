@@ -504,8 +504,9 @@ impl<'a, R: Real, const L: usize> Chunk<'a, R, L> {
     }
 
     /// Evaluates every signal at time t = step dt for every lane (in f64, then rounded), adds
-    /// the tabulated inputs of the step (rounded, the same for every lane), then adds the random term a e (a and e rounded, one product in R: the GPU's operations;
-    /// drawn once per hold interval).
+    /// the tabulated inputs of the step (rounded, the same for every lane), then adds the
+    /// random term a e (a and e rounded, one product in R: the GPU's operations; drawn once per
+    /// hold interval).
     /// Families with a zero amplitude are skipped.
     #[inline(always)]
     fn eval_signals(&mut self, t: f64, step: usize) {
