@@ -54,6 +54,10 @@ impl Footprint {
 /// Bytes as a short human-readable size (powers of 1000, as `free -h` does not, but as disks
 /// and the error messages of allocators do).
 pub fn bytes(b: u64) -> String {
+    if b == u64::MAX {
+        // a saturated count: beyond anything a machine has
+        return "more than 18 EB".into();
+    }
     let b = b as f64;
     match b {
         b if b >= 1e12 => format!("{:.1} TB", b / 1e12),
