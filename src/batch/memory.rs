@@ -39,9 +39,13 @@ impl Footprint {
         if let Some(limit) = available()
             && need > limit.bytes
         {
+            let need_text = if need == u64::MAX {
+                bytes(need)
+            } else {
+                format!("about {}", bytes(need))
+            };
             return Err(Error::input(format!(
-                "{what} needs about {} of memory ({}) but {} are available ({}); lower {lower}",
-                bytes(need),
+                "{what} needs {need_text} of memory ({}) but {} are available ({}); lower {lower}",
                 self.describe(),
                 bytes(limit.bytes),
                 limit.source
