@@ -63,7 +63,7 @@ pub(crate) fn worst_input(
     agent: usize,
     node: usize,
     steps: usize,
-) -> InputTable {
+) -> Result<InputTable> {
     let sources = Source::of_family(family, sys.n, sys.m);
     let kernels: Vec<Vec<f64>> = sources
         .par_chunks(LANES)
@@ -95,7 +95,6 @@ pub(crate) fn worst_input(
         })
         .collect();
     InputTable::per_step(columns, &format!("worst-case {} input", family.name()))
-        .expect("one value per row")
 }
 
 pub(crate) fn certify(
@@ -110,7 +109,7 @@ pub(crate) fn certify(
     let agent = (0..sys.n).fold(0, |best, i| if g[i] > g[best] { i } else { best });
     let node = nodes[agent];
     let steps = report.steps;
-    let table = worst_input(sys, family, agent, node, steps);
+    let table = worst_input(sys, family, agent, node, steps)?;
 
     // the paper's system with the spec's parameters, zero initial data, r = q = 0
     let mut sc = Scenario::paper(sys.n)?;
