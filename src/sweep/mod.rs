@@ -346,10 +346,15 @@ impl Sweep {
                 None,
             ),
             Analysis::Simulate => {
-                let (bytes, lanes) = match s.precision {
-                    crate::Precision::F32 => (4, crate::backend::cpu::LANES_F32),
-                    crate::Precision::F64 => (8, crate::backend::cpu::LANES_F64),
+                let bytes = match s.precision {
+                    crate::Precision::F32 => 4,
+                    crate::Precision::F64 => 8,
                 };
+                let lanes = crate::backend::cpu::lanes_for(
+                    s.precision,
+                    s.chunk.min(s.instances) as usize,
+                    rayon::current_num_threads(),
+                );
                 let waves = self.scenario.signals.f_waves();
                 crate::batch::memory::footprint(&crate::batch::memory::Shape {
                     agents: self.scenario.system.n_agents,

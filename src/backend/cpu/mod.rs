@@ -16,9 +16,32 @@ use kernel::{ChunkOutput, run_chunk};
 use rayon::prelude::*;
 use std::time::Instant;
 
-/// Lanes (instances per chunk) for f32 and f64: one 512-bit vector each.
+/// Lanes (instances per chunk) for f32 and f64 in small batches: one 512-bit vector each.
 pub const LANES_F32: usize = 16;
 pub const LANES_F64: usize = 8;
+/// Lanes of the wide chunks that batches with at least one wide chunk per worker thread use:
+/// 256 bytes per field and node (four 512-bit or eight 256-bit vectors), so every recurrence
+/// step along x has that many independent vector operations in flight. Measured on the 2-core
+/// AVX2 host, B = 4096, A = 2, A0 = A1 = 3, interleaved: f32 1.31·10⁹ (16 lanes) → 1.65·10⁹
+/// (64); f64 6.7·10⁸ (8 lanes) → 9.1·10⁸ (32). Lanes are independent, so the bits of an
+/// instance do not depend on the chunk width (tests/precision.rs, tests/sweep.rs).
+pub const WIDE_LANES_F32: usize = 64;
+pub const WIDE_LANES_F64: usize = 32;
+
+/// The lanes a batch of `instances` runs with on `threads` worker threads: wide chunks when
+/// every thread gets at least one, else one vector per chunk (a single run does not pay for 31
+/// duplicate lanes).
+pub fn lanes_for(precision: Precision, instances: usize, threads: usize) -> usize {
+    let (narrow, wide) = match precision {
+        Precision::F32 => (LANES_F32, WIDE_LANES_F32),
+        Precision::F64 => (LANES_F64, WIDE_LANES_F64),
+    };
+    if instances >= wide * threads.max(1) {
+        wide
+    } else {
+        narrow
+    }
+}
 
 /// The instruction set the kernel will use on this processor.
 pub fn isa() -> &'static str {
@@ -85,15 +108,35 @@ fn dispatch<R: Real, const L: usize>(
     chunk_baseline::<R, L>(sh, batch, first, count)
 }
 
-/// Runs a batch on the CPU in the given precision.
+/// Runs a batch on the CPU in the given precision (chunk width from [`lanes_for`]).
 pub fn run(
     batch: &Batch,
     precision: Precision,
     progress: Option<&(dyn Fn(usize) + Sync)>,
 ) -> Result<BatchResult> {
-    match precision {
-        Precision::F32 => run_typed::<f32, LANES_F32>(batch, progress),
-        Precision::F64 => run_typed::<f64, LANES_F64>(batch, progress),
+    run_on_isa(batch, precision, progress, isa())
+}
+
+fn run_on_isa(
+    batch: &Batch,
+    precision: Precision,
+    progress: Option<&(dyn Fn(usize) + Sync)>,
+    isa_name: &'static str,
+) -> Result<BatchResult> {
+    let lanes = lanes_for(
+        precision,
+        batch.instances.len(),
+        rayon::current_num_threads(),
+    );
+    match (precision, lanes) {
+        (Precision::F32, WIDE_LANES_F32) => {
+            run_on::<f32, WIDE_LANES_F32>(batch, progress, isa_name)
+        }
+        (Precision::F32, _) => run_on::<f32, LANES_F32>(batch, progress, isa_name),
+        (Precision::F64, WIDE_LANES_F64) => {
+            run_on::<f64, WIDE_LANES_F64>(batch, progress, isa_name)
+        }
+        (Precision::F64, _) => run_on::<f64, LANES_F64>(batch, progress, isa_name),
     }
 }
 
@@ -117,18 +160,7 @@ pub fn run_with_isa(
             isa()
         )));
     }
-    let name = isa_name;
-    match precision {
-        Precision::F32 => run_on::<f32, LANES_F32>(batch, None, name),
-        Precision::F64 => run_on::<f64, LANES_F64>(batch, None, name),
-    }
-}
-
-fn run_typed<R: Real, const L: usize>(
-    batch: &Batch,
-    progress: Option<&(dyn Fn(usize) + Sync)>,
-) -> Result<BatchResult> {
-    run_on::<R, L>(batch, progress, isa())
+    run_on_isa(batch, precision, None, isa_name)
 }
 
 fn run_on<R: Real, const L: usize>(
