@@ -721,7 +721,11 @@ impl Runner<'_> {
             n: plan.sh.n,
         };
         let t_end = steps as f64 * plan.sh.t0_dt;
+        // decoding is per instance (the theorem constants, the check's report): in parallel,
+        // off the device's critical path between chunks
+        use rayon::prelude::*;
         let metrics = (0..count)
+            .into_par_iter()
             .map(|lane| view.metrics(plan, first, lane, t_end))
             .collect();
         Ok((metrics, traces))
