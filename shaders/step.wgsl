@@ -61,6 +61,11 @@ var<private> src: array<f32, N>;
 var<private> f_max: array<f32, N>;
 var<private> f_spread: f32;
 var<private> carry: array<f32, F>;
+// the row a sweep step reads, loaded before anything of it is stored: the loads of a row are
+// then independent of each other (after a store to dr[j, f] the compiler cannot prove that
+// dr[j, f + 1], a runtime multiple of the stride away, is another address, and would keep each
+// load behind the previous store)
+var<private> row: array<f32, F>;
 var<private> u0: array<f32, N>;
 var<private> u1: array<f32, N>;
 var<private> z: array<f32, N>;
@@ -205,9 +210,12 @@ fn forward_dirichlet_robin() {
     }
     for (var j = 1u; j <= M; j++) {
         let mj = shared_data[SH_DR_M + j];
+        for (var f = 0u; f < F; f++) {
+            row[f] = dr[dri(j, f)];
+        }
         if has_f {
             source_at(j);
-            let c = dr[dri(j, 0u)] + mj * carry[0];
+            let c = row[0] + mj * carry[0];
             dr[dri(j, 0u)] = c;
             carry[0] = c;
             // (x + m prev) + dt f, the no-f path's expression plus the source: an instance with
@@ -215,8 +223,8 @@ fn forward_dirichlet_robin() {
             // compiler contracts (fma(dt, 0, t) = t)
             for (var i = 0u; i < N; i++) {
                 let s = d.dt * src[i];
-                let cu = (dr[dri(j, 1u + i)] + mj * carry[1u + i]) + s;
-                let cw = (dr[dri(j, 1u + N + i)] + mj * carry[1u + N + i]) + s;
+                let cu = (row[1u + i] + mj * carry[1u + i]) + s;
+                let cw = (row[1u + N + i] + mj * carry[1u + N + i]) + s;
                 dr[dri(j, 1u + i)] = cu;
                 dr[dri(j, 1u + N + i)] = cw;
                 carry[1u + i] = cu;
@@ -224,7 +232,7 @@ fn forward_dirichlet_robin() {
             }
         } else {
             for (var f = 0u; f < F; f++) {
-                let c = dr[dri(j, f)] + mj * carry[f];
+                let c = row[f] + mj * carry[f];
                 dr[dri(j, f)] = c;
                 carry[f] = c;
             }
@@ -245,7 +253,10 @@ fn backward_dirichlet_robin() {
         let p = shared_data[SH_DR_P + ju];
         let s = shared_data[SH_DR_S + ju];
         for (var f = 0u; f < F; f++) {
-            let c = p * dr[dri(ju, f)] + s * carry[f];
+            row[f] = dr[dri(ju, f)];
+        }
+        for (var f = 0u; f < F; f++) {
+            let c = p * row[f] + s * carry[f];
             dr[dri(ju, f)] = c;
             carry[f] = c;
         }
@@ -266,7 +277,10 @@ fn observer() {
     for (var j = 1u; j <= M; j++) {
         let mj = shared_data[SH_NR_M + j];
         for (var i = 0u; i < N; i++) {
-            let c = qh[qhi(j, i)] + mj * carry[i];
+            row[i] = qh[qhi(j, i)];
+        }
+        for (var i = 0u; i < N; i++) {
+            let c = row[i] + mj * carry[i];
             qh[qhi(j, i)] = c;
             carry[i] = c;
         }
@@ -282,7 +296,10 @@ fn observer() {
         let p = shared_data[SH_NR_P + ju];
         let s = shared_data[SH_NR_S + ju];
         for (var i = 0u; i < N; i++) {
-            let c = p * qh[qhi(ju, i)] + s * carry[i];
+            row[i] = qh[qhi(ju, i)];
+        }
+        for (var i = 0u; i < N; i++) {
+            let c = p * row[i] + s * carry[i];
             qh[qhi(ju, i)] = c;
             carry[i] = c;
         }
