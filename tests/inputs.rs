@@ -143,23 +143,26 @@ fn run_inputs_reads_a_csv_and_says_what_is_wrong() {
     std::fs::create_dir_all(&dir).unwrap();
     let csv = dir.join("d.csv");
     std::fs::write(&csv, "t,d0_1,d1_2\n0,0.5,0\n0.05,0,1\n").unwrap();
-    let exe = env!("CARGO_BIN_EXE_pdesync");
-    let out = std::process::Command::new(exe)
-        .args([
-            "run",
-            "--t-end",
-            "0.1",
-            "--grid",
-            "20",
-            "--no-plot",
-            "--quiet",
-        ])
-        .arg("--inputs")
-        .arg(&csv)
-        .arg("--out")
-        .arg(dir.join("run"))
-        .output()
-        .unwrap();
+    // a short run of the paper's scenario with the table, into dir/out
+    let run = |out: &str| {
+        std::process::Command::new(env!("CARGO_BIN_EXE_pdesync"))
+            .args([
+                "run",
+                "--t-end",
+                "0.1",
+                "--grid",
+                "20",
+                "--no-plot",
+                "--quiet",
+            ])
+            .arg("--inputs")
+            .arg(&csv)
+            .arg("--out")
+            .arg(dir.join(out))
+            .output()
+            .unwrap()
+    };
+    let out = run("run");
     assert!(
         out.status.success(),
         "{}",
@@ -175,22 +178,7 @@ fn run_inputs_reads_a_csv_and_says_what_is_wrong() {
     assert!(text.contains("\"d1\":[0.0,1.0"), "{text}");
 
     std::fs::write(&csv, "t,d0_1\n0,nan\n").unwrap();
-    let out = std::process::Command::new(exe)
-        .args([
-            "run",
-            "--t-end",
-            "0.1",
-            "--grid",
-            "20",
-            "--no-plot",
-            "--quiet",
-        ])
-        .arg("--inputs")
-        .arg(&csv)
-        .arg("--out")
-        .arg(dir.join("run2"))
-        .output()
-        .unwrap();
+    let out = run("run2");
     let err = String::from_utf8_lossy(&out.stderr);
     assert_eq!(out.status.code(), Some(2));
     assert!(

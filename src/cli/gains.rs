@@ -1,40 +1,18 @@
 //! `pdesync gains`: the exact worst-case ISS gains (library: [`crate::gains`]).
 
+use super::ModelArgs;
 use crate::Precision;
 use crate::backend::BackendChoice;
 use crate::error::Result;
 use crate::gains::{GainsReport, GainsSpec, compute};
-use crate::model::Scenario;
 use crate::reports;
 use clap::Args;
 use std::path::PathBuf;
 
 #[derive(Args, Debug)]
 pub struct GainsArgs {
-    /// Built-in scenario whose system and gains are the defaults.
-    #[arg(long, default_value = "paper")]
-    pub scenario: String,
-    /// Number of agents N (default: the scenario's).
-    #[arg(long)]
-    pub agents: Option<usize>,
-    /// Coupling gains k1,k2,...,kN (default: the scenario's).
-    #[arg(long, value_delimiter = ',', allow_negative_numbers = true)]
-    pub gains: Option<Vec<f64>>,
-    /// Diffusion coefficient alpha (default: the scenario's).
-    #[arg(long, allow_negative_numbers = true)]
-    pub alpha: Option<f64>,
-    /// Reaction coefficient lambda (default: the scenario's).
-    #[arg(long, allow_negative_numbers = true)]
-    pub lambda: Option<f64>,
-    /// Robin coefficient l (default: the scenario's).
-    #[arg(long, allow_negative_numbers = true)]
-    pub l: Option<f64>,
-    /// Grid intervals M (h = 1/M).
-    #[arg(long, value_name = "M", default_value_t = 100)]
-    pub grid: usize,
-    /// Time step.
-    #[arg(long, default_value_t = 1e-3, allow_negative_numbers = true)]
-    pub dt: f64,
+    #[command(flatten)]
+    pub model: ModelArgs,
     /// Horizon T of the impulse responses (default: from the decay rate, doubled until the
     /// last tenth adds less than 1e-8 of the l1 mass).
     #[arg(long, value_name = "T", allow_negative_numbers = true)]
@@ -50,9 +28,6 @@ pub struct GainsArgs {
     /// Precision of the certificates' simulations.
     #[arg(long, value_enum, default_value_t = Precision::F64)]
     pub precision: Precision,
-    /// Allow gains outside (0, l), where the theorems do not apply.
-    #[arg(long)]
-    pub allow_unproven: bool,
     /// Print one JSON object instead of the table.
     #[arg(long)]
     pub json: bool,
@@ -63,18 +38,15 @@ pub struct GainsArgs {
 
 impl GainsArgs {
     pub fn spec(&self) -> Result<GainsSpec> {
-        let sc =
-            Scenario::with_overrides(&self.scenario, self.agents, self.alpha, self.lambda, self.l)?;
+        let m = &self.model;
+        let sc = m.scenario()?;
         Ok(GainsSpec {
-            system: sc.system,
-            gains: self.gains.clone().unwrap_or(sc.gains),
-            grid: self.grid,
-            dt: self.dt,
             horizon: self.horizon,
             certify: self.certify,
             backend: self.backend,
             precision: self.precision,
-            allow_unproven: self.allow_unproven,
+            allow_unproven: m.allow_unproven,
+            ..GainsSpec::new(sc.system, m.gains(&sc), m.grid, m.dt)
         })
     }
 }

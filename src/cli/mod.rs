@@ -85,17 +85,57 @@ pub fn backend_json(engine: &Engine, requested: BackendChoice) -> serde_json::Va
     engine.describe(requested)
 }
 
-/// The system, its inputs and the grid: flags shared by `run` and `bench`, named after the
-/// paper's symbols.
+/// The system, its gains and the grid: flags shared by `run`, `bench` and `gains`.
 #[derive(Args, Debug, Clone)]
-#[allow(non_snake_case)]
-pub struct SystemArgs {
+pub struct ModelArgs {
     /// Built-in scenario.
     #[arg(long, default_value = "paper")]
     pub scenario: String,
     /// Number of agents N (default: the scenario's; the paper's data repeat cyclically).
     #[arg(long, value_name = "N")]
     pub agents: Option<usize>,
+    /// Coupling gains k1,k2,...,kN (default: the scenario's).
+    #[arg(long, value_delimiter = ',', allow_negative_numbers = true)]
+    pub gains: Option<Vec<f64>>,
+    /// Diffusion coefficient alpha (default: the scenario's).
+    #[arg(long, allow_negative_numbers = true)]
+    pub alpha: Option<f64>,
+    /// Reaction coefficient lambda (default: the scenario's).
+    #[arg(long, allow_negative_numbers = true)]
+    pub lambda: Option<f64>,
+    /// Robin coefficient l (default: the scenario's).
+    #[arg(long, allow_negative_numbers = true)]
+    pub l: Option<f64>,
+    /// Grid intervals M (h = 1/M).
+    #[arg(long, value_name = "M", default_value_t = 100)]
+    pub grid: usize,
+    /// Time step.
+    #[arg(long, default_value_t = 1e-3, allow_negative_numbers = true)]
+    pub dt: f64,
+    /// Allow gains outside (0, l), where the theorems do not apply (recorded in the manifest).
+    #[arg(long)]
+    pub allow_unproven: bool,
+}
+
+impl ModelArgs {
+    /// The scenario with the flag overrides applied, and validated.
+    pub fn scenario(&self) -> Result<Scenario> {
+        Scenario::with_overrides(&self.scenario, self.agents, self.alpha, self.lambda, self.l)
+    }
+
+    /// The flags' gains, else the scenario's.
+    pub fn gains(&self, sc: &Scenario) -> Vec<f64> {
+        self.gains.clone().unwrap_or_else(|| sc.gains.clone())
+    }
+}
+
+/// The system, its inputs and the grid: flags shared by `run` and `bench`, named after the
+/// paper's symbols.
+#[derive(Args, Debug, Clone)]
+#[allow(non_snake_case)]
+pub struct SystemArgs {
+    #[command(flatten)]
+    pub model: ModelArgs,
     /// Amplitude of the reference r.
     #[arg(long = "D0", default_value_t = 1.0, allow_negative_numbers = true)]
     pub D0: f64,
@@ -142,27 +182,6 @@ pub struct SystemArgs {
     /// Key of the random term's generator (Philox4x32-10).
     #[arg(long, default_value_t = 0)]
     pub seed: u64,
-    /// Coupling gains k1,k2,...,kN (default: the scenario's).
-    #[arg(long, value_delimiter = ',', allow_negative_numbers = true)]
-    pub gains: Option<Vec<f64>>,
-    /// Diffusion coefficient alpha (default: the scenario's).
-    #[arg(long, allow_negative_numbers = true)]
-    pub alpha: Option<f64>,
-    /// Reaction coefficient lambda (default: the scenario's).
-    #[arg(long, allow_negative_numbers = true)]
-    pub lambda: Option<f64>,
-    /// Robin coefficient l (default: the scenario's).
-    #[arg(long, allow_negative_numbers = true)]
-    pub l: Option<f64>,
-    /// Grid intervals M (h = 1/M).
-    #[arg(long, value_name = "M", default_value_t = 100)]
-    pub grid: usize,
-    /// Time step.
-    #[arg(long, default_value_t = 1e-3, allow_negative_numbers = true)]
-    pub dt: f64,
-    /// Allow gains outside (0, l), where the theorems do not apply (recorded in the manifest).
-    #[arg(long)]
-    pub allow_unproven: bool,
     /// Points of the even sigma grid in (0, lambda) over which each bound is minimised.
     #[arg(long, default_value_t = SigmaGrid::DEFAULT_POINTS)]
     pub sigma_points: usize,
@@ -184,7 +203,7 @@ pub struct SystemArgs {
 impl SystemArgs {
     /// The scenario with the flag overrides applied, and validated.
     pub fn scenario(&self) -> Result<Scenario> {
-        Scenario::with_overrides(&self.scenario, self.agents, self.alpha, self.lambda, self.l)
+        self.model.scenario()
     }
 
     pub fn amplitudes(&self) -> Amplitudes {
@@ -199,7 +218,7 @@ impl SystemArgs {
 
     pub fn instance(&self, sc: &Scenario) -> Instance {
         Instance {
-            gains: self.gains.clone().unwrap_or_else(|| sc.gains.clone()),
+            gains: self.model.gains(sc),
             amplitudes: self.amplitudes(),
             phases: PhaseShifts::default(),
             noise: NoiseAmplitudes {
@@ -213,15 +232,16 @@ impl SystemArgs {
     /// A validated batch of `copies` instances of the flags' instance.
     pub fn batch(&self, t_end: f64, t_settle: Option<f64>, copies: usize) -> Result<Batch> {
         let sc = self.scenario()?;
-        let grid = Grid::new(self.grid, self.dt, t_end)?;
+        let m = &self.model;
+        let grid = Grid::new(m.grid, m.dt, t_end)?;
         let inst = self.instance(&sc);
-        inst.validate(&sc.system, self.allow_unproven)?;
+        inst.validate(&sc.system, m.allow_unproven)?;
         if copies == 0 {
             return Err(Error::input("the batch must hold at least one instance"));
         }
         // copies draw independent noise (instance b is generator instance b)
-        let mut batch = Batch::new(sc, grid, vec![inst; copies], t_settle, self.allow_unproven)?
-            .with_noise(self.seed, self.noise_hold.unwrap_or(self.dt), 0)?;
+        let mut batch = Batch::new(sc, grid, vec![inst; copies], t_settle, m.allow_unproven)?
+            .with_noise(self.seed, self.noise_hold.unwrap_or(m.dt), 0)?;
         batch.theorems = self.check_spec(batch.scenario.system.lambda)?;
         Ok(batch)
     }

@@ -108,7 +108,7 @@ pub fn run(a: &RunArgs) -> Result<()> {
             "sample_every": a.sample_every,
             "inputs": a.inputs.as_ref().map(|p| p.display().to_string()),
             "precision": a.precision.name(),
-            "allow_unproven": a.system.allow_unproven,
+            "allow_unproven": a.system.model.allow_unproven,
             "theorem_check": batch.theorems.as_ref().map(|c| json!({
                 "sigma": c.sigma.sigma,
                 "tol": c.tol.map_or(json!("default: 20 h^2 max(1, largest input sup)"), |t| json!(t)),

@@ -126,13 +126,7 @@ pub(crate) fn certify(
     sc.initial.u_ref = Signal::zero();
     let inst = Instance {
         gains: spec.gains.clone(),
-        amplitudes: Amplitudes {
-            D0: 0.0,
-            D1: 0.0,
-            A: 0.0,
-            A0: 0.0,
-            A1: 0.0,
-        },
+        amplitudes: Amplitudes::ZERO,
         phases: Default::default(),
         noise: Default::default(),
     };

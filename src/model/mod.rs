@@ -88,6 +88,15 @@ impl Default for Amplitudes {
 }
 
 impl Amplitudes {
+    /// Every family off (r = q = f = d0 = d1 = 0).
+    pub const ZERO: Amplitudes = Amplitudes {
+        D0: 0.0,
+        D1: 0.0,
+        A: 0.0,
+        A0: 0.0,
+        A1: 0.0,
+    };
+
     pub fn validate(&self) -> Result<()> {
         for (name, value) in [
             ("D0", self.D0),
