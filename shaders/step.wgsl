@@ -91,18 +91,6 @@ const O_F: u32 = 1u + 3u * N;
 const O_FS: u32 = 1u + 4u * N;
 const O_FC: u32 = 1u + 4u * N + W;
 
-fn slot(s: u32) -> u32 {
-    return s * d.stride + lane;
-}
-
-fn dri(j: u32, f: u32) -> u32 {
-    return (j * F + f) * d.stride + lane;
-}
-
-fn qhi(j: u32, i: u32) -> u32 {
-    return (j * N + i) * d.stride + lane;
-}
-
 fn is_finite(x: f32) -> bool {
     return (bitcast<u32>(x) & 0x7f800000u) != 0x7f800000u;
 }
@@ -118,7 +106,7 @@ fn eval_signals(row: u32, step: u32) {
         let end = start + index[2u * o + 1u];
         var v = 0.0;
         for (var k = start; k < end; k++) {
-            v += coef[k * d.stride + lane] * table[row + k];
+            v += cf(k) * table[row + k];
         }
         sig[o] = v;
     }
@@ -129,9 +117,9 @@ fn eval_signals(row: u32, step: u32) {
             noise_interval = k;
             let id_lo = d.first_id_lo + lane;
             let id_hi = d.first_id_hi + select(0u, 1u, id_lo < lane);
-            let a0 = coef[C_NOISE * d.stride + lane];
-            let a1 = coef[(C_NOISE + 1u) * d.stride + lane];
-            let af = coef[(C_NOISE + 2u) * d.stride + lane];
+            let a0 = cf(C_NOISE);
+            let a1 = cf(C_NOISE + 1u);
+            let af = cf(C_NOISE + 2u);
             for (var i = 0u; i < N; i++) {
                 let w = philox4x32_10(
                     vec4<u32>(id_lo, id_hi, NOISE_STREAM | i, k),
@@ -194,11 +182,11 @@ fn f_max_on_grid() {
 // Twin of `Chunk::forward_dirichlet_robin`: steps 1-2, the forward sweep of u_ref (Dirichlet r),
 // u_i and w_i (Dirichlet q_i, source f_i).
 fn forward_dirichlet_robin() {
-    dr[dri(0u, 0u)] = sig[O_R];
+    dr_set(0u, 0u, sig[O_R]);
     carry[0] = sig[O_R];
     for (var i = 0u; i < N; i++) {
-        dr[dri(0u, 1u + i)] = sig[O_Q + i];
-        dr[dri(0u, 1u + N + i)] = sig[O_Q + i];
+        dr_set(0u, 1u + i, sig[O_Q + i]);
+        dr_set(0u, 1u + N + i, sig[O_Q + i]);
         carry[1u + i] = sig[O_Q + i];
         carry[1u + N + i] = sig[O_Q + i];
         f_max[i] = 0.0;
@@ -211,12 +199,12 @@ fn forward_dirichlet_robin() {
     for (var j = 1u; j <= M; j++) {
         let mj = shared_data[SH_DR_M + j];
         for (var f = 0u; f < F; f++) {
-            row[f] = dr[dri(j, f)];
+            row[f] = dr_get(j, f);
         }
         if has_f {
             source_at(j);
             let c = row[0] + mj * carry[0];
-            dr[dri(j, 0u)] = c;
+            dr_set(j, 0u, c);
             carry[0] = c;
             // (x + m prev) + dt f, the no-f path's expression plus the source: an instance with
             // f = 0 gets the same bits in an f chunk as in a chunk without f, whatever the
@@ -225,15 +213,15 @@ fn forward_dirichlet_robin() {
                 let s = d.dt * src[i];
                 let cu = (row[1u + i] + mj * carry[1u + i]) + s;
                 let cw = (row[1u + N + i] + mj * carry[1u + N + i]) + s;
-                dr[dri(j, 1u + i)] = cu;
-                dr[dri(j, 1u + N + i)] = cw;
+                dr_set(j, 1u + i, cu);
+                dr_set(j, 1u + N + i, cw);
                 carry[1u + i] = cu;
                 carry[1u + N + i] = cw;
             }
         } else {
             for (var f = 0u; f < F; f++) {
                 let c = row[f] + mj * carry[f];
-                dr[dri(j, f)] = c;
+                dr_set(j, f, c);
                 carry[f] = c;
             }
         }
@@ -244,8 +232,8 @@ fn forward_dirichlet_robin() {
 fn backward_dirichlet_robin() {
     let pm = shared_data[SH_DR_P + M];
     for (var f = 0u; f < F; f++) {
-        let c = dr[dri(M, f)] * pm;
-        dr[dri(M, f)] = c;
+        let c = dr_get(M, f) * pm;
+        dr_set(M, f, c);
         carry[f] = c;
     }
     for (var j = i32(M) - 1; j >= 1; j--) {
@@ -253,11 +241,11 @@ fn backward_dirichlet_robin() {
         let p = shared_data[SH_DR_P + ju];
         let s = shared_data[SH_DR_S + ju];
         for (var f = 0u; f < F; f++) {
-            row[f] = dr[dri(ju, f)];
+            row[f] = dr_get(ju, f);
         }
         for (var f = 0u; f < F; f++) {
             let c = p * row[f] + s * carry[f];
-            dr[dri(ju, f)] = c;
+            dr_set(ju, f, c);
             carry[f] = c;
         }
     }
@@ -267,28 +255,28 @@ fn backward_dirichlet_robin() {
 // solve of qh_i.
 fn observer() {
     for (var i = 0u; i < N; i++) {
-        let w1 = dr[dri(1u, 1u + N + i)];
-        let w2 = dr[dri(2u, 1u + N + i)];
+        let w1 = dr_get(1u, 1u + N + i);
+        let w2 = dr_get(2u, 1u + N + i);
         let g0 = (4.0 * w1 - 3.0 * sig[O_Q + i] - w2) * d.inv_2h;
-        let c = qh[qhi(0u, i)] - d.two_rh * g0;
-        qh[qhi(0u, i)] = c;
+        let c = qh_get(0u, i) - d.two_rh * g0;
+        qh_set(0u, i, c);
         carry[i] = c;
     }
     for (var j = 1u; j <= M; j++) {
         let mj = shared_data[SH_NR_M + j];
         for (var i = 0u; i < N; i++) {
-            row[i] = qh[qhi(j, i)];
+            row[i] = qh_get(j, i);
         }
         for (var i = 0u; i < N; i++) {
             let c = row[i] + mj * carry[i];
-            qh[qhi(j, i)] = c;
+            qh_set(j, i, c);
             carry[i] = c;
         }
     }
     let pm = shared_data[SH_NR_P + M];
     for (var i = 0u; i < N; i++) {
-        let c = qh[qhi(M, i)] * pm;
-        qh[qhi(M, i)] = c;
+        let c = qh_get(M, i) * pm;
+        qh_set(M, i, c);
         carry[i] = c;
     }
     for (var j = i32(M) - 1; j >= 0; j--) {
@@ -296,11 +284,11 @@ fn observer() {
         let p = shared_data[SH_NR_P + ju];
         let s = shared_data[SH_NR_S + ju];
         for (var i = 0u; i < N; i++) {
-            row[i] = qh[qhi(ju, i)];
+            row[i] = qh_get(ju, i);
         }
         for (var i = 0u; i < N; i++) {
             let c = p * row[i] + s * carry[i];
-            qh[qhi(ju, i)] = c;
+            qh_set(ju, i, c);
             carry[i] = c;
         }
     }
@@ -311,13 +299,13 @@ fn observer() {
 fn controls() {
     let phi_m = shared_data[SH_PHI + M];
     let psi_m = shared_data[SH_PSI + M];
-    let uref_m = dr[dri(M, 0u)];
+    let uref_m = dr_get(M, 0u);
     for (var i = 0u; i < N; i++) {
-        u0[i] = sig[O_R] - qh[qhi(0u, i)] + sig[O_D0 + i];
+        u0[i] = sig[O_R] - qh_get(0u, i) + sig[O_D0 + i];
     }
     for (var i = 0u; i < N; i++) {
-        let g = coef[(C_GAIN + i) * d.stride + lane];
-        let uhat_m = dr[dri(M, 1u + i)];
+        let g = cf(C_GAIN + i);
+        let uhat_m = dr_get(M, 1u + i);
         let a = uhat_m + u0[i] * phi_m + psi_m * (sig[O_D1 + i] - g * uref_m);
         let b = psi_m * g;
         if i == 0u {
@@ -335,7 +323,7 @@ fn controls() {
     }
     for (var i = 0u; i < N; i++) {
         let prev = select(i - 1u, last, i == 0u);
-        let g = coef[(C_GAIN + i) * d.stride + lane];
+        let g = cf(C_GAIN + i);
         u1[i] = g * (z[prev] - uref_m) + sig[O_D1 + i];
     }
 }
@@ -354,17 +342,17 @@ fn combine_and_observe(apply_controls: bool) {
     for (var j = 0u; j <= M; j++) {
         let phi = shared_data[SH_PHI + j];
         let psi = shared_data[SH_PSI + j];
-        let uref = dr[dri(j, 0u)];
+        let uref = dr_get(j, 0u);
         var umax = 0.0;
         var umin = 0.0;
         for (var i = 0u; i < N; i++) {
-            var u = dr[dri(j, 1u + i)];
+            var u = dr_get(j, 1u + i);
             if apply_controls {
                 u = u + (u0[i] * phi + u1[i] * psi);
-                dr[dri(j, 1u + i)] = u;
+                dr_set(j, 1u + i, u);
             }
-            let w = dr[dri(j, 1u + N + i)];
-            let q = qh[qhi(j, i)];
+            let w = dr_get(j, 1u + N + i);
+            let q = qh_get(j, i);
             o_norm_u[i] = max(o_norm_u[i], abs(u));
             o_norm_v[i] = max(o_norm_v[i], abs(u - w));
             o_norm_qh[i] = max(o_norm_qh[i], abs(q));
@@ -380,16 +368,21 @@ fn combine_and_observe(apply_controls: bool) {
         o_norm_uref = max(o_norm_uref, abs(uref));
         o_sync = max(o_sync, umax - umin);
     }
+    observe_tail();
+}
+
+// The end of `combine_and_observe`: the estimation errors, the closed-loop norms, J.
+fn observe_tail() {
     o_j = 0.0;
     for (var i = 0u; i < N; i++) {
-        o_est[i] = abs(sig[O_Q + i] - qh[qhi(0u, i)]);
+        o_est[i] = abs(sig[O_Q + i] - qh_get(0u, i));
         o_closed_loop[i] = o_norm_u[i] + o_norm_uref + o_norm_v[i] + o_norm_qh[i];
         o_j = max(o_j, o_closed_loop[i]);
     }
 }
 
 fn fold(s: u32, v: f32) {
-    acc[slot(s)] = max(acc[slot(s)], v);
+    acc_set(s, max(acc_get(s), v));
 }
 
 // Twin of `Chunk::absorb` (and of `Chunk::snapshot`: the current observations and inputs are
@@ -400,16 +393,16 @@ fn absorb(settled: bool) {
     var d1_hi = sig[O_D1];
     var d1_lo = sig[O_D1];
     for (var i = 0u; i < N; i++) {
-        acc[slot(A_TRACK + i)] = o_track[i];
-        acc[slot(A_EST + i)] = o_est[i];
-        acc[slot(A_CLOSED_LOOP + i)] = o_closed_loop[i];
-        acc[slot(A_NORM_U + i)] = o_norm_u[i];
-        acc[slot(A_NORM_V + i)] = o_norm_v[i];
-        acc[slot(A_NORM_QH + i)] = o_norm_qh[i];
-        acc[slot(A_IN_Q + i)] = abs(sig[O_Q + i]);
-        acc[slot(A_IN_F + i)] = f_max[i];
-        acc[slot(A_IN_D0 + i)] = abs(sig[O_D0 + i]);
-        acc[slot(A_IN_D1 + i)] = abs(sig[O_D1 + i]);
+        acc_set(A_TRACK + i, o_track[i]);
+        acc_set(A_EST + i, o_est[i]);
+        acc_set(A_CLOSED_LOOP + i, o_closed_loop[i]);
+        acc_set(A_NORM_U + i, o_norm_u[i]);
+        acc_set(A_NORM_V + i, o_norm_v[i]);
+        acc_set(A_NORM_QH + i, o_norm_qh[i]);
+        acc_set(A_IN_Q + i, abs(sig[O_Q + i]));
+        acc_set(A_IN_F + i, f_max[i]);
+        acc_set(A_IN_D0 + i, abs(sig[O_D0 + i]));
+        acc_set(A_IN_D1 + i, abs(sig[O_D1 + i]));
         fold(S_TRACK + i, o_track[i]);
         fold(S_EST + i, o_est[i]);
         fold(S_CLOSED_LOOP + i, o_closed_loop[i]);
@@ -427,10 +420,10 @@ fn absorb(settled: bool) {
         d1_hi = max(d1_hi, sig[O_D1 + i]);
         d1_lo = min(d1_lo, sig[O_D1 + i]);
     }
-    acc[slot(A_NORM_UREF)] = o_norm_uref;
-    acc[slot(A_SYNC)] = o_sync;
-    acc[slot(A_J)] = o_j;
-    acc[slot(A_IN_R)] = abs(sig[O_R]);
+    acc_set(A_NORM_UREF, o_norm_uref);
+    acc_set(A_SYNC, o_sync);
+    acc_set(A_J, o_j);
+    acc_set(A_IN_R, abs(sig[O_R]));
     fold(S_SYNC, o_sync);
     fold(S_J, o_j);
     if settled {
@@ -460,12 +453,12 @@ fn initial_norms() {
         q_tilde[i] = 0.0;
     }
     for (var j = 0u; j <= M; j++) {
-        let uref = dr[dri(j, 0u)];
+        let uref = dr_get(j, 0u);
         uref_n = max(uref_n, abs(uref));
         for (var i = 0u; i < N; i++) {
-            let u = dr[dri(j, 1u + i)];
-            let v = u - dr[dri(j, 1u + N + i)];
-            let q = qh[qhi(j, i)];
+            let u = dr_get(j, 1u + i);
+            let v = u - dr_get(j, 1u + N + i);
+            let q = qh_get(j, i);
             uv[i] = u;
             qt[i] = u - v - q;
             q_tilde[i] = max(q_tilde[i], abs(qt[i]));
@@ -483,17 +476,17 @@ fn initial_norms() {
     }
     var qt_max = 0.0;
     for (var i = 0u; i < N; i++) {
-        acc[slot(N_Q_TILDE + i)] = q_tilde[i];
+        acc_set(N_Q_TILDE + i, q_tilde[i]);
         qt_max = max(qt_max, q_tilde[i]);
     }
-    acc[slot(N_TRACK_MAX)] = track;
-    acc[slot(N_Q_TILDE_MAX)] = qt_max;
-    acc[slot(N_SYNC_MAX)] = sync;
-    acc[slot(N_Q_TILDE_SYNC_MAX)] = qt_sync;
-    acc[slot(N_U_MAX)] = u_max;
-    acc[slot(N_UREF)] = uref_n;
-    acc[slot(N_V_MAX)] = v_max;
-    acc[slot(N_QH_MAX)] = qh_max;
+    acc_set(N_TRACK_MAX, track);
+    acc_set(N_Q_TILDE_MAX, qt_max);
+    acc_set(N_SYNC_MAX, sync);
+    acc_set(N_Q_TILDE_SYNC_MAX, qt_sync);
+    acc_set(N_U_MAX, u_max);
+    acc_set(N_UREF, uref_n);
+    acc_set(N_V_MAX, v_max);
+    acc_set(N_QH_MAX, qh_max);
 }
 
 // The input measures of the bounds (twin of `LaneInputs::measures`).
@@ -512,20 +505,20 @@ var<private> inp: Measures;
 var<private> decay_row: u32;
 
 fn measures() {
-    inp.r = acc[slot(I_R)];
+    inp.r = acc_get(I_R);
     inp.f_max = 0.0;
     inp.d0_max = 0.0;
     inp.d1_max = 0.0;
     inp.q_max = 0.0;
     for (var i = 0u; i < N; i++) {
-        inp.f_max = max(inp.f_max, acc[slot(I_F + i)]);
-        inp.d0_max = max(inp.d0_max, acc[slot(I_D0 + i)]);
-        inp.d1_max = max(inp.d1_max, acc[slot(I_D1 + i)]);
-        inp.q_max = max(inp.q_max, acc[slot(I_Q + i)]);
+        inp.f_max = max(inp.f_max, acc_get(I_F + i));
+        inp.d0_max = max(inp.d0_max, acc_get(I_D0 + i));
+        inp.d1_max = max(inp.d1_max, acc_get(I_D1 + i));
+        inp.q_max = max(inp.q_max, acc_get(I_Q + i));
     }
-    inp.f_spread = acc[slot(I_F_SPREAD)];
-    inp.d0_spread = acc[slot(I_D0_SPREAD)];
-    inp.d1_spread = acc[slot(I_D1_SPREAD)];
+    inp.f_spread = acc_get(I_F_SPREAD);
+    inp.d0_spread = acc_get(I_D0_SPREAD);
+    inp.d1_spread = acc_get(I_D1_SPREAD);
 }
 
 // BoundData::d and d_tilde.
@@ -538,7 +531,7 @@ fn bound_d_tilde(g: f32) -> f32 {
 }
 
 fn theorem2_factor(g: f32, decay: f32) -> f32 {
-    return bound_d(g) + decay * (acc[slot(N_TRACK_MAX)] + acc[slot(N_Q_TILDE_MAX)]);
+    return bound_d(g) + decay * (acc_get(N_TRACK_MAX) + acc_get(N_Q_TILDE_MAX));
 }
 
 // The bound of family `fam` (0: Theorem 1 of agent i, 1: Theorem 2's factor, 2: Theorem 3 as
@@ -548,28 +541,28 @@ fn bound(fam: u32, i: u32, k: u32) -> f32 {
     let decay = table[decay_row + k];
     switch fam {
         case 0u: {
-            return decay * acc[slot(N_Q_TILDE + i)] + acc[slot(I_F + i)] * g;
+            return decay * acc_get(N_Q_TILDE + i) + acc_get(I_F + i) * g;
         }
         case 1u: {
             return theorem2_factor(g, decay);
         }
         case 2u: {
-            let a = bound_d_tilde(g) + decay * (acc[slot(N_SYNC_MAX)] + acc[slot(N_Q_TILDE_SYNC_MAX)]);
+            let a = bound_d_tilde(g) + decay * (acc_get(N_SYNC_MAX) + acc_get(N_Q_TILDE_SYNC_MAX));
             let b = theorem2_factor(g, decay);
             var best = 0.0;
             for (var p = 0u; p < NPAIRS; p++) {
-                let ca = coef[(C_PAIR_A + p) * d.stride + lane];
-                let cb = coef[(C_PAIR_B + p) * d.stride + lane];
+                let ca = cf(C_PAIR_A + p);
+                let cb = cf(C_PAIR_B + p);
                 best = max(best, ca * a + cb * b);
             }
             return best;
         }
         default: {
-            let ct = coef[(C_C_TILDE + i) * d.stride + lane];
-            return (1.0 + 2.0 * ct) * decay * (2.0 * acc[slot(N_U_MAX)] + acc[slot(N_UREF)])
-                + (4.0 + 2.0 * ct) * decay * (acc[slot(N_V_MAX)] + acc[slot(N_QH_MAX)])
+            let ct = cf(C_C_TILDE + i);
+            return (1.0 + 2.0 * ct) * decay * (2.0 * acc_get(N_U_MAX) + acc_get(N_UREF))
+                + (4.0 + 2.0 * ct) * decay * (acc_get(N_V_MAX) + acc_get(N_QH_MAX))
                 + 3.0 * inp.r
-                + 2.0 * acc[slot(I_Q + i)]
+                + 2.0 * acc_get(I_Q + i)
                 + (1.0 + 2.0 * ct) * bound_d(g);
         }
     }
@@ -578,7 +571,7 @@ fn bound(fam: u32, i: u32, k: u32) -> f32 {
 // Twin of `descend` in src/theory/check.rs: local descent on the sigma grid from the previous
 // minimiser (kept in the state buffer).
 fn descend(s: u32, fam: u32, i: u32) -> f32 {
-    var k = state[slot(U_ARGMIN + s)];
+    var k = st_get(U_ARGMIN + s);
     var best = bound(fam, i, k);
     loop {
         if k > 0u {
@@ -599,25 +592,25 @@ fn descend(s: u32, fam: u32, i: u32) -> f32 {
         }
         break;
     }
-    state[slot(U_ARGMIN + s)] = k;
+    st_set(U_ARGMIN + s, k);
     return best;
 }
 
 // Twin of `TheoremOutcome::record`; times are kept as steps.
 fn record(th: u32, observed: f32, b: f32, tol: f32, step: u32, agent: u32) {
     let slack = b + tol;
-    if slack > 0.0 && observed > acc[slot(O_WORST_TOL + th)] * slack {
-        acc[slot(O_WORST_TOL + th)] = observed / slack;
-        state[slot(U_WORST_STEP_TOL + th)] = step;
+    if slack > 0.0 && observed > acc_get(O_WORST_TOL + th) * slack {
+        acc_set(O_WORST_TOL + th, observed / slack);
+        st_set(U_WORST_STEP_TOL + th, step);
     }
-    if observed > acc[slot(O_WORST + th)] * b {
+    if observed > acc_get(O_WORST + th) * b {
         if b > 0.0 {
-            acc[slot(O_WORST + th)] = observed / b;
+            acc_set(O_WORST + th, observed / b);
         } else {
-            acc[slot(O_WORST + th)] = bitcast<f32>(0x7f800000u);
+            acc_set(O_WORST + th, bitcast<f32>(0x7f800000u));
         }
-        state[slot(U_WORST_STEP + th)] = step;
-        state[slot(U_WORST_AGENT + th)] = agent;
+        st_set(U_WORST_STEP + th, step);
+        st_set(U_WORST_AGENT + th, agent);
     }
 }
 
@@ -639,7 +632,7 @@ fn theorem_check(step: u32, row: u32) {
     }
     let factor = descend(N, 1u, 0u);
     for (var i = 0u; i < N; i++) {
-        let b = scale * coef[(C_C_TILDE + i) * d.stride + lane] * factor;
+        let b = scale * cf(C_C_TILDE + i) * factor;
         record(1u, o_track[i], b, tol, step, i + 1u);
         violated[1] = violated[1] || o_track[i] > b + tol;
     }
@@ -653,79 +646,61 @@ fn theorem_check(step: u32, row: u32) {
     }
     for (var th = 0u; th < 4u; th++) {
         if violated[th] {
-            state[slot(U_VIOLATIONS + th)] += 1u;
+            st_set(U_VIOLATIONS + th, st_get(U_VIOLATIONS + th) + 1u);
         }
     }
 }
 
-// t = 0: initial data on the grid, the observations of the initial state, zeroed accumulators.
-@compute @workgroup_size(WG)
-fn init(@builtin(global_invocation_id) gid: vec3<u32>) {
-    lane = gid.x;
-    if lane >= d.count {
-        return;
-    }
+// t = 0 of instance `lane`: initial data on the grid, the observations of the initial state,
+// zeroed accumulators (the body of both variants' `init`).
+fn init_instance() {
     for (var j = 0u; j <= M; j++) {
         for (var f = 0u; f < F; f++) {
-            dr[dri(j, f)] = shared_data[SH_INIT + j * F + f];
+            dr_set(j, f, shared_data[SH_INIT + j * F + f]);
         }
         for (var i = 0u; i < N; i++) {
-            qh[qhi(j, i)] = shared_data[SH_INIT + (M + 1u) * F + j * N + i];
+            qh_set(j, i, shared_data[SH_INIT + (M + 1u) * F + j * N + i]);
         }
     }
     for (var s = 0u; s < ACC_SLOTS; s++) {
-        acc[slot(s)] = 0.0;
+        acc_set(s, 0.0);
     }
     for (var s = 0u; s < STATE_SLOTS; s++) {
-        state[slot(s)] = 0u;
+        st_set(s, 0u);
     }
     for (var s = 0u; s < 2u * N + 2u; s++) {
-        state[slot(U_ARGMIN + s)] = d.sigma_mid;
+        st_set(U_ARGMIN + s, d.sigma_mid);
     }
     eval_signals(0u, 0u);
     f_max_on_grid();
     combine_and_observe(false);
     absorb(d.settle_step == 0u);
     // checked by the host like the step counter (see `advance`)
-    state[slot(U_INIT_DONE)] = 1u;
+    st_set(U_INIT_DONE, 1u);
 }
 
-// Steps first_step .. first_step + steps - 1 of every instance, with no host round trip.
-@compute @workgroup_size(WG)
-fn advance(@builtin(global_invocation_id) gid: vec3<u32>) {
-    lane = gid.x;
-    if lane >= d.count || state[slot(U_BAD_STEP)] != 0u {
-        return;
+// The end of a step once the state and the observations are final: the non-finite test, the
+// sups, the theorem check, the step counter. Returns false when the instance must stop.
+fn finish_step(step: u32, row: u32, check: bool) -> bool {
+    // Twin of `Chunk::non_finite_lane`: a non-finite value reaches z, U0 and qh(0) within
+    // the step; the instance stops and the host reports the step.
+    var bad = false;
+    for (var i = 0u; i < N; i++) {
+        bad = bad || !is_finite(z[i] + u0[i] + qh_get(0u, i));
     }
-    let check = coef[C_CHECK * d.stride + lane] != 0.0;
-    for (var s = 0u; s < d.steps; s++) {
-        let step = d.first_step + s;
-        let row = s * d.row_width;
-        eval_signals(row, step);
-        forward_dirichlet_robin();
-        backward_dirichlet_robin();
-        observer();
-        controls();
-        combine_and_observe(true);
-        // Twin of `Chunk::non_finite_lane`: a non-finite value reaches z, U0 and qh(0) within
-        // the step; the instance stops and the host reports the step.
-        var bad = false;
-        for (var i = 0u; i < N; i++) {
-            bad = bad || !is_finite(z[i] + u0[i] + qh[qhi(0u, i)]);
-        }
-        if bad {
-            state[slot(U_BAD_STEP)] = step;
-            return;
-        }
-        absorb(step >= d.settle_step);
-        if check && step >= d.check_from {
-            if step == d.check_from {
-                initial_norms();
-            }
-            theorem_check(step, row);
-        }
-        // the host checks that every step ran (llvmpipe ends a shader after 65535 loop
-        // iterations without an error)
-        state[slot(U_STEPS_DONE)] += 1u;
+    if bad {
+        st_set(U_BAD_STEP, step);
+        return false;
     }
+    absorb(step >= d.settle_step);
+    if check && step >= d.check_from {
+        if step == d.check_from {
+            initial_norms();
+        }
+        theorem_check(step, row);
+    }
+    // the host checks that every step ran (llvmpipe ends a shader after 65535 loop
+    // iterations without an error)
+    st_set(U_STEPS_DONE, st_get(U_STEPS_DONE) + 1u);
+    return true;
 }

@@ -359,43 +359,66 @@ fn run_on_the_gpu_backend_records_the_adapter() {
         "header + t = 0, 0.01, ..., 0.2"
     );
 
-    let out = pdesync(&[
-        "bench",
-        "--backend",
-        "gpu",
-        "--batch",
-        "70",
-        "--t-end",
-        "0.01",
-        "--grid",
-        "10",
-        "--repeat",
-        "1",
-        "--json",
-    ]);
-    assert_eq!(
-        out.status.code(),
-        Some(0),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    let b: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
-    assert_eq!(b["backend"], "gpu");
-    assert!(b["adapter"]["name"].is_string());
-    assert!(b["node_updates_per_s"].as_f64().unwrap() > 0.0);
-    assert!(b["kernel_bytes_per_s"].as_f64().unwrap() > 0.0);
-    // issue 12's honest figures: the kernel's own rate (two horizons), the host's share, the
-    // one compile, the kernel's global traffic per node-update and the variant
-    for key in [
-        "kernel_node_updates_per_s",
-        "compile_s",
-        "bytes_per_node_update",
+    // both kernel variants (auto is global on llvmpipe)
+    for (flag, variant) in [
+        ("auto", "global"),
+        ("global", "global"),
+        ("onchip", "onchip"),
     ] {
-        assert!(b[key].as_f64().unwrap() > 0.0, "{key}: {}", b[key]);
+        let out = pdesync(&[
+            "bench",
+            "--backend",
+            "gpu",
+            "--gpu-kernel",
+            flag,
+            "--agents",
+            "2",
+            "--batch",
+            "70",
+            "--t-end",
+            "0.02",
+            "--grid",
+            "10",
+            "--repeat",
+            "1",
+            "--json",
+        ]);
+        assert_eq!(
+            out.status.code(),
+            Some(0),
+            "{}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        let b: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+        assert_eq!(b["backend"], "gpu");
+        assert!(b["adapter"]["name"].is_string());
+        assert!(b["node_updates_per_s"].as_f64().unwrap() > 0.0);
+        assert!(b["kernel_bytes_per_s"].as_f64().unwrap() > 0.0);
+        // issue 12's honest figures: the kernel's own rate (two horizons), the host's share,
+        // the one compile, the kernel's global traffic per node-update and the variant
+        for key in [
+            "kernel_node_updates_per_s",
+            "compile_s",
+            "bytes_per_node_update",
+        ] {
+            assert!(b[key].as_f64().unwrap() > 0.0, "{key}: {}", b[key]);
+        }
+        assert!(b["host_s"].as_f64().unwrap() >= 0.0);
+        assert_eq!(b["shader_compiles"], 1);
+        assert_eq!(b["gpu_kernel"], variant);
+        // 40 steps of the longer horizon in one dispatch (N = 2 keeps llvmpipe's loop budget
+        // above them): the on-chip variant reads and writes the state once per dispatch
+        // (< 2 B per node-update), the global one every step
+        let bytes = b["bytes_per_node_update"].as_f64().unwrap();
+        assert_eq!(b["steps_per_dispatch"], 40, "{b}");
+        if variant == "onchip" {
+            assert!(bytes <= 2.0, "{bytes}");
+            assert!(b["instances_per_workgroup"].as_u64().unwrap() >= 1);
+        } else {
+            assert!(bytes > 20.0, "{bytes}");
+            assert_eq!(b["instances_per_workgroup"], 64);
+        }
     }
-    assert!(b["host_s"].as_f64().unwrap() >= 0.0);
-    assert_eq!(b["shader_compiles"], 1);
-    assert_eq!(b["gpu_kernel"], "global");
 }
 
 /// `--noise-*`: the random term reaches the inputs the run reports, the manifest records it,

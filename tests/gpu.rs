@@ -8,8 +8,8 @@ mod common;
 
 use common::*;
 use pdesync::backend::cpu::run as cpu_run;
-use pdesync::backend::gpu::layout::{Dims, Layout};
-use pdesync::backend::gpu::{self, Gpu, GpuOptions};
+use pdesync::backend::gpu::layout::{Dims, Kernel, Layout};
+use pdesync::backend::gpu::{self, Gpu, GpuKernel, GpuOptions};
 use pdesync::{Amplitudes, Batch, BatchResult, Error, Precision};
 use std::sync::OnceLock;
 
@@ -35,6 +35,45 @@ fn run_gpu(gpu: &Gpu, batch: &Batch, options: GpuOptions) -> BatchResult {
     gpu::run(gpu, batch, options, None).unwrap()
 }
 
+/// The default options with the kernel variant pinned.
+fn on(kernel: GpuKernel) -> GpuOptions {
+    GpuOptions {
+        kernel: Some(kernel),
+        ..GpuOptions::default()
+    }
+}
+
+/// One test body per property, stamped out for both kernel variants (issue 12: CI runs both
+/// on llvmpipe, where `auto` picks the global one).
+macro_rules! for_both_kernels {
+    ($($name:ident),* $(,)?) => {
+        mod global_kernel {
+            $(#[test]
+            fn $name() {
+                super::$name(super::GpuKernel::Global)
+            })*
+        }
+        mod onchip_kernel {
+            $(#[test]
+            fn $name() {
+                super::$name(super::GpuKernel::OnChip)
+            })*
+        }
+    };
+}
+
+for_both_kernels!(
+    gpu_agrees_with_cpu_on_the_paper_scenarios,
+    gpu_agrees_with_cpu_on_random_instances,
+    gpu_agrees_with_cpu_under_noise,
+    gpu_traces_and_profiles_agree_with_cpu,
+    gpu_results_do_not_depend_on_chunks_or_dispatch_length,
+    gpu_reports_a_non_finite_state_like_the_cpu,
+    shrunken_bounds_are_violated_on_the_gpu_too,
+    gpu_agrees_with_cpu_under_tabulated_inputs,
+    gpu_an_instance_without_f_gives_the_same_bits_among_instances_with_f,
+);
+
 fn parse(src: &str) -> naga::Module {
     naga::front::wgsl::parse_str(src).unwrap_or_else(|e| panic!("{}", e.emit_to_string(src)))
 }
@@ -50,20 +89,108 @@ fn naga_validates_the_shader_for_every_layout_shape() {
         (2, 8, 1, 3, 7),
         (17, 40, 3, 16, 80),
     ] {
-        let src = Layout::new(n, m, w, p, k).shader_source();
-        let module = parse(&src);
-        naga::valid::Validator::new(
-            naga::valid::ValidationFlags::all(),
-            naga::valid::Capabilities::empty(),
-        )
-        .validate(&module)
-        .unwrap_or_else(|e| panic!("N = {n}, M = {m}: {}", e.emit_to_string(&src)));
-        let entries: Vec<&str> = module
-            .entry_points
-            .iter()
-            .map(|e| e.name.as_str())
-            .collect();
-        assert_eq!(entries, ["init", "advance"]);
+        for layout in [
+            Layout::new(n, m, w, p, k),
+            Layout::new(n, m, w, p, k).onchip(1),
+            Layout::new(n, m, w, p, k).onchip(3),
+        ] {
+            let src = layout.shader_source();
+            let module = parse(&src);
+            naga::valid::Validator::new(
+                naga::valid::ValidationFlags::all(),
+                naga::valid::Capabilities::empty(),
+            )
+            .validate(&module)
+            .unwrap_or_else(|e| {
+                panic!(
+                    "N = {n}, M = {m}, {:?}: {}",
+                    layout.kernel,
+                    e.emit_to_string(&src)
+                )
+            });
+            let entries: Vec<(&str, [u32; 3])> = module
+                .entry_points
+                .iter()
+                .map(|e| (e.name.as_str(), e.workgroup_size))
+                .collect();
+            // the workgroup the host dispatches for: 64 instances, or IPW instances of G
+            // invocations each
+            let wg = match layout.kernel {
+                Kernel::Global => 64,
+                Kernel::OnChip => layout.get("IPW") * (3 * n as u32 + 1),
+            };
+            assert_eq!(entries, [("init", [wg, 1, 1]), ("advance", [wg, 1, 1])]);
+            reflect_bindings_and_workgroup_memory(&module, &layout);
+        }
+    }
+}
+
+/// The storage the shader declares is what the host binds (src/backend/gpu/driver.rs
+/// `bind_layout`: binding, address space, access) and, on chip, the workgroup memory the host
+/// sized the workgroup by (`Layout::onchip_bytes_per_instance` times IPW).
+fn reflect_bindings_and_workgroup_memory(module: &naga::Module, layout: &Layout) {
+    use naga::{AddressSpace, StorageAccess};
+    let want = [
+        ("d", 0, None),
+        ("shared_data", 1, Some(false)),
+        ("table", 2, Some(false)),
+        ("coef", 3, Some(false)),
+        ("index", 4, Some(false)),
+        ("dr", 5, Some(true)),
+        ("qh", 6, Some(true)),
+        ("acc", 7, Some(true)),
+        ("state", 8, Some(true)),
+    ];
+    let mut bound = Vec::new();
+    let mut workgroup_bytes = 0;
+    for (_, v) in module.global_variables.iter() {
+        match (v.space, &v.binding) {
+            (AddressSpace::Uniform, Some(b)) => {
+                bound.push((v.name.clone().unwrap(), b.binding, None))
+            }
+            (AddressSpace::Storage { access }, Some(b)) => bound.push((
+                v.name.clone().unwrap(),
+                b.binding,
+                Some(access.contains(StorageAccess::STORE)),
+            )),
+            (AddressSpace::WorkGroup, _) => {
+                workgroup_bytes += module.types[v.ty].inner.size(module.to_ctx());
+            }
+            _ => {}
+        }
+    }
+    let want: Vec<(String, u32, Option<bool>)> = want
+        .iter()
+        .map(|&(n, b, w)| (n.to_string(), b, w))
+        .collect();
+    assert_eq!(bound, want);
+    match layout.kernel {
+        Kernel::Global => assert_eq!(workgroup_bytes, 0),
+        Kernel::OnChip => assert_eq!(
+            workgroup_bytes as u64,
+            layout.onchip_bytes_per_instance() * layout.get("IPW") as u64
+        ),
+    }
+}
+
+/// On llvmpipe both variants give the same bits (the same operations in the same order; maxima
+/// are exact in any order): any lost or raced write of the on-chip data movement would show.
+/// On a hardware adapter, whose compiler may contract the two differently, to f32 parity.
+#[test]
+fn both_kernels_give_the_same_results() {
+    let Some(gpu) = device() else { return };
+    let batch = with_random_noise(random_batch(70, 5, 24, 0.3), 77, 4e-3, 0)
+        .with_trace(vec![0, 69], 0.05, true)
+        .unwrap();
+    let g = run_gpu(gpu, &batch, on(GpuKernel::Global));
+    let o = run_gpu(gpu, &batch, on(GpuKernel::OnChip));
+    assert_eq!(gpu.last_run().unwrap().kernel, "onchip");
+    if gpu.adapter.is_hardware() {
+        let (d, w) = worst_difference(&o, &g);
+        assert!(d <= TOL_F32, "onchip vs global differ by {d:e} at {w}");
+    } else {
+        assert_eq!(o.metrics, g.metrics);
+        assert_eq!(o.traces, g.traces);
     }
 }
 
@@ -169,13 +296,13 @@ fn worst_difference(a: &BatchResult, e: &BatchResult) -> (f64, String) {
 const TOL_F32: f64 = 1e-5;
 const TOL_F64: f64 = 2e-5;
 
-fn assert_parity(gpu: &Gpu, batch: &Batch, what: &str) {
-    let g = run_gpu(gpu, batch, GpuOptions::default());
+fn assert_parity(gpu: &Gpu, kernel: GpuKernel, batch: &Batch, what: &str) {
+    let g = run_gpu(gpu, batch, on(kernel));
     let c32 = cpu_run(batch, Precision::F32, None).unwrap();
     let c64 = cpu_run(batch, Precision::F64, None).unwrap();
     let (d32, w32) = worst_difference(&g, &c32);
     let (d64, w64) = worst_difference(&g, &c64);
-    eprintln!("{what}: gpu vs cpu f32 {d32:e} ({w32}), vs cpu f64 {d64:e} ({w64})");
+    eprintln!("{what} ({kernel:?}): gpu vs cpu f32 {d32:e} ({w32}), vs cpu f64 {d64:e} ({w64})");
     assert!(
         d32 <= TOL_F32,
         "{what}: gpu vs cpu f32 differ by {d32:e} at {w32}"
@@ -186,8 +313,7 @@ fn assert_parity(gpu: &Gpu, batch: &Batch, what: &str) {
     );
 }
 
-#[test]
-fn gpu_agrees_with_cpu_on_the_paper_scenarios() {
+fn gpu_agrees_with_cpu_on_the_paper_scenarios(kernel: GpuKernel) {
     let Some(gpu) = device() else { return };
     for amps in [
         Amplitudes::default(),
@@ -204,22 +330,20 @@ fn gpu_agrees_with_cpu_on_the_paper_scenarios() {
         },
     ] {
         let batch = paper_batch(amps, 100, 1e-3, 2.0, 0.5);
-        assert_parity(gpu, &batch, &format!("paper {amps:?}"));
+        assert_parity(gpu, kernel, &batch, &format!("paper {amps:?}"));
     }
 }
 
-#[test]
-fn gpu_agrees_with_cpu_on_random_instances() {
+fn gpu_agrees_with_cpu_on_random_instances(kernel: GpuKernel) {
     let Some(gpu) = device() else { return };
     let batch = random_batch(256, 21, 40, 1.0);
-    assert_parity(gpu, &batch, "256 random instances");
+    assert_parity(gpu, kernel, &batch, "256 random instances");
 }
 
 /// The random term on the GPU: same draws (the noise parity below) and, with every other input
 /// zero, the same input sups bit for bit (0 + a e in f32 on both). 200 instances in chunks of
 /// 64 whose ids cross 2^32 inside a chunk, so the counter's carry is exercised.
-#[test]
-fn gpu_agrees_with_cpu_under_noise() {
+fn gpu_agrees_with_cpu_under_noise(kernel: GpuKernel) {
     let Some(gpu) = device() else { return };
     let first_id = u32::MAX as u64 - 100;
     let batch = with_random_noise(
@@ -228,7 +352,7 @@ fn gpu_agrees_with_cpu_under_noise() {
         2e-3,
         first_id,
     );
-    assert_parity(gpu, &batch, "200 random instances with noise");
+    assert_parity(gpu, kernel, &batch, "200 random instances with noise");
     let mut quiet = batch.clone();
     for inst in &mut quiet.instances {
         inst.amplitudes = Amplitudes {
@@ -243,7 +367,7 @@ fn gpu_agrees_with_cpu_under_noise() {
     let options = GpuOptions {
         max_chunk: Some(64),
         steps_per_dispatch: Some(7),
-        ..Default::default()
+        ..on(kernel)
     };
     let g = run_gpu(gpu, &quiet, options);
     let c = cpu_run(&quiet, Precision::F32, None).unwrap();
@@ -314,14 +438,13 @@ fn trace_numbers(r: &BatchResult) -> Vec<f64> {
     v
 }
 
-#[test]
-fn gpu_traces_and_profiles_agree_with_cpu() {
+fn gpu_traces_and_profiles_agree_with_cpu(kernel: GpuKernel) {
     let Some(gpu) = device() else { return };
     let mut batch = random_batch(5, 8, 20, 0.5)
         .with_trace(vec![1, 4], 0.05, true)
         .unwrap();
     batch.theorems = None;
-    let g = run_gpu(gpu, &batch, GpuOptions::default());
+    let g = run_gpu(gpu, &batch, on(kernel));
     let c = cpu_run(&batch, Precision::F32, None).unwrap();
     let (a, b) = (trace_numbers(&g), trace_numbers(&c));
     assert_eq!(g.traces.len(), 2);
@@ -337,25 +460,24 @@ fn gpu_traces_and_profiles_agree_with_cpu() {
     }
 }
 
-#[test]
-fn gpu_results_do_not_depend_on_chunks_or_dispatch_length() {
+fn gpu_results_do_not_depend_on_chunks_or_dispatch_length(kernel: GpuKernel) {
     // per instance the same operations in the same order: identical bits for any chunk size
     // (one partial chunk, several chunks) and any number of steps per dispatch
     let Some(gpu) = device() else { return };
     let batch = random_batch(150, 4, 16, 0.2);
-    let base = run_gpu(gpu, &batch, GpuOptions::default());
+    let base = run_gpu(gpu, &batch, on(kernel));
     for options in [
         GpuOptions {
             max_chunk: Some(64),
-            ..Default::default()
+            ..on(kernel)
         },
         GpuOptions {
             steps_per_dispatch: Some(7),
-            ..Default::default()
+            ..on(kernel)
         },
     ] {
         let other = run_gpu(gpu, &batch, options);
-        assert!(options.max_chunk.is_none() || other.lanes == 64);
+        assert!(options.max_chunk.is_none() || (other.lanes <= 64 && other.lanes < 150));
         for (b, (x, y)) in base.metrics.iter().zip(&other.metrics).enumerate() {
             assert_eq!(numbers(x), numbers(y), "instance {b} with {options:?}");
             assert_eq!(x.theorems, y.theorems, "instance {b} with {options:?}");
@@ -439,13 +561,12 @@ fn a_million_instances_run_in_chunks_within_the_binding_limit() {
     }
 }
 
-#[test]
-fn gpu_reports_a_non_finite_state_like_the_cpu() {
+fn gpu_reports_a_non_finite_state_like_the_cpu(kernel: GpuKernel) {
     let Some(gpu) = device() else { return };
     let mut batch = random_batch(5, 2, 20, 0.1);
     // r = 1e39 sin(10 t + phase) overflows f32 on the first step where |r| > 0.34
     batch.instances[3].amplitudes.D0 = 1e39;
-    let g = gpu::run(gpu, &batch, GpuOptions::default(), None).unwrap_err();
+    let g = gpu::run(gpu, &batch, on(kernel), None).unwrap_err();
     let c = cpu_run(&batch, Precision::F32, None).unwrap_err();
     match (&g, &c) {
         (
@@ -467,12 +588,11 @@ fn gpu_reports_a_non_finite_state_like_the_cpu() {
     }
 }
 
-#[test]
-fn shrunken_bounds_are_violated_on_the_gpu_too() {
+fn shrunken_bounds_are_violated_on_the_gpu_too(kernel: GpuKernel) {
     let Some(gpu) = device() else { return };
     let mut batch = random_batch(8, 7, 30, 0.5);
     batch.theorems.as_mut().unwrap().bound_scale = 0.01;
-    let g = run_gpu(gpu, &batch, GpuOptions::default());
+    let g = run_gpu(gpu, &batch, on(kernel));
     let c = cpu_run(&batch, Precision::F32, None).unwrap();
     for (b, (x, y)) in g.metrics.iter().zip(&c.metrics).enumerate() {
         let (tx, ty) = (x.theorems.as_ref().unwrap(), y.theorems.as_ref().unwrap());
@@ -521,21 +641,25 @@ fn a_shader_stopped_by_the_driver_is_an_error_not_a_result() {
 /// Tabulated d0, d1 and uniform f (`Batch::with_inputs`) on the GPU: one more signal column per
 /// tabulated channel with coefficient 1, the same for every instance; parity with the CPU as for
 /// closed-form signals, held values crossing dispatches. f per node is refused with the reason.
-#[test]
-fn gpu_agrees_with_cpu_under_tabulated_inputs() {
+fn gpu_agrees_with_cpu_under_tabulated_inputs(kernel: GpuKernel) {
     use pdesync::signals::table::{Channel, InputTable};
     let Some(gpu) = device() else { return };
     let text =
         "t,d0_1,d0_3,d1_2,f_4,f_5\n0,0.5,-1,0,2,0\n0.3,-0.25,0,1.5,0,-1\n0.61,1,0.5,-2,1,0.5\n";
     let table = InputTable::from_csv_reader(text.as_bytes(), "held.csv").unwrap();
     let batch = random_batch(40, 3, 30, 1.0).with_inputs(&table).unwrap();
-    assert_parity(gpu, &batch, "40 random instances with tabulated inputs");
+    assert_parity(
+        gpu,
+        kernel,
+        &batch,
+        "40 random instances with tabulated inputs",
+    );
     let options = GpuOptions {
         steps_per_dispatch: Some(7),
-        ..Default::default()
+        ..on(kernel)
     };
     let a = run_gpu(gpu, &batch, options);
-    let b = run_gpu(gpu, &batch, GpuOptions::default());
+    let b = run_gpu(gpu, &batch, on(kernel));
     assert_eq!(a.metrics, b.metrics, "dispatch length changed the bits");
     let per_node = InputTable::per_step(
         vec![(Channel::FNode(0, 3), vec![1.0; batch.grid.steps + 1])],
@@ -545,7 +669,7 @@ fn gpu_agrees_with_cpu_under_tabulated_inputs() {
     let e = gpu::run(
         gpu,
         &batch.clone().with_inputs(&per_node).unwrap(),
-        GpuOptions::default(),
+        on(kernel),
         None,
     )
     .unwrap_err()
@@ -587,16 +711,15 @@ fn gains_certificates_hold_on_the_gpu_in_f32() {
 
 /// Issue 12: has_f is decided per chunk; an instance with A = 0 gives the same bits alone and
 /// among A > 0 neighbours on the GPU too (the f path is the no-f expression plus dt f).
-#[test]
-fn gpu_an_instance_without_f_gives_the_same_bits_among_instances_with_f() {
+fn gpu_an_instance_without_f_gives_the_same_bits_among_instances_with_f(kernel: GpuKernel) {
     let Some(gpu) = device() else { return };
     let alone = paper_batch(Amplitudes::default(), 40, 2e-3, 0.5, 0.1);
     let mut mixed = alone.clone();
     let mut with_f = mixed.instances[0].clone();
     with_f.amplitudes.A = 3.0;
     mixed.instances.extend(std::iter::repeat_n(with_f, 20));
-    let a = run_gpu(gpu, &alone, GpuOptions::default());
-    let m = run_gpu(gpu, &mixed, GpuOptions::default());
+    let a = run_gpu(gpu, &alone, on(kernel));
+    let m = run_gpu(gpu, &mixed, on(kernel));
     assert_eq!(a.metrics[0], m.metrics[0]);
     assert_eq!(a.traces[0].samples, m.traces[0].samples);
 }

@@ -407,6 +407,40 @@ fn a_gpu_sweep_matches_the_cpu_sweep() {
         "gpu sweep of 8 chunks: compile {} s, chunks {}",
         m5["gpu"]["compile_s"], m5["timings"]["chunk_s"]
     );
+    // the spec key gpu_kernel: the on-chip variant, also compiled once, the same table (both
+    // variants give the same bits on llvmpipe; tests/gpu.rs); a bad value is refused
+    assert_eq!(m5["gpu"]["kernel"]["kernel"], "global");
+    let o5 = d.join("o5");
+    ok(&sweep(
+        &spec,
+        &o5,
+        &[
+            "--set",
+            "backend=gpu",
+            "--set",
+            "chunk=5",
+            "--set",
+            "gpu_kernel=onchip",
+        ],
+        None,
+    ));
+    let mo: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(o5.join("manifest.json")).unwrap()).unwrap();
+    assert_eq!(mo["gpu"]["shader_compiles"], 1, "{}", mo["gpu"]);
+    assert_eq!(mo["gpu"]["kernel"]["kernel"], "onchip", "{}", mo["gpu"]);
+    assert_eq!(table(&o5), table(&g64));
+    let bad = sweep(
+        &spec,
+        &d.join("bad"),
+        &["--set", "backend=gpu", "--set", "gpu_kernel=shared"],
+        None,
+    );
+    assert!(!bad.status.success());
+    let err = String::from_utf8_lossy(&bad.stderr);
+    assert!(
+        err.contains("gpu_kernel: 'shared' is not one of auto, global, onchip"),
+        "{err}"
+    );
     let m: serde_json::Value =
         serde_json::from_slice(&std::fs::read(g7.join("manifest.json")).unwrap()).unwrap();
     assert_eq!(m["backend"]["name"], "gpu");

@@ -174,6 +174,22 @@ impl Engine {
         })
     }
 
+    /// This engine with the GPU's kernel variant set (no effect on the CPU).
+    pub fn with_gpu_kernel(mut self, kernel: gpu::GpuKernel) -> Engine {
+        if let Engine::Gpu(g) = &mut self {
+            g.kernel = kernel;
+        }
+        self
+    }
+
+    /// The kernel of the GPU's last finished run (None on the CPU or before any run).
+    pub fn gpu_kernel_run(&self) -> Option<gpu::KernelRun> {
+        match self {
+            Engine::Cpu => None,
+            Engine::Gpu(g) => g.last_run(),
+        }
+    }
+
     /// How many step shaders the GPU compiled so far and the seconds it took (None on the CPU).
     pub fn shader_compiles(&self) -> Option<(u64, f64)> {
         match self {

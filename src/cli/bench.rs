@@ -104,6 +104,8 @@ pub fn bench(a: &BenchArgs) -> Result<()> {
                 .install(|| crate::bench::measure(&engine, &long, None, a.precision, a.repeat))?;
             let extra = m2.node_updates - node_updates;
             let kernel_rate = extra / (m2.wall_s - wall).max(1e-12);
+            let run = engine.gpu_kernel_run();
+            let kernel_name = run.as_ref().map_or("global", |r| r.kernel);
             json!({
                 "kernel_node_updates_per_s": kernel_rate,
                 "kernel_s": node_updates / kernel_rate,
@@ -111,12 +113,20 @@ pub fn bench(a: &BenchArgs) -> Result<()> {
                 "compile_s": compile_s,
                 "shader_compiles": compiles,
                 "two_horizons_wall_s": [wall, m2.wall_s],
-                // global traffic the kernel moves per node-update (the layout's passes, below)
-                "bytes_per_node_update": kernel_bytes / node_updates,
-                "gpu_kernel": "global",
+                // global traffic of the per-instance buffers per node-update, as the variant
+                // moves it (`gpu::kernel::dispatch_bytes`, at the longer horizon's dispatches)
+                "bytes_per_node_update": run.as_ref().map(|r| r.bytes_per_node_update),
+                "gpu_kernel": kernel_name,
+                "instances_per_workgroup": run.as_ref().map(|r| r.instances_per_workgroup),
+                "steps_per_dispatch": run.as_ref().map(|r| r.steps_per_dispatch),
             })
         }
     };
+    // the GPU's own count of what its variant moved
+    let kernel_bytes = gpu_keys
+        .get("bytes_per_node_update")
+        .and_then(|b| b.as_f64())
+        .map_or(kernel_bytes, |b| b * node_updates);
     let mut out = json!({
         "backend": backend,
         "adapter": engine.adapter(),

@@ -10,6 +10,7 @@ mod plot;
 mod run;
 pub mod sweep;
 
+use crate::backend::gpu::GpuKernel;
 use crate::backend::{BackendChoice, Engine};
 use crate::error::{Error, Result};
 use crate::model::{Amplitudes, Instance, NoiseAmplitudes, PhaseShifts, Scenario};
@@ -65,12 +66,18 @@ pub struct BackendArgs {
     /// the best one). `pdesync adapters` lists them.
     #[arg(long, value_name = "NAME")]
     pub adapter: Option<String>,
+    /// GPU kernel: onchip = each instance's fields in workgroup memory for a whole dispatch,
+    /// global = in storage buffers; auto = onchip on hardware adapters where an instance fits
+    /// (docs/gpu.md).
+    #[arg(long, value_enum, default_value_t = GpuKernel::Auto)]
+    pub gpu_kernel: GpuKernel,
 }
 
 impl BackendArgs {
     /// Resolves the backend; prints auto's fallback notice unless `quiet`.
     pub fn engine(&self, precision: crate::Precision, quiet: bool) -> Result<Engine> {
         let (engine, notice) = Engine::select(self.backend, self.adapter.as_deref(), precision)?;
+        let engine = engine.with_gpu_kernel(self.gpu_kernel);
         if let Some(n) = notice
             && !quiet
         {

@@ -116,6 +116,7 @@ pub fn run(a: &RunArgs) -> Result<()> {
         },
         "backend": backend_json(&engine, a.backend.backend),
         "cpu": { "isa": res.isa, "lanes": res.lanes, "threads": res.threads },
+        "gpu_kernel": engine.gpu_kernel_run(),
         "timings": {
             "simulate_s": res.wall_s,
             "total_s": started.elapsed().as_secs_f64(),

@@ -436,6 +436,9 @@ impl Sweep {
             }
             Analysis::Gains => (Engine::Cpu, None),
         };
+        let kernel = crate::backend::gpu::GpuKernel::parse(&self.spec.gpu_kernel)
+            .expect("validated with the spec");
+        let engine = engine.with_gpu_kernel(kernel);
         if let Some(n) = notice {
             on(Event::Notice(&n));
         }
@@ -513,7 +516,11 @@ impl Sweep {
         });
         if let Some((compiles, compile_s)) = engine.shader_compiles() {
             // the step shader is compiled once per device and shape, not once per chunk
-            manifest["gpu"] = json!({ "shader_compiles": compiles, "compile_s": compile_s });
+            manifest["gpu"] = json!({
+                "shader_compiles": compiles,
+                "compile_s": compile_s,
+                "kernel": engine.gpu_kernel_run(),
+            });
         }
         reports::write_json(&manifest_path, &manifest)?;
         Ok(Outcome {

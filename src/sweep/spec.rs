@@ -248,6 +248,10 @@ pub struct SweepSpec {
     pub precision: Precision,
     #[serde(default = "auto")]
     pub backend: String,
+    /// The GPU kernel variant: auto, global, onchip (docs/gpu.md); not written when auto, so
+    /// that the specs of earlier sweeps keep their fingerprint.
+    #[serde(default = "auto", skip_serializing_if = "is_auto")]
+    pub gpu_kernel: String,
     /// Instances per chunk: the unit of work, of output files and of resumption.
     #[serde(default = "chunk")]
     pub chunk: u64,
@@ -307,6 +311,10 @@ fn t_end() -> f64 {
 fn f32p() -> Precision {
     Precision::F32
 }
+fn is_auto(s: &str) -> bool {
+    s == "auto"
+}
+
 fn auto() -> String {
     "auto".into()
 }
@@ -373,6 +381,12 @@ impl SweepSpec {
             return Err(Error::input(format!(
                 "backend: '{}' is not one of auto, cpu, gpu",
                 self.backend
+            )));
+        }
+        if crate::backend::gpu::GpuKernel::parse(&self.gpu_kernel).is_none() {
+            return Err(Error::input(format!(
+                "gpu_kernel: '{}' is not one of auto, global, onchip",
+                self.gpu_kernel
             )));
         }
         let a = &self.amplitudes;

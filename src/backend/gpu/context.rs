@@ -107,6 +107,23 @@ pub struct Gpu {
     pub(crate) pipelines: Mutex<std::collections::HashMap<String, Arc<Pipelines>>>,
     /// How many times a step shader was compiled, and the seconds it took.
     pub(crate) compiles: Mutex<(u64, f64)>,
+    /// The kernel variant runs use unless `GpuOptions::kernel` says otherwise.
+    pub kernel: super::GpuKernel,
+    /// What the last run's kernel was and moved.
+    pub(crate) last_run: Mutex<Option<KernelRun>>,
+}
+
+/// The kernel of a finished run: which variant, its workgroups, its global traffic.
+#[derive(Clone, Debug, PartialEq, serde::Serialize)]
+pub struct KernelRun {
+    /// `global` or `onchip`.
+    pub kernel: &'static str,
+    pub instances_per_workgroup: u32,
+    /// Bytes of per-instance buffers the advance dispatches read and wrote, per node-update
+    /// (`kernel::dispatch_bytes`).
+    pub bytes_per_node_update: f64,
+    /// The most steps one dispatch advanced.
+    pub steps_per_dispatch: usize,
 }
 
 /// A compiled step shader: its bind group layout and the two entry points' pipelines.
@@ -120,6 +137,14 @@ impl Gpu {
     /// How many step shaders this device compiled so far, and the seconds they took.
     pub fn shader_compiles(&self) -> (u64, f64) {
         *self.compiles.lock().unwrap_or_else(|e| e.into_inner())
+    }
+
+    /// The kernel of the last finished run on this device.
+    pub fn last_run(&self) -> Option<KernelRun> {
+        self.last_run
+            .lock()
+            .unwrap_or_else(|e| e.into_inner())
+            .clone()
     }
 
     /// Opens the best adapter, or the first whose name contains `name` (case-insensitive).
@@ -183,6 +208,8 @@ impl Gpu {
             failure,
             pipelines: Mutex::new(Default::default()),
             compiles: Mutex::new((0, 0.0)),
+            kernel: super::GpuKernel::Auto,
+            last_run: Mutex::new(None),
         }))
     }
 

@@ -3,7 +3,8 @@
 //! many steps per dispatch (one small table of signal columns per dispatch, no per-step round
 //! trip), and one readback path for the summaries (and the requested traces).
 
-use super::context::{Gpu, Pipelines};
+use super::context::{Gpu, KernelRun, Pipelines};
+use super::kernel::{self, GpuKernel};
 use super::layout::{Dims, Layout};
 use super::signals::SignalProgram;
 use crate::backend::Precision;
@@ -33,17 +34,20 @@ pub struct GpuOptions {
     /// Skip the software adapters' dispatch cap (a test shows the step counter catches
     /// llvmpipe's silent loop limit).
     pub no_software_cap: bool,
+    /// The kernel variant (default: the device's `Gpu::kernel`, itself `auto` by default).
+    pub kernel: Option<GpuKernel>,
 }
 
 /// Instances per chunk: every per-instance buffer within the adapter's binding and buffer
-/// limits, the workgroup count within its dispatch limit, a multiple of the workgroup size.
+/// limits, the workgroup count within its dispatch limit, a multiple of the instances per
+/// workgroup.
 pub fn chunk_capacity(
     layout: &Layout,
     limits: &wgpu::Limits,
     batch: usize,
     max: Option<usize>,
 ) -> Result<usize> {
-    let wg = layout.wg as u64;
+    let wg = layout.group_instances() as u64;
     let limit = limits
         .max_storage_buffer_binding_size
         .min(limits.max_buffer_size);
@@ -385,7 +389,13 @@ pub fn run(
         "this batch",
         "--grid or the instances per run (--batch, a sweep's chunk)",
     )?;
-    let plan = Plan::new(batch);
+    let mut plan = Plan::new(batch);
+    plan.layout = kernel::resolve(
+        options.kernel.unwrap_or(gpu.kernel),
+        plan.layout.clone(),
+        &gpu.limits,
+        gpu.adapter.is_hardware(),
+    )?;
     let layout = &plan.layout;
     let device = &gpu.device;
     let b = batch.instances.len();
@@ -470,9 +480,10 @@ pub fn run(
                     bind,
                 };
             }
-            Some(e) if cap > layout.wg as usize => {
+            Some(e) if cap > layout.group_instances() as usize => {
                 let _ = e;
-                cap = (cap / 2).div_ceil(layout.wg as usize) * layout.wg as usize;
+                let g = layout.group_instances() as usize;
+                cap = (cap / 2).div_ceil(g) * g;
             }
             Some(e) => {
                 return Err(Error::Gpu(format!(
@@ -491,6 +502,9 @@ pub fn run(
         stride: cap,
         table: Vec::new(),
         options,
+        bytes: 0,
+        node_updates: 0,
+        max_rows: 0,
     };
     let mut metrics = Vec::with_capacity(b);
     let mut traces = Vec::new();
@@ -512,6 +526,12 @@ pub fn run(
             p(count);
         }
     }
+    *gpu.last_run.lock().unwrap_or_else(|e| e.into_inner()) = Some(KernelRun {
+        kernel: layout.kernel.name(),
+        instances_per_workgroup: layout.group_instances(),
+        bytes_per_node_update: run.bytes as f64 / run.node_updates.max(1) as f64,
+        steps_per_dispatch: run.max_rows,
+    });
     Ok(BatchResult {
         metrics,
         traces,
@@ -534,6 +554,11 @@ struct Runner<'a> {
     stride: usize,
     table: Vec<f32>,
     options: GpuOptions,
+    /// Global traffic of the advance dispatches so far (kernel::dispatch_bytes), the
+    /// node-updates they made, the most steps one advanced.
+    bytes: u64,
+    node_updates: u64,
+    max_rows: usize,
 }
 
 impl Runner<'_> {
@@ -567,7 +592,11 @@ impl Runner<'_> {
             });
             pass.set_pipeline(pipeline);
             pass.set_bind_group(0, &self.bufs.bind, &[]);
-            pass.dispatch_workgroups((dims.count).div_ceil(self.plan.layout.wg), 1, 1);
+            pass.dispatch_workgroups(
+                (dims.count).div_ceil(self.plan.layout.group_instances()),
+                1,
+                1,
+            );
         }
         let idx = q.submit([enc.finish()]);
         self.wait(idx)
@@ -677,6 +706,9 @@ impl Runner<'_> {
                 ..base
             };
             self.dispatch(self.advance, dims, rows)?;
+            self.bytes += kernel::dispatch_bytes(l, rows as u64) * count as u64;
+            self.node_updates += per_step * rows as u64;
+            self.max_rows = self.max_rows.max(rows);
             step += rows;
             let last = step - 1;
             if !traced.is_empty() && last % tr.every == 0 {

@@ -60,8 +60,10 @@ pub struct Layout {
     pub sigma_points: u32,
     /// Signal columns of a table row (= signal coefficients per instance).
     pub signal_cols: u32,
-    /// Workgroup size.
+    /// Workgroup size (global variant).
     pub wg: u32,
+    /// The kernel variant the source is generated for.
+    pub kernel: Kernel,
     consts: Vec<(&'static str, u32)>,
     by_name: std::collections::HashMap<&'static str, u32>,
 }
@@ -213,6 +215,25 @@ impl Layout {
         c.push("U_INIT_DONE", 1);
         let st = c.at;
         consts.push(("STATE_SLOTS", st));
+        // the on-chip variant's workgroup memory, per instance (shaders/onchip.wgsl): the
+        // Dirichlet-Robin fields and qh_i on the grid, the step's signal values, U0_i and U1_i,
+        // the column invocations' norms (tracking, |u|, |v|, |qh|, f_max per agent, |u_ref|),
+        // each invocation's partial sync and f-spread maxima, the instance's live flag
+        let g = (2 * n + 1) + n;
+        consts.push(("G", g));
+        let mut c = Cursor {
+            at: 0,
+            out: &mut consts,
+        };
+        c.push("W_DR", nodes * (2 * n + 1));
+        c.push("W_QH", nodes * n);
+        c.push("W_SIG", 1 + 4 * n + 2 * w);
+        c.push("W_CTL", 2 * n);
+        c.push("W_OBS", 5 * n + 1);
+        c.push("W_PART", 2 * g);
+        c.push("W_ACT", 1);
+        let onchip = c.at;
+        consts.push(("ONCHIP_WORDS", onchip));
         Layout {
             n,
             m,
@@ -220,9 +241,35 @@ impl Layout {
             sigma_points: p,
             signal_cols: k,
             wg: Self::WORKGROUP,
+            kernel: Kernel::Global,
             by_name: consts.iter().copied().collect(),
             consts,
         }
+    }
+
+    /// This layout for the on-chip variant with `ipw` instances per workgroup (one invocation
+    /// per field and instance: a workgroup of `ipw * G`).
+    pub fn onchip(mut self, ipw: u32) -> Layout {
+        let g = self.get("G");
+        for (name, v) in [("IPW", ipw), ("WGO", ipw * g)] {
+            self.consts.push((name, v));
+            self.by_name.insert(name, v);
+        }
+        self.kernel = Kernel::OnChip;
+        self
+    }
+
+    /// Instances per workgroup: the workgroup size (global variant) or IPW (on chip).
+    pub fn group_instances(&self) -> u32 {
+        match self.kernel {
+            Kernel::Global => self.wg,
+            Kernel::OnChip => self.get("IPW"),
+        }
+    }
+
+    /// Bytes of workgroup memory one instance needs in the on-chip variant.
+    pub fn onchip_bytes_per_instance(&self) -> u64 {
+        4 * self.get("ONCHIP_WORDS") as u64
     }
 
     /// The value of a named constant of the header.
@@ -271,12 +318,25 @@ impl Layout {
         );
         let nout = self.outputs() as u64;
         let pairs = n * (n - 1);
-        // sweeps, observer, combine, sources, initial norms; signals; the theorem check
-        (m + 1) * (8 + 3 * f + 4 * n + n * w + n * n)
-            + nout * (1 + self.signal_cols as u64)
-            + n * 12
-            + (2 * n + 2) * 4 * (2 + pairs)
-            + 64
+        // signals, the theorem check
+        let lead =
+            nout * (1 + self.signal_cols as u64) + n * 12 + (2 * n + 2) * 4 * (2 + pairs) + 64;
+        match self.kernel {
+            // sweeps, observer, combine, sources, initial norms
+            Kernel::Global => (m + 1) * (8 + 3 * f + 4 * n + n * w + n * n) + lead,
+            Kernel::OnChip => {
+                // the busiest invocation: the lead (its part, the gather, the initial norms,
+                // its slots in and out) or a u_i column (sweeps with sources, combination,
+                // its share of the rows, the column in and out)
+                let g = self.get("G") as u64;
+                let slots = (self.get("ACC_SLOTS")
+                    + self.get("STATE_SLOTS")
+                    + self.get("COEF_COLS")) as u64;
+                let lead = lead + g + n + (m + 1) * (n + n * n) + 2 * slots;
+                let column = (m + 1) * (5 + w + n * (1 + w));
+                lead.max(column)
+            }
+        }
     }
 
     /// The WGSL `const` header.
@@ -288,16 +348,46 @@ impl Layout {
         s
     }
 
-    /// The complete shader source for this layout.
+    /// The complete shader source for this layout: the header, the generator, the step's
+    /// functions, then the variant's accessors and entry points.
     pub fn shader_source(&self) -> String {
-        format!("{}\n{}\n{}", self.header(), PHILOX, SHADER)
+        let variant = match self.kernel {
+            Kernel::Global => GLOBAL,
+            Kernel::OnChip => ONCHIP,
+        };
+        format!("{}\n{}\n{}\n{}", self.header(), PHILOX, SHADER, variant)
     }
 }
+
+/// The two kernel variants (see src/backend/gpu/kernel.rs for the choice between them).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Kernel {
+    /// `shaders/global.wgsl`: one invocation per instance, the state in storage buffers.
+    Global,
+    /// `shaders/onchip.wgsl`: one invocation per field and instance, the state in workgroup
+    /// memory for all the steps of a dispatch.
+    OnChip,
+}
+
+impl Kernel {
+    pub fn name(self) -> &'static str {
+        match self {
+            Kernel::Global => "global",
+            Kernel::OnChip => "onchip",
+        }
+    }
+}
+
+/// `shaders/global.wgsl`: the global-memory variant's accessors and entry points.
+pub const GLOBAL: &str = include_str!("../../../shaders/global.wgsl");
+
+/// `shaders/onchip.wgsl`: the on-chip variant's accessors and entry points.
+pub const ONCHIP: &str = include_str!("../../../shaders/onchip.wgsl");
 
 /// `shaders/philox.wgsl`, the generator's twin (prepended to the step shader).
 pub const PHILOX: &str = include_str!("../../../shaders/philox.wgsl");
 
-/// `shaders/step.wgsl` without its header.
+/// `shaders/step.wgsl`: the step's functions, reaching the state through the variants' accessors.
 pub const SHADER: &str = include_str!("../../../shaders/step.wgsl");
 
 #[cfg(test)]

@@ -1,6 +1,7 @@
 //! GPU backend: `shaders/step.wgsl` through wgpu, one invocation per instance, f32.
 //!
 //! - [`context`]: which adapters wgpu sees, and the device opened on the chosen one.
+//! - [`kernel`]: the two step kernels (global memory, on chip) and the choice between them.
 //! - [`layout`]: the `#[repr(C)]` uniform and the offsets shared with the shader.
 //! - [`signals`]: the batch's input signals as per-step columns and per-instance coefficients.
 //! - [`driver`]: buffers, chunks, dispatches and the one readback path.
@@ -8,9 +9,11 @@
 
 pub mod context;
 pub mod driver;
+pub mod kernel;
 pub mod layout;
 pub mod philox;
 pub mod signals;
 
-pub use context::{AdapterSummary, Gpu, adapters, requested_name};
+pub use context::{AdapterSummary, Gpu, KernelRun, adapters, requested_name};
 pub use driver::{GpuOptions, chunk_capacity, run};
+pub use kernel::GpuKernel;
