@@ -66,6 +66,7 @@ var<private> carry: array<f32, F>;
 // dr[j, f + 1], a runtime multiple of the stride away, is another address, and would keep each
 // load behind the previous store)
 var<private> row: array<f32, F>;
+var<private> qrow: array<f32, N>;
 var<private> u0: array<f32, N>;
 var<private> u1: array<f32, N>;
 var<private> z: array<f32, N>;
@@ -342,17 +343,25 @@ fn combine_and_observe(apply_controls: bool) {
     for (var j = 0u; j <= M; j++) {
         let phi = shared_data[SH_PHI + j];
         let psi = shared_data[SH_PSI + j];
-        let uref = dr_get(j, 0u);
+        // the node's values, loaded before any u_i is stored (independent loads, as in the
+        // sweeps)
+        for (var f = 0u; f < F; f++) {
+            row[f] = dr_get(j, f);
+        }
+        for (var i = 0u; i < N; i++) {
+            qrow[i] = qh_get(j, i);
+        }
+        let uref = row[0];
         var umax = 0.0;
         var umin = 0.0;
         for (var i = 0u; i < N; i++) {
-            var u = dr_get(j, 1u + i);
+            var u = row[1u + i];
             if apply_controls {
                 u = u + (u0[i] * phi + u1[i] * psi);
                 dr_set(j, 1u + i, u);
             }
-            let w = dr_get(j, 1u + N + i);
-            let q = qh_get(j, i);
+            let w = row[1u + N + i];
+            let q = qrow[i];
             o_norm_u[i] = max(o_norm_u[i], abs(u));
             o_norm_v[i] = max(o_norm_v[i], abs(u - w));
             o_norm_qh[i] = max(o_norm_qh[i], abs(q));
@@ -381,13 +390,21 @@ fn observe_tail() {
     }
 }
 
+// The running sups S_*, T_*, I_* (consecutive slots from S_TRACK to N_Q_TILDE), loaded all at
+// once before `absorb` stores anything (independent loads).
+const SUPS: u32 = N_Q_TILDE - S_TRACK;
+var<private> old_sups: array<f32, SUPS>;
+
 fn fold(s: u32, v: f32) {
-    acc_set(s, max(acc_get(s), v));
+    acc_set(s, max(old_sups[s - S_TRACK], v));
 }
 
 // Twin of `Chunk::absorb` (and of `Chunk::snapshot`: the current observations and inputs are
 // kept, so after the last step they are the snapshot at t = T).
 fn absorb(settled: bool) {
+    for (var s = 0u; s < SUPS; s++) {
+        old_sups[s] = acc_get(S_TRACK + s);
+    }
     var d0_hi = sig[O_D0];
     var d0_lo = sig[O_D0];
     var d1_hi = sig[O_D1];
