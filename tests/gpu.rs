@@ -173,6 +173,25 @@ fn reflect_bindings_and_workgroup_memory(module: &naga::Module, layout: &Layout)
     }
 }
 
+/// wgpu's runtime checks (off by default) change nothing but speed: the same bits with them.
+#[test]
+fn runtime_checks_change_no_bits() {
+    let Some(gpu) = device() else { return };
+    let batch = with_random_noise(random_batch(40, 9, 20, 0.2), 5, 4e-3, 0);
+    for kernel in [GpuKernel::Global, GpuKernel::OnChip] {
+        let trusted = run_gpu(gpu, &batch, on(kernel));
+        let checked = GpuOptions {
+            runtime_checks: true,
+            ..on(kernel)
+        };
+        assert_eq!(
+            run_gpu(gpu, &batch, checked).metrics,
+            trusted.metrics,
+            "{kernel:?}"
+        );
+    }
+}
+
 /// On llvmpipe both variants give the same bits (the same operations in the same order; maxima
 /// are exact in any order): any lost or raced write of the on-chip data movement would show.
 /// On a hardware adapter, whose compiler may contract the two differently, to f32 parity.

@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # The GPU check, run on a lent device machine from the repository root with .device/ carried
-# (see prepare.sh): the adapter, the GPU test suite against the CPU backend, and `pdesync bench`
-# on the GPU beside the CPU backend on the same machine. Everything lands in $OUT:
+# (see prepare.sh): the adapter, the GPU test suite against the CPU backend (both kernel
+# variants), and `pdesync bench` of both variants beside the CPU backend on the same machine. Everything lands in $OUT:
 # gpu.txt, adapters.json, gpu-tests.log, bench-*.json, check.log. Sizes can be lowered for a
 # trial on a software adapter:
 # SMALL=256 BATCH=512 MID=1024 BIG=2048 T_END=0.02 OUT=/tmp/out bash scripts/device/check.sh
@@ -30,14 +30,17 @@ echo "gpu tests: $? ($(grep -c ' ok$' "$OUT/gpu-tests.log") ok)"
 grep -E 'gpu vs cpu|test result' "$OUT/gpu-tests.log"
 bench() {
   local name=$1; shift
-  timeout 150 "$B" bench "$@" --t-end "${T:-$T_END}" --json > "$OUT/bench-$name.json"
-  echo "bench $name: $? $(python3 -c "import json,sys; d=json.load(open(sys.argv[1])); print('%.3g node-updates/s end to end, %.3g kernel only (two horizons), host %.3g s, compile %.3g s, %.3g B/node-update, wall %.2f s' % (d['node_updates_per_s'], d.get('kernel_node_updates_per_s', float('nan')), d.get('host_s', float('nan')), d.get('compile_s', float('nan')), d.get('bytes_per_node_update', float('nan')), d['wall_s']))" "$OUT/bench-$name.json" 2>/dev/null)"
+  timeout 100 "$B" bench "$@" --t-end "${T:-$T_END}" --json > "$OUT/bench-$name.json"
+  echo "bench $name: $? $(python3 -c "import json,sys; d=json.load(open(sys.argv[1])); print('%s: %.3g node-updates/s end to end, %.3g kernel only (two horizons), host %.3g s, compile %.3g s, %.3g B/node-update, %s steps/dispatch, %s instances/workgroup, wall %.2f s' % (d.get('gpu_kernel', 'cpu'), d['node_updates_per_s'], d.get('kernel_node_updates_per_s', float('nan')), d.get('host_s', float('nan')), d.get('compile_s', float('nan')), d.get('bytes_per_node_update', float('nan')), d.get('steps_per_dispatch'), d.get('instances_per_workgroup'), d['wall_s']))" "$OUT/bench-$name.json" 2>/dev/null)"
 }
-# the GPU at four batch sizes (each bench runs the horizons T and 2T for the kernel-only rate);
-# the two largest once each, the largest over a quarter of the horizon, to stay in the time box
-bench "gpu-$SMALL" --backend gpu --batch "$SMALL" --repeat 2
-bench "gpu-$BATCH" --backend gpu --batch "$BATCH" --repeat 2
-bench "gpu-$MID" --backend gpu --batch "$MID" --repeat 1
-T=$(python3 -c "print($T_END / 4)") bench "gpu-$BIG" --backend gpu --batch "$BIG" --repeat 1
-bench gpu-noise --backend gpu --batch "$BATCH" --noise-d0 1 --noise-d1 1 --noise-f 1
+# both kernel variants at four batch sizes (each bench runs the horizons T and 2T for the
+# kernel-only rate); the two largest once each, the largest over a quarter of the horizon, to
+# stay in the time box
+for K in onchip global; do
+  bench "$K-$SMALL" --backend gpu --gpu-kernel $K --batch "$SMALL" --repeat 2
+  bench "$K-$BATCH" --backend gpu --gpu-kernel $K --batch "$BATCH" --repeat 2
+  bench "$K-$MID" --backend gpu --gpu-kernel $K --batch "$MID" --repeat 1
+  T=$(python3 -c "print($T_END / 4)") bench "$K-$BIG" --backend gpu --gpu-kernel $K --batch "$BIG" --repeat 1
+done
+bench onchip-noise --backend gpu --gpu-kernel onchip --batch "$BATCH" --noise-d0 1 --noise-d1 1 --noise-f 1
 bench cpu --backend cpu --batch "$BATCH"

@@ -5,7 +5,7 @@
 
 use super::context::{Gpu, KernelRun, Pipelines};
 use super::kernel::{self, GpuKernel};
-use super::layout::{Dims, Layout};
+use super::layout::{Dims, Kernel, Layout};
 use super::signals::SignalProgram;
 use crate::backend::Precision;
 use crate::backend::shared::Shared;
@@ -19,6 +19,9 @@ use wgpu::util::DeviceExt;
 
 /// Rows of the per-dispatch table, i.e. the most steps one dispatch advances.
 const MAX_STEPS_PER_DISPATCH: u32 = 1024;
+/// Fewest steps of an on-chip dispatch on hardware, whatever the batch (a 2²⁰-instance chunk
+/// would otherwise get one step per dispatch from the node-update target).
+const ONCHIP_MIN_STEPS: usize = 32;
 /// Loop iterations one invocation may run on a software adapter (llvmpipe stops at 65535).
 const SOFTWARE_LOOP_BUDGET: u64 = 60_000;
 /// Longest wait for one dispatch before the run is abandoned.
@@ -36,6 +39,9 @@ pub struct GpuOptions {
     pub no_software_cap: bool,
     /// The kernel variant (default: the device's `Gpu::kernel`, itself `auto` by default).
     pub kernel: Option<GpuKernel>,
+    /// Keep wgpu's runtime checks (index clamps, loop bounds) in the shader; also
+    /// `PDESYNC_GPU_RUNTIME_CHECKS=1`. Off by default: the validated shader runs as written.
+    pub runtime_checks: bool,
 }
 
 /// Instances per chunk: every per-instance buffer within the adapter's binding and buffer
@@ -318,19 +324,31 @@ impl<'a> Plan<'a> {
 
 /// The step shader of `layout`, compiled once per device and shape (the generated source is the
 /// key: everything in it is fixed before the module is built; the chunk size is a uniform).
-fn pipelines(gpu: &Gpu, layout: &Layout) -> Result<std::sync::Arc<Pipelines>> {
+fn pipelines(gpu: &Gpu, layout: &Layout, checked: bool) -> Result<std::sync::Arc<Pipelines>> {
     let source = layout.shader_source();
+    let key = format!("// runtime checks: {checked}\n{source}");
     let mut cache = gpu.pipelines.lock().unwrap_or_else(|e| e.into_inner());
-    if let Some(p) = cache.get(&source) {
+    if let Some(p) = cache.get(&key) {
         return Ok(p.clone());
     }
     let started = Instant::now();
     let device = &gpu.device;
     let shader_scope = device.push_error_scope(wgpu::ErrorFilter::Validation);
-    let module = device.create_shader_module(wgpu::ShaderModuleDescriptor {
+    let desc = wgpu::ShaderModuleDescriptor {
         label: Some("step.wgsl"),
         source: wgpu::ShaderSource::Wgsl(source.as_str().into()),
-    });
+    };
+    let module = if checked {
+        device.create_shader_module(desc)
+    } else {
+        // SAFETY: wgpu's runtime checks clamp buffer indices and bound every loop. The shader's
+        // indices stay in range by construction (lane < count <= stride, every buffer sized for
+        // the stride, table rows and coefficient ranges written by the host from the same
+        // layout), its loops are bounded (the descent strictly decreases its bound on a finite
+        // grid), and naga validates the module first. tests/gpu.rs runs both builds and
+        // requires the same bits; measured on llvmpipe: +18 % kernel-only (docs/gpu.md).
+        unsafe { device.create_shader_module_trusted(desc, wgpu::ShaderRuntimeChecks::unchecked()) }
+    };
     let bind_layout = bind_layout(device);
     let pl = device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
         label: Some("pdesync step"),
@@ -357,7 +375,7 @@ fn pipelines(gpu: &Gpu, layout: &Layout) -> Result<std::sync::Arc<Pipelines>> {
         init,
         advance,
     });
-    cache.insert(source, p.clone());
+    cache.insert(key, p.clone());
     let mut c = gpu.compiles.lock().unwrap_or_else(|e| e.into_inner());
     c.0 += 1;
     c.1 += started.elapsed().as_secs_f64();
@@ -401,7 +419,9 @@ pub fn run(
     let b = batch.instances.len();
     let mut cap = chunk_capacity(layout, &gpu.limits, b, options.max_chunk)?;
 
-    let pipes = pipelines(gpu, layout)?;
+    let checked = options.runtime_checks
+        || std::env::var("PDESYNC_GPU_RUNTIME_CHECKS").is_ok_and(|v| v == "1");
+    let pipes = pipelines(gpu, layout, checked)?;
     let (bgl, init, advance) = (&pipes.bind_layout, &pipes.init, &pipes.advance);
 
     let shared = device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
@@ -685,6 +705,11 @@ impl Runner<'_> {
             200_000_000
         };
         let mut seg = (target / per_step.max(1)).clamp(1, MAX_STEPS_PER_DISPATCH as u64) as usize;
+        if l.kernel == Kernel::OnChip && self.gpu.adapter.is_hardware() {
+            // the on-chip variant moves the state through global memory once per dispatch:
+            // enough steps to amortise it (under 2 B per node-update from 16 steps)
+            seg = seg.max(ONCHIP_MIN_STEPS);
+        }
         if !self.gpu.adapter.is_hardware() && !self.options.no_software_cap {
             // software adapters: keep an invocation under llvmpipe's 65535 loop iterations
             seg = seg.min((SOFTWARE_LOOP_BUDGET / l.loop_iterations_per_step()).max(1) as usize);
