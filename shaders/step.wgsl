@@ -1,8 +1,12 @@
 // The closed-loop step of DESIGN.md §2 and the on-the-fly metrics and theorem check, in f32,
-// one invocation per instance. The Rust side (src/backend/gpu/layout.rs) prepends a header of
-// `const` declarations: the sizes N, M, F = 2N + 1, W (travelling waves of f), P (sigma points),
-// NOUT (signal outputs), the column offsets of the coefficient table (C_*), of the shared
-// buffer (SH_*), of the accumulators (A_*, S_*, T_*, I_*, N_*, O_*) and of the u32 state (U_*).
+// per instance. The Rust side (src/backend/gpu/layout.rs) prepends a header of `const`
+// declarations: the sizes N, M, F = 2N + 1, W (travelling waves of f), P (sigma points),
+// NOUT (signal outputs) and their offsets (O_R, O_Q, O_D0, O_D1, O_F, O_FS, O_FC), the column
+// offsets of the coefficient table (C_*), of the shared buffer (SH_*), of the accumulators
+// (A_*, S_*, T_*, I_*, N_*, O_WORST*), of the u32 state (U_*) and of the on-chip variant's
+// workgroup memory (W_*); and appends a variant, shaders/global.wgsl or shaders/onchip.wgsl,
+// which defines the accessors the functions here reach the state through (dr_get, dr_set,
+// qh_get, qh_set, acc_get, acc_set, st_get, st_set, cf) and the entry points.
 //
 // Every function mirrors the method of the same name of the CPU kernel
 // (src/backend/cpu/kernel.rs), with the same operations in the same order; the CPU kernel keeps
@@ -84,13 +88,6 @@ var<private> o_j: f32;
 var<private> noise_vals: array<f32, 3 * N>;
 var<private> noise_interval: u32 = 0xffffffffu;
 
-const O_R: u32 = 0u;
-const O_Q: u32 = 1u;
-const O_D0: u32 = 1u + N;
-const O_D1: u32 = 1u + 2u * N;
-const O_F: u32 = 1u + 3u * N;
-const O_FS: u32 = 1u + 4u * N;
-const O_FC: u32 = 1u + 4u * N + W;
 
 fn is_finite(x: f32) -> bool {
     return (bitcast<u32>(x) & 0x7f800000u) != 0x7f800000u;

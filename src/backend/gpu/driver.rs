@@ -742,8 +742,7 @@ impl Runner<'_> {
         }
         let acc: Vec<f32> = self.read(&self.bufs.acc, acc_words)?;
         let state: Vec<u32> = self.read(&self.bufs.state, state_words)?;
-        let at = |s: &str| l.get(s) as usize;
-        let bad = at("U_BAD_STEP");
+        let bad = l.state.bad_step;
         if let Some(lane) = (0..count).find(|&lane| state[bad * stride + lane] != 0) {
             let step = state[bad * stride + lane] as usize;
             return Err(Error::NonFinite {
@@ -752,7 +751,7 @@ impl Runner<'_> {
                 step,
             });
         }
-        let init_done = at("U_INIT_DONE");
+        let init_done = l.state.init_done;
         if let Some(lane) = (0..count).find(|&lane| state[init_done * stride + lane] != 1) {
             return Err(Error::Gpu(format!(
                 "instance {}: the adapter did not finish the initial dispatch and reported no \
@@ -760,7 +759,7 @@ impl Runner<'_> {
                 first + lane
             )));
         }
-        let done = at("U_STEPS_DONE");
+        let done = l.state.steps_done;
         if let Some(lane) = (0..count).find(|&lane| state[done * stride + lane] as usize != steps) {
             return Err(Error::Gpu(format!(
                 "instance {}: the adapter ran {} of {steps} steps and stopped without an error \
@@ -840,84 +839,104 @@ struct AccView<'a> {
 }
 
 impl AccView<'_> {
-    fn f(&self, name: &str, lane: usize) -> f64 {
-        self.acc[self.layout.get(name) as usize * self.stride + lane] as f64
+    fn f(&self, slot: usize, lane: usize) -> f64 {
+        self.acc[slot * self.stride + lane] as f64
     }
-    fn fv(&self, name: &str, lane: usize) -> Vec<f64> {
-        let s = self.layout.get(name) as usize;
+    fn fv(&self, slot: usize, lane: usize) -> Vec<f64> {
         (0..self.n)
-            .map(|i| self.acc[(s + i) * self.stride + lane] as f64)
+            .map(|i| self.acc[(slot + i) * self.stride + lane] as f64)
             .collect()
     }
-    fn u(&self, name: &str, k: usize, lane: usize) -> u32 {
-        self.state[(self.layout.get(name) as usize + k) * self.stride + lane]
+    fn u(&self, slot: usize, k: usize, lane: usize) -> u32 {
+        self.state[(slot + k) * self.stride + lane]
     }
 
     fn snapshot(&self, lane: usize, t: f64) -> Snapshot {
+        let a = &self.layout.acc;
         Snapshot {
             t,
-            track: self.fv("A_TRACK", lane),
-            est: self.fv("A_EST", lane),
-            closed_loop: self.fv("A_CLOSED_LOOP", lane),
-            norm_u: self.fv("A_NORM_U", lane),
-            norm_v: self.fv("A_NORM_V", lane),
-            norm_qh: self.fv("A_NORM_QH", lane),
-            norm_uref: self.f("A_NORM_UREF", lane),
-            sync: self.f("A_SYNC", lane),
-            j: self.f("A_J", lane),
+            track: self.fv(a.a_track, lane),
+            est: self.fv(a.a_est, lane),
+            closed_loop: self.fv(a.a_closed_loop, lane),
+            norm_u: self.fv(a.a_norm_u, lane),
+            norm_v: self.fv(a.a_norm_v, lane),
+            norm_qh: self.fv(a.a_norm_qh, lane),
+            norm_uref: self.f(a.a_norm_uref, lane),
+            sync: self.f(a.a_sync, lane),
+            j: self.f(a.a_j, lane),
             inputs: Inputs {
-                r: self.f("A_IN_R", lane),
-                q: self.fv("A_IN_Q", lane),
-                f: self.fv("A_IN_F", lane),
-                d0: self.fv("A_IN_D0", lane),
-                d1: self.fv("A_IN_D1", lane),
+                r: self.f(a.a_in_r, lane),
+                q: self.fv(a.a_in_q, lane),
+                f: self.fv(a.a_in_f, lane),
+                d0: self.fv(a.a_in_d0, lane),
+                d1: self.fv(a.a_in_d1, lane),
             },
         }
     }
 
-    fn sups(&self, p: &str, lane: usize) -> Sups {
-        let name = |s: &str| format!("{p}_{s}");
+    /// The sups over [0, T] (`settled` false) or over [t_settle, T].
+    fn sups(&self, settled: bool, lane: usize) -> Sups {
+        let a = &self.layout.acc;
+        let [track, est, closed_loop, sync, j] = if settled {
+            [a.t_track, a.t_est, a.t_closed_loop, a.t_sync, a.t_j]
+        } else {
+            [a.s_track, a.s_est, a.s_closed_loop, a.s_sync, a.s_j]
+        };
         Sups {
-            track: self.fv(&name("TRACK"), lane),
-            est: self.fv(&name("EST"), lane),
-            closed_loop: self.fv(&name("CLOSED_LOOP"), lane),
-            sync: self.f(&name("SYNC"), lane),
-            j: self.f(&name("J"), lane),
+            track: self.fv(track, lane),
+            est: self.fv(est, lane),
+            closed_loop: self.fv(closed_loop, lane),
+            sync: self.f(sync, lane),
+            j: self.f(j, lane),
+        }
+    }
+
+    fn inputs(&self, lane: usize) -> Inputs {
+        let a = &self.layout.acc;
+        Inputs {
+            r: self.f(a.i_r, lane),
+            q: self.fv(a.i_q, lane),
+            f: self.fv(a.i_f, lane),
+            d0: self.fv(a.i_d0, lane),
+            d1: self.fv(a.i_d1, lane),
         }
     }
 
     fn measures(&self, lane: usize) -> InputMeasures {
-        let f = self.fv("I_F", lane);
+        let a = &self.layout.acc;
+        let i = self.inputs(lane);
         let max = |v: &[f64]| v.iter().copied().fold(0.0, f64::max);
         InputMeasures {
-            f_max: max(&f),
-            d0_max: max(&self.fv("I_D0", lane)),
-            d1_max: max(&self.fv("I_D1", lane)),
-            f,
-            q: self.fv("I_Q", lane),
-            r: self.f("I_R", lane),
-            f_spread: self.f("I_F_SPREAD", lane),
-            d0_spread: self.f("I_D0_SPREAD", lane),
-            d1_spread: self.f("I_D1_SPREAD", lane),
+            f_max: max(&i.f),
+            d0_max: max(&i.d0),
+            d1_max: max(&i.d1),
+            f: i.f,
+            q: i.q,
+            r: i.r,
+            f_spread: self.f(a.i_f_spread, lane),
+            d0_spread: self.f(a.i_d0_spread, lane),
+            d1_spread: self.f(a.i_d1_spread, lane),
         }
     }
 
     fn initial_norms(&self, lane: usize) -> InitialNorms {
+        let a = &self.layout.acc;
         InitialNorms {
-            q_tilde: self.fv("N_Q_TILDE", lane),
-            track_max: self.f("N_TRACK_MAX", lane),
-            q_tilde_max: self.f("N_Q_TILDE_MAX", lane),
-            sync_max: self.f("N_SYNC_MAX", lane),
-            q_tilde_sync_max: self.f("N_Q_TILDE_SYNC_MAX", lane),
-            u_max: self.f("N_U_MAX", lane),
-            uref: self.f("N_UREF", lane),
-            v_max: self.f("N_V_MAX", lane),
-            qh_max: self.f("N_QH_MAX", lane),
+            q_tilde: self.fv(a.n_q_tilde, lane),
+            track_max: self.f(a.n_track_max, lane),
+            q_tilde_max: self.f(a.n_q_tilde_max, lane),
+            sync_max: self.f(a.n_sync_max, lane),
+            q_tilde_sync_max: self.f(a.n_q_tilde_sync_max, lane),
+            u_max: self.f(a.n_u_max, lane),
+            uref: self.f(a.n_uref, lane),
+            v_max: self.f(a.n_v_max, lane),
+            qh_max: self.f(a.n_qh_max, lane),
         }
     }
 
     fn metrics(&self, plan: &Plan, first: usize, lane: usize, t_end: f64) -> InstanceMetrics {
-        let settled = self.sups("T", lane);
+        let settled = self.sups(true, lane);
+        let (a, st) = (&self.layout.acc, &self.layout.state);
         let dt = plan.sh.t0_dt;
         let theorems = plan.constants(first + lane).map(|constants| {
             let spec = plan.spec.expect("constants exist only with a spec");
@@ -929,17 +948,14 @@ impl AccView<'_> {
             };
             let mut check = TheoremCheck::new(data, plan.sh.h, plan.sigma_points);
             for (th, o) in check.outcomes.iter_mut().enumerate() {
-                let slot = |s: &str| {
-                    self.acc[(self.layout.get(s) as usize + th) * self.stride + lane] as f64
-                };
-                let agent = self.u("U_WORST_AGENT", th, lane) as usize;
+                let agent = self.u(st.worst_agent, th, lane) as usize;
                 *o = TheoremOutcome {
-                    worst_ratio: slot("O_WORST"),
-                    worst_t: self.u("U_WORST_STEP", th, lane) as f64 * dt,
-                    worst_ratio_with_tol: slot("O_WORST_TOL"),
-                    worst_t_with_tol: self.u("U_WORST_STEP_TOL", th, lane) as f64 * dt,
+                    worst_ratio: self.f(a.o_worst + th, lane),
+                    worst_t: self.u(st.worst_step, th, lane) as f64 * dt,
+                    worst_ratio_with_tol: self.f(a.o_worst_tol + th, lane),
+                    worst_t_with_tol: self.u(st.worst_step_tol, th, lane) as f64 * dt,
                     worst_agent: (agent > 0).then_some(agent),
-                    violations: self.u("U_VIOLATIONS", th, lane) as u64,
+                    violations: self.u(st.violations, th, lane) as u64,
                 };
             }
             check.finish(
@@ -952,15 +968,9 @@ impl AccView<'_> {
             )
         });
         InstanceMetrics {
-            sup: self.sups("S", lane),
+            sup: self.sups(false, lane),
             settled,
-            inputs: Inputs {
-                r: self.f("I_R", lane),
-                q: self.fv("I_Q", lane),
-                f: self.fv("I_F", lane),
-                d0: self.fv("I_D0", lane),
-                d1: self.fv("I_D1", lane),
-            },
+            inputs: self.inputs(lane),
             last: self.snapshot(lane, t_end),
             theorems,
         }

@@ -64,9 +64,100 @@ pub struct Layout {
     pub wg: u32,
     /// The kernel variant the source is generated for.
     pub kernel: Kernel,
+    /// The accumulator slots (f32) and the state words (u32) of an instance, typed.
+    pub acc: AccSlots,
+    pub state: StateSlots,
     consts: Vec<(&'static str, u32)>,
     by_name: std::collections::HashMap<&'static str, u32>,
 }
+
+/// A table of named consecutive slot ranges: the WGSL header's `const`s (the names) and a
+/// typed struct of their offsets for the host (the fields), from one list.
+macro_rules! slot_table {
+    ($(#[$doc:meta])* $table:ident, |$n:ident| { $($field:ident = $name:literal : $len:expr,)* }) => {
+        $(#[$doc])*
+        #[derive(Clone, Copy, Debug, PartialEq, Eq)]
+        pub struct $table {
+            $(#[doc = $name] pub $field: usize,)*
+        }
+
+        impl $table {
+            fn push(c: &mut Cursor, $n: u32) -> $table {
+                $table {
+                    $($field: c.push($name, $len) as usize,)*
+                }
+            }
+        }
+    };
+}
+
+slot_table!(
+    /// The f32 accumulators of an instance.
+    AccSlots, |n| {
+        // the current step's observations and inputs (the snapshot)
+        a_track = "A_TRACK": n,
+        a_est = "A_EST": n,
+        a_closed_loop = "A_CLOSED_LOOP": n,
+        a_norm_u = "A_NORM_U": n,
+        a_norm_v = "A_NORM_V": n,
+        a_norm_qh = "A_NORM_QH": n,
+        a_norm_uref = "A_NORM_UREF": 1,
+        a_sync = "A_SYNC": 1,
+        a_j = "A_J": 1,
+        a_in_r = "A_IN_R": 1,
+        a_in_q = "A_IN_Q": n,
+        a_in_f = "A_IN_F": n,
+        a_in_d0 = "A_IN_D0": n,
+        a_in_d1 = "A_IN_D1": n,
+        // sups over [0, T] and over [t_settle, T]
+        s_track = "S_TRACK": n,
+        s_est = "S_EST": n,
+        s_closed_loop = "S_CLOSED_LOOP": n,
+        s_sync = "S_SYNC": 1,
+        s_j = "S_J": 1,
+        t_track = "T_TRACK": n,
+        t_est = "T_EST": n,
+        t_closed_loop = "T_CLOSED_LOOP": n,
+        t_sync = "T_SYNC": 1,
+        t_j = "T_J": 1,
+        // input sups
+        i_r = "I_R": 1,
+        i_q = "I_Q": n,
+        i_f = "I_F": n,
+        i_d0 = "I_D0": n,
+        i_d1 = "I_D1": n,
+        i_f_spread = "I_F_SPREAD": 1,
+        i_d0_spread = "I_D0_SPREAD": 1,
+        i_d1_spread = "I_D1_SPREAD": 1,
+        // the norms of the state at t0
+        n_q_tilde = "N_Q_TILDE": n,
+        n_track_max = "N_TRACK_MAX": 1,
+        n_q_tilde_max = "N_Q_TILDE_MAX": 1,
+        n_sync_max = "N_SYNC_MAX": 1,
+        n_q_tilde_sync_max = "N_Q_TILDE_SYNC_MAX": 1,
+        n_u_max = "N_U_MAX": 1,
+        n_uref = "N_UREF": 1,
+        n_v_max = "N_V_MAX": 1,
+        n_qh_max = "N_QH_MAX": 1,
+        // the theorems' worst ratios (without, with the tolerance)
+        o_worst = "O_WORST": 4,
+        o_worst_tol = "O_WORST_TOL": 4,
+    }
+);
+
+slot_table!(
+    /// The u32 state words of an instance.
+    StateSlots, |n| {
+        argmin = "U_ARGMIN": 2 * n + 2,
+        worst_step = "U_WORST_STEP": 4,
+        worst_step_tol = "U_WORST_STEP_TOL": 4,
+        worst_agent = "U_WORST_AGENT": 4,
+        violations = "U_VIOLATIONS": 4,
+        bad_step = "U_BAD_STEP": 1,
+        steps_done = "U_STEPS_DONE": 1,
+        init_done = "U_INIT_DONE": 1,
+    }
+);
 
 /// Named consecutive ranges: `push("A_TRACK", n)` returns the offset and advances.
 struct Cursor<'a> {
@@ -109,6 +200,24 @@ impl Layout {
             ("WG", Self::WORKGROUP),
             ("NOISE_STREAM", crate::signals::noise::STREAM),
         ];
+        // the signal outputs of a step, in the order of `SignalProgram` (signals.rs)
+        let mut c = Cursor {
+            at: 0,
+            out: &mut consts,
+        };
+        for (name, len) in [
+            ("O_R", 1),
+            ("O_Q", n),
+            ("O_D0", n),
+            ("O_D1", n),
+            ("O_F", n),
+            ("O_FS", w),
+            ("O_FC", w),
+        ] {
+            c.push(name, len);
+        }
+        let nout = c.at;
+        debug_assert_eq!(nout, 1 + 4 * n + 2 * w);
         // per-instance coefficient columns
         let mut c = Cursor {
             at: 0,
@@ -141,78 +250,19 @@ impl Layout {
         c.push("SH_INV_GAP", p);
         let sh = c.at;
         consts.push(("SHARED_LEN", sh));
-        // f32 accumulators
+        // f32 accumulators, u32 state words (the typed tables below)
         let mut c = Cursor {
             at: 0,
             out: &mut consts,
         };
-        for (name, len) in [
-            // the current step's observations and inputs (the snapshot)
-            ("A_TRACK", n),
-            ("A_EST", n),
-            ("A_CLOSED_LOOP", n),
-            ("A_NORM_U", n),
-            ("A_NORM_V", n),
-            ("A_NORM_QH", n),
-            ("A_NORM_UREF", 1),
-            ("A_SYNC", 1),
-            ("A_J", 1),
-            ("A_IN_R", 1),
-            ("A_IN_Q", n),
-            ("A_IN_F", n),
-            ("A_IN_D0", n),
-            ("A_IN_D1", n),
-            // sups over [0, T] and over [t_settle, T]
-            ("S_TRACK", n),
-            ("S_EST", n),
-            ("S_CLOSED_LOOP", n),
-            ("S_SYNC", 1),
-            ("S_J", 1),
-            ("T_TRACK", n),
-            ("T_EST", n),
-            ("T_CLOSED_LOOP", n),
-            ("T_SYNC", 1),
-            ("T_J", 1),
-            // input sups
-            ("I_R", 1),
-            ("I_Q", n),
-            ("I_F", n),
-            ("I_D0", n),
-            ("I_D1", n),
-            ("I_F_SPREAD", 1),
-            ("I_D0_SPREAD", 1),
-            ("I_D1_SPREAD", 1),
-            // the norms of the state at t0
-            ("N_Q_TILDE", n),
-            ("N_TRACK_MAX", 1),
-            ("N_Q_TILDE_MAX", 1),
-            ("N_SYNC_MAX", 1),
-            ("N_Q_TILDE_SYNC_MAX", 1),
-            ("N_U_MAX", 1),
-            ("N_UREF", 1),
-            ("N_V_MAX", 1),
-            ("N_QH_MAX", 1),
-            // the theorems' worst ratios (without, with the tolerance)
-            ("O_WORST", 4),
-            ("O_WORST_TOL", 4),
-        ] {
-            c.push(name, len);
-        }
-        let acc = c.at;
-        consts.push(("ACC_SLOTS", acc));
-        // u32 state
+        let acc = AccSlots::push(&mut c, n);
+        let acc_len = c.at;
+        consts.push(("ACC_SLOTS", acc_len));
         let mut c = Cursor {
             at: 0,
             out: &mut consts,
         };
-        c.push("U_ARGMIN", 2 * n + 2);
-        c.push("U_WORST_STEP", 4);
-        c.push("U_WORST_STEP_TOL", 4);
-        c.push("U_WORST_AGENT", 4);
-        c.push("U_VIOLATIONS", 4);
-        c.push("U_BAD_STEP", 1);
-        c.push("U_STEPS_DONE", 1);
-        c.push("U_INIT_DONE", 1);
+        let state = StateSlots::push(&mut c, n);
         let st = c.at;
         consts.push(("STATE_SLOTS", st));
         // the on-chip variant's workgroup memory, per instance (shaders/onchip.wgsl): the
@@ -242,6 +292,8 @@ impl Layout {
             signal_cols: k,
             wg: Self::WORKGROUP,
             kernel: Kernel::Global,
+            acc,
+            state,
             by_name: consts.iter().copied().collect(),
             consts,
         }

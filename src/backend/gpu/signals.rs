@@ -319,6 +319,29 @@ mod tests {
         let p = SignalProgram::new(&sh, &batch);
         let n = 5;
         assert_eq!(p.ranges.len(), 1 + 4 * n + 2 * p.waves());
+        // the outputs sit where the shader's header says (O_* of layout.rs)
+        let l = super::super::layout::Layout::new(n, 20, p.waves(), 1, p.width());
+        assert_eq!(l.outputs() as usize, p.outputs.len());
+        let family = |o: usize| match p.outputs[o] {
+            Output::Signal { family, .. } => Some(family),
+            _ => None,
+        };
+        assert_eq!(family(l.get("O_R") as usize), Some(Family::R));
+        for i in 0..n {
+            for (name, fam) in [
+                ("O_Q", Family::Q),
+                ("O_D0", Family::D0),
+                ("O_D1", Family::D1),
+                ("O_F", Family::F),
+            ] {
+                assert_eq!(family(l.get(name) as usize + i), Some(fam), "{name} + {i}");
+            }
+        }
+        for w in 0..p.waves() {
+            let at = |name: &str| &p.outputs[l.get(name) as usize + w];
+            assert!(matches!(at("O_FS"), Output::WaveSin { .. }), "wave {w}");
+            assert!(matches!(at("O_FC"), Output::WaveCos { .. }), "wave {w}");
+        }
         let mut row = vec![0.0; p.width()];
         let mut coef = Vec::new();
         p.coefficients(&inst, &mut coef);
