@@ -406,6 +406,17 @@ fn run_on_the_gpu_backend_records_the_adapter() {
         assert!(b["host_s"].as_f64().unwrap() >= 0.0);
         assert_eq!(b["shader_compiles"], 1);
         assert_eq!(b["gpu_kernel"], variant);
+        // the kernel's rate from the device's clock (llvmpipe has timestamp queries) or from
+        // two horizons: the kernel's time is part of the wall, so it is faster than end to end
+        let timing = b["kernel_timing"].as_str().unwrap();
+        assert!(["timestamps", "two_horizons"].contains(&timing), "{timing}");
+        if timing == "timestamps" {
+            let (k, e) = (
+                b["kernel_node_updates_per_s"].as_f64().unwrap(),
+                b["node_updates_per_s"].as_f64().unwrap(),
+            );
+            assert!(k > e, "kernel {k} vs end to end {e}");
+        }
         // 40 steps of the longer horizon in one dispatch (N = 2 keeps llvmpipe's loop budget
         // above them): the on-chip variant reads and writes the state once per dispatch
         // (< 2 B per node-update), the global one every step

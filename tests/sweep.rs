@@ -402,6 +402,8 @@ fn a_gpu_sweep_matches_the_cpu_sweep() {
     let m5: serde_json::Value =
         serde_json::from_slice(&std::fs::read(g5.join("manifest.json")).unwrap()).unwrap();
     assert_eq!(m5["gpu"]["shader_compiles"], 1, "{}", m5["gpu"]);
+    // and one set of buffers (created for the first chunk, reused by the other seven)
+    assert_eq!(m5["gpu"]["buffer_sets"], 1, "{}", m5["gpu"]);
     assert_eq!(m5["timings"]["chunk_s"].as_array().unwrap().len(), 8);
     eprintln!(
         "gpu sweep of 8 chunks: compile {} s, chunks {}",
@@ -427,6 +429,7 @@ fn a_gpu_sweep_matches_the_cpu_sweep() {
     let mo: serde_json::Value =
         serde_json::from_slice(&std::fs::read(o5.join("manifest.json")).unwrap()).unwrap();
     assert_eq!(mo["gpu"]["shader_compiles"], 1, "{}", mo["gpu"]);
+    assert_eq!(mo["gpu"]["buffer_sets"], 1, "{}", mo["gpu"]);
     assert_eq!(mo["gpu"]["kernel"]["kernel"], "onchip", "{}", mo["gpu"]);
     assert_eq!(table(&o5), table(&g64));
     let bad = sweep(

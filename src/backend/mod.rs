@@ -182,6 +182,14 @@ impl Engine {
         self
     }
 
+    /// How many sets of run buffers the GPU allocated so far (None on the CPU).
+    pub fn gpu_buffer_sets(&self) -> Option<u64> {
+        match self {
+            Engine::Cpu => None,
+            Engine::Gpu(g) => Some(g.buffer_sets()),
+        }
+    }
+
     /// The kernel of the GPU's last finished run (None on the CPU or before any run).
     pub fn gpu_kernel_run(&self) -> Option<gpu::KernelRun> {
         match self {

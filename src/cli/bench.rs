@@ -103,11 +103,20 @@ pub fn bench(a: &BenchArgs) -> Result<()> {
             let m2 = pool
                 .install(|| crate::bench::measure(&engine, &long, None, a.precision, a.repeat))?;
             let extra = m2.node_updates - node_updates;
-            let kernel_rate = extra / (m2.wall_s - wall).max(1e-12);
+            let two_horizons = extra / (m2.wall_s - wall).max(1e-12);
             let run = engine.gpu_kernel_run();
             let kernel_name = run.as_ref().map_or("global", |r| r.kernel);
+            // the device's own clock where the adapter has timestamp queries (the longer run's
+            // advance dispatches), else the difference of the two horizons
+            let timed = run.as_ref().and_then(|r| r.kernel_s).filter(|&s| s > 0.0);
+            let (kernel_rate, timing) = match timed {
+                Some(s) => (m2.node_updates / s, "timestamps"),
+                None => (two_horizons, "two_horizons"),
+            };
             json!({
                 "kernel_node_updates_per_s": kernel_rate,
+                "kernel_timing": timing,
+                "kernel_node_updates_per_s_two_horizons": two_horizons,
                 "kernel_s": node_updates / kernel_rate,
                 "host_s": (wall - node_updates / kernel_rate).max(0.0),
                 "compile_s": compile_s,
@@ -199,7 +208,12 @@ pub fn bench(a: &BenchArgs) -> Result<()> {
         );
         if let Some(k) = gpu_keys.get("kernel_node_updates_per_s") {
             println!(
-                "  kernel only (two horizons): {:.3e} node-updates/s; host {:.3} s of a run; shader compile {:.3} s ({} compile)",
+                "  kernel only ({}, {} variant): {:.3e} node-updates/s; host {:.3} s of a run; shader compile {:.3} s ({} compile)",
+                gpu_keys["kernel_timing"]
+                    .as_str()
+                    .unwrap_or("?")
+                    .replace('_', " "),
+                gpu_keys["gpu_kernel"].as_str().unwrap_or("?"),
                 k.as_f64().unwrap_or(f64::NAN),
                 gpu_keys["host_s"].as_f64().unwrap_or(f64::NAN),
                 gpu_keys["compile_s"].as_f64().unwrap_or(f64::NAN),

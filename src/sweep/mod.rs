@@ -520,6 +520,7 @@ impl Sweep {
                 "shader_compiles": compiles,
                 "compile_s": compile_s,
                 "kernel": engine.gpu_kernel_run(),
+                "buffer_sets": engine.gpu_buffer_sets(),
             });
         }
         reports::write_json(&manifest_path, &manifest)?;

@@ -111,6 +111,10 @@ pub struct Gpu {
     pub kernel: super::GpuKernel,
     /// What the last run's kernel was and moved.
     pub(crate) last_run: Mutex<Option<KernelRun>>,
+    /// The last run's buffers, reused by the next run of the same shape and chunk capacity
+    /// (a sweep's chunks), and how many sets were created.
+    pub(crate) buffers: Mutex<Option<super::driver::Buffers>>,
+    pub(crate) buffer_sets: Mutex<u64>,
 }
 
 /// The kernel of a finished run: which variant, its workgroups, its global traffic.
@@ -124,6 +128,9 @@ pub struct KernelRun {
     pub bytes_per_node_update: f64,
     /// The most steps one dispatch advanced.
     pub steps_per_dispatch: usize,
+    /// Device time of the advance dispatches from timestamp queries (None where the adapter
+    /// has none).
+    pub kernel_s: Option<f64>,
 }
 
 /// A compiled step shader: its bind group layout and the two entry points' pipelines.
@@ -137,6 +144,11 @@ impl Gpu {
     /// How many step shaders this device compiled so far, and the seconds they took.
     pub fn shader_compiles(&self) -> (u64, f64) {
         *self.compiles.lock().unwrap_or_else(|e| e.into_inner())
+    }
+
+    /// How many sets of run buffers this device allocated so far (a sweep's chunks share one).
+    pub fn buffer_sets(&self) -> u64 {
+        *self.buffer_sets.lock().unwrap_or_else(|e| e.into_inner())
     }
 
     /// The kernel of the last finished run on this device.
@@ -183,7 +195,8 @@ impl Gpu {
         let limits = chosen.limits();
         let desc = wgpu::DeviceDescriptor {
             label: Some("pdesync"),
-            required_features: wgpu::Features::empty(),
+            // device time of each dispatch where the adapter can tell it (bench's kernel rate)
+            required_features: chosen.features() & wgpu::Features::TIMESTAMP_QUERY,
             required_limits: limits.clone(),
             ..Default::default()
         };
@@ -210,6 +223,8 @@ impl Gpu {
             compiles: Mutex::new((0, 0.0)),
             kernel: super::GpuKernel::Auto,
             last_run: Mutex::new(None),
+            buffers: Mutex::new(None),
+            buffer_sets: Mutex::new(0),
         }))
     }
 

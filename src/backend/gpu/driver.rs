@@ -15,7 +15,6 @@ use crate::metrics::{FieldSample, Inputs, InstanceMetrics, Snapshot, Sups, Trace
 use crate::theory::check::{CheckSpec, TheoremCheck, TheoremOutcome};
 use crate::theory::{BoundData, Constants, InitialNorms, InputMeasures};
 use std::time::{Duration, Instant};
-use wgpu::util::DeviceExt;
 
 /// Rows of the per-dispatch table, i.e. the most steps one dispatch advances.
 const MAX_STEPS_PER_DISPATCH: u32 = 1024;
@@ -75,7 +74,57 @@ pub fn chunk_capacity(
     Ok(cap.min((batch as u64).div_ceil(wg) * wg) as usize)
 }
 
-struct Buffers {
+/// Timestamp queries around a dispatch, where the adapter has them.
+struct Timer {
+    queries: wgpu::QuerySet,
+    resolved: wgpu::Buffer,
+    read: wgpu::Buffer,
+}
+
+impl Timer {
+    fn new(gpu: &Gpu) -> Option<Timer> {
+        if !gpu
+            .device
+            .features()
+            .contains(wgpu::Features::TIMESTAMP_QUERY)
+        {
+            return None;
+        }
+        let d = &gpu.device;
+        let buf = |label, usage| {
+            d.create_buffer(&wgpu::BufferDescriptor {
+                label: Some(label),
+                size: 16,
+                usage,
+                mapped_at_creation: false,
+            })
+        };
+        Some(Timer {
+            queries: d.create_query_set(&wgpu::QuerySetDescriptor {
+                label: Some("dispatch time"),
+                ty: wgpu::QueryType::Timestamp,
+                count: 2,
+            }),
+            resolved: buf(
+                "timestamps",
+                wgpu::BufferUsages::QUERY_RESOLVE | wgpu::BufferUsages::COPY_SRC,
+            ),
+            read: buf(
+                "timestamps read",
+                wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST,
+            ),
+        })
+    }
+}
+
+/// The buffers of a run and their bind group, kept on the device for the next run of the same
+/// shader, chunk capacity and readback size (a sweep's chunks): `Gpu::buffers`.
+pub(crate) struct Buffers {
+    key: String,
+    cap: usize,
+    timer: Option<Timer>,
+    shared: wgpu::Buffer,
+    index: wgpu::Buffer,
     dims: wgpu::Buffer,
     table: wgpu::Buffer,
     coef: wgpu::Buffer,
@@ -424,94 +473,113 @@ pub fn run(
     let pipes = pipelines(gpu, layout, checked)?;
     let (bgl, init, advance) = (&pipes.bind_layout, &pipes.init, &pipes.advance);
 
-    let shared = device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
-        label: Some("shared"),
-        contents: bytemuck::cast_slice(&plan.shared_data()),
-        usage: wgpu::BufferUsages::STORAGE,
-    });
-    let index = device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
-        label: Some("index"),
-        contents: bytemuck::cast_slice(&plan.index_data()),
-        usage: wgpu::BufferUsages::STORAGE,
-    });
+    let shared_data = plan.shared_data();
+    let index_data = plan.index_data();
     let traced_fields = batch.trace.fields && batch.trace.every > 0;
-    // buffers at the chunk capacity, halved on out-of-memory
-    let bufs = loop {
-        let scope = device.push_error_scope(wgpu::ErrorFilter::OutOfMemory);
-        let words = layout.words_per_instance();
-        let bytes = |w: u64| 4 * w * cap as u64;
-        let row_bytes = 4 * layout.row_width() as u64;
-        let dims = device.create_buffer(&wgpu::BufferDescriptor {
-            label: Some("dims"),
-            size: std::mem::size_of::<Dims>() as u64,
-            usage: wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST,
-            mapped_at_creation: false,
-        });
-        let table = storage(device, "table", row_bytes * MAX_STEPS_PER_DISPATCH as u64);
-        let dr = storage(device, "dr", bytes(words[0]));
-        let qh = storage(device, "qh", bytes(words[1]));
-        let acc = storage(device, "acc", bytes(words[2]));
-        let state = storage(device, "state", bytes(words[3]));
-        let coef = storage(device, "coef", bytes(words[4]));
-        let staging_words = if traced_fields {
-            words[..4].iter().copied().max().unwrap_or(1)
-        } else {
-            words[2].max(words[3])
-        };
-        let staging = device.create_buffer(&wgpu::BufferDescriptor {
-            label: Some("staging"),
-            size: bytes(staging_words),
-            usage: wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST,
-            mapped_at_creation: false,
-        });
-        let oom = pollster::block_on(scope.pop());
-        match oom {
-            None => {
-                fn entry(binding: u32, buf: &wgpu::Buffer) -> wgpu::BindGroupEntry<'_> {
-                    wgpu::BindGroupEntry {
-                        binding,
-                        resource: buf.as_entire_binding(),
+    let key = format!(
+        "{cap} {traced_fields} {checked}\n{}",
+        layout.shader_source()
+    );
+    // the previous run's buffers when they fit this one (a sweep's next chunk), else buffers at
+    // the chunk capacity, halved on out-of-memory
+    let cached = gpu
+        .buffers
+        .lock()
+        .unwrap_or_else(|e| e.into_inner())
+        .take()
+        .filter(|b| b.key == key);
+    let bufs = match cached {
+        Some(b) => b,
+        None => loop {
+            let scope = device.push_error_scope(wgpu::ErrorFilter::OutOfMemory);
+            let words = layout.words_per_instance();
+            let bytes = |w: u64| 4 * w * cap as u64;
+            let row_bytes = 4 * layout.row_width() as u64;
+            let dims = device.create_buffer(&wgpu::BufferDescriptor {
+                label: Some("dims"),
+                size: std::mem::size_of::<Dims>() as u64,
+                usage: wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST,
+                mapped_at_creation: false,
+            });
+            let table = storage(device, "table", row_bytes * MAX_STEPS_PER_DISPATCH as u64);
+            let dr = storage(device, "dr", bytes(words[0]));
+            let qh = storage(device, "qh", bytes(words[1]));
+            let acc = storage(device, "acc", bytes(words[2]));
+            let state = storage(device, "state", bytes(words[3]));
+            let coef = storage(device, "coef", bytes(words[4]));
+            let staging_words = if traced_fields {
+                words[..4].iter().copied().max().unwrap_or(1)
+            } else {
+                words[2].max(words[3])
+            };
+            let staging = device.create_buffer(&wgpu::BufferDescriptor {
+                label: Some("staging"),
+                size: bytes(staging_words),
+                usage: wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST,
+                mapped_at_creation: false,
+            });
+            let shared = storage(device, "shared", 4 * shared_data.len() as u64);
+            let index = storage(device, "index", 4 * index_data.len() as u64);
+            let oom = pollster::block_on(scope.pop());
+            match oom {
+                None => {
+                    fn entry(binding: u32, buf: &wgpu::Buffer) -> wgpu::BindGroupEntry<'_> {
+                        wgpu::BindGroupEntry {
+                            binding,
+                            resource: buf.as_entire_binding(),
+                        }
                     }
+                    let bind = device.create_bind_group(&wgpu::BindGroupDescriptor {
+                        label: Some("pdesync step"),
+                        layout: bgl,
+                        entries: &[
+                            entry(0, &dims),
+                            entry(1, &shared),
+                            entry(2, &table),
+                            entry(3, &coef),
+                            entry(4, &index),
+                            entry(5, &dr),
+                            entry(6, &qh),
+                            entry(7, &acc),
+                            entry(8, &state),
+                        ],
+                    });
+                    *gpu.buffer_sets.lock().unwrap_or_else(|e| e.into_inner()) += 1;
+                    break Buffers {
+                        timer: Timer::new(gpu),
+                        cap,
+                        key: key.clone(),
+                        shared,
+                        index,
+                        dims,
+                        table,
+                        coef,
+                        dr,
+                        qh,
+                        acc,
+                        state,
+                        staging,
+                        bind,
+                    };
                 }
-                let bind = device.create_bind_group(&wgpu::BindGroupDescriptor {
-                    label: Some("pdesync step"),
-                    layout: bgl,
-                    entries: &[
-                        entry(0, &dims),
-                        entry(1, &shared),
-                        entry(2, &table),
-                        entry(3, &coef),
-                        entry(4, &index),
-                        entry(5, &dr),
-                        entry(6, &qh),
-                        entry(7, &acc),
-                        entry(8, &state),
-                    ],
-                });
-                break Buffers {
-                    dims,
-                    table,
-                    coef,
-                    dr,
-                    qh,
-                    acc,
-                    state,
-                    staging,
-                    bind,
-                };
+                Some(e) if cap > layout.group_instances() as usize => {
+                    let _ = e;
+                    let g = layout.group_instances() as usize;
+                    cap = (cap / 2).div_ceil(g) * g;
+                }
+                Some(e) => {
+                    return Err(Error::Gpu(format!(
+                        "out of memory for chunks of {cap} instances: {e}"
+                    )));
+                }
             }
-            Some(e) if cap > layout.group_instances() as usize => {
-                let _ = e;
-                let g = layout.group_instances() as usize;
-                cap = (cap / 2).div_ceil(g) * g;
-            }
-            Some(e) => {
-                return Err(Error::Gpu(format!(
-                    "out of memory for chunks of {cap} instances: {e}"
-                )));
-            }
-        }
+        },
     };
+    let q = &gpu.queue;
+    q.write_buffer(&bufs.shared, 0, bytemuck::cast_slice(&shared_data));
+    q.write_buffer(&bufs.index, 0, bytemuck::cast_slice(&index_data));
+    // the capacity the buffers were made for (halved on out-of-memory, or a cached set's)
+    let cap = bufs.cap;
 
     let mut run = Runner {
         gpu,
@@ -525,6 +593,7 @@ pub fn run(
         bytes: 0,
         node_updates: 0,
         max_rows: 0,
+        kernel_s: None,
     };
     let mut metrics = Vec::with_capacity(b);
     let mut traces = Vec::new();
@@ -551,7 +620,10 @@ pub fn run(
         instances_per_workgroup: layout.group_instances(),
         bytes_per_node_update: run.bytes as f64 / run.node_updates.max(1) as f64,
         steps_per_dispatch: run.max_rows,
+        kernel_s: run.kernel_s,
     });
+    drop(run);
+    *gpu.buffers.lock().unwrap_or_else(|e| e.into_inner()) = Some(bufs);
     Ok(BatchResult {
         metrics,
         traces,
@@ -579,6 +651,8 @@ struct Runner<'a> {
     bytes: u64,
     node_updates: u64,
     max_rows: usize,
+    /// Device time of the advance dispatches (timestamp queries; None without them).
+    kernel_s: Option<f64>,
 }
 
 impl Runner<'_> {
@@ -589,13 +663,16 @@ impl Runner<'_> {
         }
     }
 
-    /// Uploads the table and the dims, runs one dispatch of `pipeline`, waits for it.
+    /// Uploads the table and the dims, runs one dispatch of `pipeline`, waits for it; `timed`:
+    /// adds the pass's device time to `kernel_s` where the adapter has timestamp queries.
     fn dispatch(
         &mut self,
         pipeline: &wgpu::ComputePipeline,
         dims: Dims,
         rows: usize,
+        timed: bool,
     ) -> Result<()> {
+        let timer = self.bufs.timer.as_ref().filter(|_| timed);
         let q = &self.gpu.queue;
         self.plan
             .table(dims.first_step as usize, rows.max(1), &mut self.table);
@@ -608,7 +685,11 @@ impl Runner<'_> {
         {
             let mut pass = enc.begin_compute_pass(&wgpu::ComputePassDescriptor {
                 label: None,
-                timestamp_writes: None,
+                timestamp_writes: timer.map(|t| wgpu::ComputePassTimestampWrites {
+                    query_set: &t.queries,
+                    beginning_of_pass_write_index: Some(0),
+                    end_of_pass_write_index: Some(1),
+                }),
             });
             pass.set_pipeline(pipeline);
             pass.set_bind_group(0, &self.bufs.bind, &[]);
@@ -618,8 +699,19 @@ impl Runner<'_> {
                 1,
             );
         }
+        if let Some(t) = timer {
+            enc.resolve_query_set(&t.queries, 0..2, &t.resolved, 0);
+            enc.copy_buffer_to_buffer(&t.resolved, 0, &t.read, 0, 16);
+        }
         let idx = q.submit([enc.finish()]);
-        self.wait(idx)
+        self.wait(idx)?;
+        if let Some(t) = timer {
+            let ticks: Vec<u64> = self.map_read(&t.read, 16)?;
+            let period = q.get_timestamp_period() as f64;
+            let seconds = ticks[1].saturating_sub(ticks[0]) as f64 * period * 1e-9;
+            *self.kernel_s.get_or_insert(0.0) += seconds;
+        }
+        Ok(())
     }
 
     fn wait(&self, idx: wgpu::SubmissionIndex) -> Result<()> {
@@ -642,12 +734,25 @@ impl Runner<'_> {
             .create_command_encoder(&wgpu::CommandEncoderDescriptor { label: None });
         enc.copy_buffer_to_buffer(src, 0, &self.bufs.staging, 0, bytes);
         let idx = self.gpu.queue.submit([enc.finish()]);
-        let slice = self.bufs.staging.slice(..bytes);
+        self.wait(idx)?;
+        self.map_read(&self.bufs.staging, bytes)
+    }
+
+    /// Maps the first `bytes` of a MAP_READ buffer whose copy was submitted, and reads them.
+    fn map_read<T: bytemuck::Pod>(&self, buf: &wgpu::Buffer, bytes: u64) -> Result<Vec<T>> {
+        let slice = buf.slice(..bytes);
         let (tx, rx) = std::sync::mpsc::channel();
         slice.map_async(wgpu::MapMode::Read, move |r| {
             let _ = tx.send(r);
         });
-        self.wait(idx)?;
+        self.gpu
+            .device
+            .poll(wgpu::PollType::Wait {
+                submission_index: None,
+                timeout: Some(DISPATCH_TIMEOUT),
+            })
+            .map_err(|e| Error::Gpu(format!("waiting for the device: {e}")))?;
+        self.check()?;
         match rx.recv_timeout(DISPATCH_TIMEOUT) {
             Ok(Ok(())) => {}
             Ok(Err(e)) => return Err(Error::Gpu(format!("cannot read results back: {e}"))),
@@ -659,7 +764,7 @@ impl Runner<'_> {
                 .map_err(|e| Error::Gpu(format!("cannot read results back: {e}")))?;
             bytemuck::cast_slice::<u8, T>(&view).to_vec()
         };
-        self.bufs.staging.unmap();
+        buf.unmap();
         Ok(out)
     }
 
@@ -691,7 +796,7 @@ impl Runner<'_> {
                 ..Trace::default()
             })
             .collect();
-        self.dispatch(self.init, base, 1)?;
+        self.dispatch(self.init, base, 1, false)?;
         if !traced.is_empty() {
             self.sample(&traced, &mut traces, 0)?;
         }
@@ -730,7 +835,7 @@ impl Runner<'_> {
                 steps: rows as u32,
                 ..base
             };
-            self.dispatch(self.advance, dims, rows)?;
+            self.dispatch(self.advance, dims, rows, true)?;
             self.bytes += kernel::dispatch_bytes(l, rows as u64) * count as u64;
             self.node_updates += per_step * rows as u64;
             self.max_rows = self.max_rows.max(rows);
