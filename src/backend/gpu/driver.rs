@@ -260,7 +260,13 @@ impl<'a> Plan<'a> {
     }
 
     /// Coefficient columns of instances first..first+count, interleaved with `stride`.
-    fn coefficients(&self, first: usize, count: usize, stride: usize) -> Vec<f32> {
+    fn coefficients(
+        &self,
+        first: usize,
+        count: usize,
+        stride: usize,
+        constants: &[Option<Constants>],
+    ) -> Vec<f32> {
         let l = &self.layout;
         let n = self.sh.n;
         let cols = l.get("COEF_COLS") as usize;
@@ -287,7 +293,7 @@ impl<'a> Plan<'a> {
             for (c, a) in [z.d0, z.d1, z.f].into_iter().enumerate() {
                 out[(cn + c) * stride + lane] = a as f32;
             }
-            if let Some(k) = self.constants(first + lane) {
+            if let Some(k) = &constants[lane] {
                 // every ordered pair (i, j), i != j: (C~_j, H~_ij C~_i); the max over all pairs
                 // equals the CPU's max over the non-dominated ones
                 let mut p = 0;
@@ -774,10 +780,17 @@ impl Runner<'_> {
         let l = &plan.layout;
         let stride = self.stride;
         let q = &self.gpu.queue;
+        // the theorem constants of every instance, once, in parallel: the coefficients' C~_i
+        // and pair terms, and the decoding of the check's report
+        use rayon::prelude::*;
+        let constants: Vec<Option<Constants>> = (0..count)
+            .into_par_iter()
+            .map(|lane| plan.constants(first + lane))
+            .collect();
         q.write_buffer(
             &self.bufs.coef,
             0,
-            bytemuck::cast_slice(&plan.coefficients(first, count, stride)),
+            bytemuck::cast_slice(&plan.coefficients(first, count, stride, &constants)),
         );
         let base = plan.dims(stride, first, count);
         let acc_words = l.get("ACC_SLOTS") as usize * stride;
@@ -884,10 +897,10 @@ impl Runner<'_> {
         let t_end = steps as f64 * plan.sh.t0_dt;
         // decoding is per instance (the theorem constants, the check's report): in parallel,
         // off the device's critical path between chunks
-        use rayon::prelude::*;
-        let metrics = (0..count)
+        let metrics = constants
             .into_par_iter()
-            .map(|lane| view.metrics(plan, first, lane, t_end))
+            .enumerate()
+            .map(|(lane, k)| view.metrics(plan, lane, k, t_end))
             .collect();
         Ok((metrics, traces))
     }
@@ -1039,11 +1052,17 @@ impl AccView<'_> {
         }
     }
 
-    fn metrics(&self, plan: &Plan, first: usize, lane: usize, t_end: f64) -> InstanceMetrics {
+    fn metrics(
+        &self,
+        plan: &Plan,
+        lane: usize,
+        constants: Option<Constants>,
+        t_end: f64,
+    ) -> InstanceMetrics {
         let settled = self.sups(true, lane);
         let (a, st) = (&self.layout.acc, &self.layout.state);
         let dt = plan.sh.t0_dt;
-        let theorems = plan.constants(first + lane).map(|constants| {
+        let theorems = constants.map(|constants| {
             let spec = plan.spec.expect("constants exist only with a spec");
             let data = BoundData {
                 lambda: plan.sh.lambda,
