@@ -1,7 +1,7 @@
 //! `pdesync constants`: the theorem constants for given gains.
 
 use crate::error::Result;
-use crate::theory::{Constants, well_posedness_det};
+use crate::theory::{Constants, LogDet};
 use clap::Args;
 use serde_json::json;
 
@@ -30,7 +30,7 @@ pub struct ConstantsArgs {
 }
 
 /// The human-readable table (also guarded by a snapshot test).
-pub fn table(c: &Constants, gains: &[f64], l: f64, det: f64) -> String {
+pub fn table(c: &Constants, gains: &[f64], l: f64, det: &LogDet) -> String {
     let mut s = String::new();
     let list: Vec<String> = gains.iter().map(|k| k.to_string()).collect();
     s += &format!(
@@ -40,8 +40,9 @@ pub fn table(c: &Constants, gains: &[f64], l: f64, det: f64) -> String {
     );
     s += &format!("  calN = prod k_i / l^N = {:.6e}\n", c.cal_n);
     s += &format!(
-        "  det(M) = {det:.6e} (well-posed: {})\n",
-        if det > 0.0 { "yes" } else { "no" }
+        "  det(M) = {} (well-posed: {})\n",
+        det.display(),
+        if det.positive() { "yes" } else { "no" }
     );
     s += &format!(
         "  {:>3} {:>10} {:>12} {:>12} {:>12}\n",
@@ -175,16 +176,20 @@ mod tests {
 pub fn constants(a: &ConstantsArgs) -> Result<()> {
     crate::model::positive("alpha", a.alpha)?;
     let c = Constants::new(&a.gains, a.l, a.allow_unproven)?;
-    let det = well_posedness_det(&a.gains, a.l, a.alpha);
+    let det = LogDet::new(&a.gains, a.l, a.alpha);
     if a.json {
         let mut v = serde_json::to_value(&c).expect("plain numbers serialise");
         v["gains"] = json!(a.gains);
         v["l"] = json!(a.l);
         v["alpha"] = json!(a.alpha);
-        v["det_M"] = json!(det);
+        // the value where f64 holds it (null beyond), always its sign and log10 |det|
+        let value = det.value();
+        v["det_M"] = json!(value.is_finite().then_some(value));
+        v["det_M_sign"] = json!(det.sign);
+        v["det_M_log10_abs"] = json!(det.log10_abs);
         println!("{v}");
     } else {
-        print!("{}", table(&c, &a.gains, a.l, det));
+        print!("{}", table(&c, &a.gains, a.l, &det));
     }
     Ok(())
 }

@@ -104,6 +104,67 @@ pub fn well_posedness_det(gains: &[f64], l: f64, alpha: f64) -> f64 {
     g.sinh().powi(n) * ((g / g.tanh() + l).powi(n) - gains.iter().product::<f64>())
 }
 
+/// det(M) as a sign and a base-10 logarithm of its magnitude: the closed form of
+/// [`well_posedness_det`] evaluated in logs, so that large N neither overflows (sinh^N and
+/// (γ coth γ + l)^N pass 1e308 near N = 450 at α = 1) nor loses the sign to inf - inf:
+/// ln|det| = N ln sinh γ + N ln c + ln|1 - P / c^N|, c = γ coth γ + l, P = ∏ k_i, with
+/// P / c^N = ±exp(Σ ln|k_i| - N ln c) and ln|1 - x| by ln_1p.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize)]
+pub struct LogDet {
+    /// -1, 0 or 1.
+    pub sign: f64,
+    /// log10 |det(M)| (-inf when det(M) = 0).
+    pub log10_abs: f64,
+}
+
+impl LogDet {
+    pub fn new(gains: &[f64], l: f64, alpha: f64) -> LogDet {
+        let n = gains.len() as f64;
+        let g = 1.0 / alpha.sqrt();
+        // ln sinh γ without overflow: γ + ln(1 - e^{-2γ}) - ln 2
+        let ln_sinh = g + (-(-2.0 * g).exp()).ln_1p() - std::f64::consts::LN_2;
+        let c = g / g.tanh() + l;
+        let p_sign = gains.iter().fold(1.0, |s, &k| s * k.signum());
+        let ln_p: f64 = gains.iter().map(|k| k.abs().ln()).sum();
+        // x = P / c^N, c > 0 for l > -γ coth γ
+        let x = p_sign * (ln_p - n * c.ln()).exp();
+        let (one_minus_x_sign, ln_one_minus_x) = if x < 1.0 {
+            (1.0, (-x).ln_1p())
+        } else if x == 1.0 {
+            (0.0, f64::NEG_INFINITY)
+        } else {
+            // |1 - x| = x - 1 = x (1 - 1/x)
+            (-1.0, x.ln() + (-1.0 / x).ln_1p())
+        };
+        let ln_abs = n * ln_sinh + n * c.ln() + ln_one_minus_x;
+        LogDet {
+            sign: one_minus_x_sign,
+            log10_abs: ln_abs / std::f64::consts::LN_10,
+        }
+    }
+
+    /// det(M) itself (±inf where it exceeds f64's range).
+    pub fn value(&self) -> f64 {
+        self.sign * 10f64.powf(self.log10_abs)
+    }
+
+    /// M is invertible and the problem well posed.
+    pub fn positive(&self) -> bool {
+        self.sign > 0.0
+    }
+
+    /// `1.234567e+4567`, also beyond f64's range.
+    pub fn display(&self) -> String {
+        if self.sign == 0.0 {
+            return "0".into();
+        }
+        let e = self.log10_abs.floor();
+        let mantissa = 10f64.powf(self.log10_abs - e);
+        let sign = if self.sign < 0.0 { "-" } else { "" };
+        format!("{sign}{mantissa:.6}e{e}")
+    }
+}
+
 /// The matrix B of Section 4: -l on the diagonal, k_1 at (1, N), k_i at (i, i-1).
 pub fn coupling_matrix(gains: &[f64], l: f64) -> nalgebra::DMatrix<f64> {
     let n = gains.len();
@@ -382,7 +443,40 @@ mod tests {
             let formula = well_posedness_det(&gains, l, alpha);
             assert_relative_eq!(direct, formula, max_relative = 1e-10);
             assert!(formula > 0.0);
+            let log = LogDet::new(&gains, l, alpha);
+            assert!(log.positive());
+            assert_relative_eq!(log.value(), direct, max_relative = 1e-10);
         }
+    }
+
+    #[test]
+    fn the_determinant_in_logs_survives_large_n() {
+        // N = 1000 at alpha = 1: sinh^N and c^N overflow f64, the closed form gives inf (or NaN)
+        let gains = vec![0.5; 1000];
+        let direct = well_posedness_det(&gains, 1.0, 1.0);
+        assert!(!direct.is_finite());
+        let log = LogDet::new(&gains, 1.0, 1.0);
+        assert!(log.positive());
+        // 1000 (ln sinh 1 + ln(coth 1 + 1)) + ln(1 - (0.5 / (coth 1 + 1))^1000), in log10
+        let c = 1.0 / 1.0f64.tanh() + 1.0;
+        let want = 1000.0 * (1.0f64.sinh().log10() + c.log10());
+        assert_relative_eq!(log.log10_abs, want, max_relative = 1e-12);
+        assert!(
+            log.display().ends_with(&format!("e{}", want.floor())),
+            "{}",
+            log.display()
+        );
+        // a product of gains above c^N: negative; equal to it: zero
+        let big = vec![1.0 / 1.0f64.tanh() + 1.5; 3];
+        let neg = LogDet::new(&big, 1.0, 1.0);
+        assert_eq!(neg.sign, -1.0);
+        assert_relative_eq!(
+            neg.value(),
+            well_posedness_det(&big, 1.0, 1.0),
+            max_relative = 1e-10
+        );
+        let tiny_alpha = LogDet::new(&[0.5, 0.5], 1.0, 1e-7);
+        assert!(tiny_alpha.positive() && tiny_alpha.log10_abs.is_finite());
     }
 
     #[test]
