@@ -564,7 +564,9 @@ fn bound(fam: u32, i: u32, k: u32) -> f32 {
             let a = bound_d_tilde(g) + decay * (acc_get(N_SYNC_MAX) + acc_get(N_Q_TILDE_SYNC_MAX));
             let b = theorem2_factor(g, decay);
             var best = 0.0;
-            for (var p = 0u; p < NPAIRS; p++) {
+            // the instance's non-dominated pairs (the host packs them first; same max)
+            let pairs = u32(cf(C_PAIRS));
+            for (var p = 0u; p < pairs; p++) {
                 let ca = cf(C_PAIR_A + p);
                 let cb = cf(C_PAIR_B + p);
                 best = max(best, ca * a + cb * b);

@@ -354,7 +354,7 @@ fn theorem3_max(pairs: &[(f64, f64)], a: f64, b: f64) -> f64 {
 /// (its first i) can survive; the surviving candidates, sorted by C~_j descending, are those
 /// whose second coefficient exceeds every earlier one's. Pairs with a NaN coefficient are
 /// neither dominated nor dominating, and all kept.
-fn dominant_pairs(c: &super::Constants) -> Vec<(f64, f64)> {
+pub fn dominant_pairs(c: &super::Constants) -> Vec<(f64, f64)> {
     let n = c.n();
     let mut kept: Vec<(usize, f64, f64)> = Vec::new();
     let mut cand: Vec<(usize, f64, f64)> = Vec::with_capacity(n);

@@ -272,11 +272,12 @@ impl<'a> Plan<'a> {
         let cols = l.get("COEF_COLS") as usize;
         let mut out = vec![0.0f32; cols * stride];
         let mut c = Vec::new();
-        let (cg, cct, cpa, cpb, cc, cn) = (
+        let (cg, cct, cpa, cpb, cnp, cc, cn) = (
             l.get("C_GAIN") as usize,
             l.get("C_C_TILDE") as usize,
             l.get("C_PAIR_A") as usize,
             l.get("C_PAIR_B") as usize,
+            l.get("C_PAIRS") as usize,
             l.get("C_CHECK") as usize,
             l.get("C_NOISE") as usize,
         );
@@ -294,20 +295,18 @@ impl<'a> Plan<'a> {
                 out[(cn + c) * stride + lane] = a as f32;
             }
             if let Some(k) = &constants[lane] {
-                // every ordered pair (i, j), i != j: (C~_j, H~_ij C~_i); the max over all pairs
-                // equals the CPU's max over the non-dominated ones
-                let mut p = 0;
                 for i in 0..n {
                     out[(cct + i) * stride + lane] = k.c_tilde[i] as f32;
-                    for j in 0..n {
-                        if i != j {
-                            out[(cpa + p) * stride + lane] = k.c_tilde[j] as f32;
-                            out[(cpb + p) * stride + lane] =
-                                (k.h_tilde[i][j] * k.c_tilde[i]) as f32;
-                            p += 1;
-                        }
-                    }
                 }
+                // Theorem 3's pairs (C~_j, H~_ij C~_i) that no other pair dominates, as the CPU
+                // keeps them (rounding to f32 is monotone, so the max over these is the max over
+                // all N(N - 1) pairs in f32 too); the shader loops over C_PAIRS of them
+                let pairs = crate::theory::check::dominant_pairs(k);
+                for (p, (ca, cb)) in pairs.iter().enumerate() {
+                    out[(cpa + p) * stride + lane] = *ca as f32;
+                    out[(cpb + p) * stride + lane] = *cb as f32;
+                }
+                out[cnp * stride + lane] = pairs.len() as f32;
                 out[cc * stride + lane] = 1.0;
             }
         }

@@ -229,6 +229,8 @@ impl Layout {
         c.push("C_C_TILDE", n);
         c.push("C_PAIR_A", n * (n - 1));
         c.push("C_PAIR_B", n * (n - 1));
+        // how many of the pairs are Theorem 3's non-dominated ones (the rest unused)
+        c.push("C_PAIRS", 1);
         c.push("C_CHECK", 1);
         // amplitudes of the random term: d0, d1, f
         c.push("C_NOISE", 3);
@@ -450,7 +452,7 @@ mod tests {
     fn ranges_are_consecutive_and_disjoint() {
         let l = Layout::new(5, 100, 2, 64, 40);
         assert_eq!(l.get("C_GAIN"), 40);
-        assert_eq!(l.get("COEF_COLS"), 40 + 5 + 5 + 20 + 20 + 1 + 3);
+        assert_eq!(l.get("COEF_COLS"), 40 + 5 + 5 + 20 + 20 + 1 + 1 + 3);
         assert_eq!(l.get("SH_DR_P"), 101);
         assert_eq!(l.get("SH_INIT"), 101 * 12);
         assert_eq!(l.get("SHARED_LEN"), 101 * (12 + 16) + 64);
