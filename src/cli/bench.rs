@@ -106,8 +106,8 @@ pub fn bench(a: &BenchArgs) -> Result<()> {
             let two_horizons = extra / (m2.wall_s - wall).max(1e-12);
             let run = engine.gpu_kernel_run();
             let kernel_name = run.as_ref().map_or("global", |r| r.kernel);
-            // the device's own clock where the adapter has timestamp queries (the longer run's
-            // advance dispatches), else the difference of the two horizons
+            // the device's own clock where the adapter has timestamp queries (every dispatch of
+            // the longer run, the initial one included), else the difference of the two horizons
             let timed = run.as_ref().and_then(|r| r.kernel_s).filter(|&s| s > 0.0);
             let (kernel_rate, timing) = match timed {
                 Some(s) => (m2.node_updates / s, "timestamps"),

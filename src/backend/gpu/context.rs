@@ -128,8 +128,8 @@ pub struct KernelRun {
     pub bytes_per_node_update: f64,
     /// The most steps one dispatch advanced.
     pub steps_per_dispatch: usize,
-    /// Device time of the advance dispatches from timestamp queries (None where the adapter
-    /// has none).
+    /// Device time of the run's dispatches (the initial one and the steps') from timestamp
+    /// queries (None where the adapter has none).
     pub kernel_s: Option<f64>,
 }
 

@@ -267,11 +267,10 @@ impl<'a> Plan<'a> {
         stride: usize,
         constants: &[Option<Constants>],
     ) -> Vec<f32> {
+        use rayon::prelude::*;
         let l = &self.layout;
         let n = self.sh.n;
         let cols = l.get("COEF_COLS") as usize;
-        let mut out = vec![0.0f32; cols * stride];
-        let mut c = Vec::new();
         let (cg, cct, cpa, cpb, cnp, cc, cn) = (
             l.get("C_GAIN") as usize,
             l.get("C_C_TILDE") as usize,
@@ -281,35 +280,49 @@ impl<'a> Plan<'a> {
             l.get("C_CHECK") as usize,
             l.get("C_NOISE") as usize,
         );
-        for lane in 0..count {
-            let inst = &self.batch.instances[first + lane];
-            self.program.coefficients(inst, &mut c);
-            for (k, &x) in c.iter().enumerate() {
-                out[k * stride + lane] = x as f32;
-            }
-            for i in 0..n {
-                out[(cg + i) * stride + lane] = inst.gains[i] as f32;
-            }
-            let z = &inst.noise;
-            for (c, a) in [z.d0, z.d1, z.f].into_iter().enumerate() {
-                out[(cn + c) * stride + lane] = a as f32;
-            }
-            if let Some(k) = &constants[lane] {
+        // each instance's columns, in parallel (lane-major), then interleaved column by column
+        let mut by_lane = vec![0.0f32; cols * count];
+        by_lane
+            .par_chunks_mut(cols.max(1))
+            .enumerate()
+            .for_each(|(lane, row)| {
+                let inst = &self.batch.instances[first + lane];
+                let mut c = Vec::new();
+                self.program.coefficients(inst, &mut c);
+                for (k, &x) in c.iter().enumerate() {
+                    row[k] = x as f32;
+                }
                 for i in 0..n {
-                    out[(cct + i) * stride + lane] = k.c_tilde[i] as f32;
+                    row[cg + i] = inst.gains[i] as f32;
                 }
-                // Theorem 3's pairs (C~_j, H~_ij C~_i) that no other pair dominates, as the CPU
-                // keeps them (rounding to f32 is monotone, so the max over these is the max over
-                // all N(N - 1) pairs in f32 too); the shader loops over C_PAIRS of them
-                let pairs = crate::theory::check::dominant_pairs(k);
-                for (p, (ca, cb)) in pairs.iter().enumerate() {
-                    out[(cpa + p) * stride + lane] = *ca as f32;
-                    out[(cpb + p) * stride + lane] = *cb as f32;
+                let z = &inst.noise;
+                for (c, a) in [z.d0, z.d1, z.f].into_iter().enumerate() {
+                    row[cn + c] = a as f32;
                 }
-                out[cnp * stride + lane] = pairs.len() as f32;
-                out[cc * stride + lane] = 1.0;
-            }
-        }
+                if let Some(k) = &constants[lane] {
+                    for i in 0..n {
+                        row[cct + i] = k.c_tilde[i] as f32;
+                    }
+                    // Theorem 3's pairs (C~_j, H~_ij C~_i) that no other pair dominates, as the
+                    // CPU keeps them (rounding to f32 is monotone, so the max over these is the
+                    // max over all N(N - 1) pairs in f32 too); the shader loops over C_PAIRS
+                    let pairs = crate::theory::check::dominant_pairs(k);
+                    for (p, (ca, cb)) in pairs.iter().enumerate() {
+                        row[cpa + p] = *ca as f32;
+                        row[cpb + p] = *cb as f32;
+                    }
+                    row[cnp] = pairs.len() as f32;
+                    row[cc] = 1.0;
+                }
+            });
+        let mut out = vec![0.0f32; cols * stride];
+        out.par_chunks_mut(stride.max(1))
+            .enumerate()
+            .for_each(|(col, column)| {
+                for (lane, v) in column[..count].iter_mut().enumerate() {
+                    *v = by_lane[lane * cols + col];
+                }
+            });
         out
     }
 
@@ -656,7 +669,7 @@ struct Runner<'a> {
     bytes: u64,
     node_updates: u64,
     max_rows: usize,
-    /// Device time of the advance dispatches (timestamp queries; None without them).
+    /// Device time of the dispatches, init and advance (timestamp queries; None without them).
     kernel_s: Option<f64>,
 }
 
@@ -808,7 +821,7 @@ impl Runner<'_> {
                 ..Trace::default()
             })
             .collect();
-        self.dispatch(self.init, base, 1, false)?;
+        self.dispatch(self.init, base, 1, true)?;
         if !traced.is_empty() {
             self.sample(&traced, &mut traces, 0)?;
         }
