@@ -1,4 +1,5 @@
-//! GPU backend: `shaders/step.wgsl` through wgpu, one invocation per instance, f32.
+//! GPU backend: `shaders/step.wgsl` through wgpu in f32, in two kernel variants (one invocation per
+//! instance with the state in storage buffers, or one per field with it on chip; [`kernel`]).
 //!
 //! - [`context`]: which adapters wgpu sees, and the device opened on the chosen one.
 //! - [`kernel`]: the two step kernels (global memory, on chip) and the choice between them.
