@@ -292,6 +292,12 @@ fn adapter_present() -> bool {
     assert_eq!(out.status.code(), Some(0));
     let list: serde_json::Value = serde_json::from_slice(&out.stdout).expect("json list");
     let present = !list.as_array().expect("an array").is_empty();
+    for a in list.as_array().unwrap() {
+        // what the on-chip kernel's choice reads (gpu::kernel::onchip_capacity)
+        assert!(a["max_compute_workgroup_storage_size"].as_u64().unwrap() > 0, "{a}");
+        assert!(a["max_compute_invocations_per_workgroup"].as_u64().unwrap() > 0, "{a}");
+        assert!(a["timestamp_query"].is_boolean(), "{a}");
+    }
     if !present {
         assert!(
             std::env::var("PDESYNC_REQUIRE_GPU").map_or(true, |v| v != "1"),

@@ -39,6 +39,24 @@ pub fn adapters(a: &AdaptersArgs) -> Result<()> {
             s.max_storage_buffers_per_shader_stage,
             s.max_compute_workgroups_per_dimension
         );
+        // the on-chip kernel at the paper's size (N = 5, M = 100): instances per workgroup
+        let paper = crate::backend::gpu::layout::Layout::new(5, 100, 2, 64, 49);
+        let limits = wgpu::Limits {
+            max_compute_workgroup_storage_size: s.max_compute_workgroup_storage_size,
+            max_compute_invocations_per_workgroup: s.max_compute_invocations_per_workgroup,
+            max_compute_workgroup_size_x: s.max_compute_invocations_per_workgroup,
+            ..wgpu::Limits::default()
+        };
+        println!(
+            "   workgroup memory {} KiB, {} invocations per workgroup, timestamps {}: the on-chip kernel holds {} at the paper's size",
+            s.max_compute_workgroup_storage_size >> 10,
+            s.max_compute_invocations_per_workgroup,
+            if s.timestamp_query { "yes" } else { "no" },
+            match crate::backend::gpu::kernel::onchip_capacity(&paper, &limits) {
+                Ok(ipw) => format!("{ipw} instances per workgroup"),
+                Err(_) => "no instance".to_string(),
+            }
+        );
     }
     Ok(())
 }

@@ -18,6 +18,12 @@ pub struct AdapterSummary {
     pub max_buffer_size: u64,
     pub max_compute_workgroups_per_dimension: u32,
     pub max_storage_buffers_per_shader_stage: u32,
+    /// What the on-chip kernel needs (`gpu::kernel::onchip_capacity`): workgroup memory and
+    /// invocations per workgroup.
+    pub max_compute_workgroup_storage_size: u32,
+    pub max_compute_invocations_per_workgroup: u32,
+    /// Timestamp queries (bench's kernel-only rate from the device's clock).
+    pub timestamp_query: bool,
 }
 
 impl AdapterSummary {
@@ -34,6 +40,9 @@ impl AdapterSummary {
             max_buffer_size: lim.max_buffer_size,
             max_compute_workgroups_per_dimension: lim.max_compute_workgroups_per_dimension,
             max_storage_buffers_per_shader_stage: lim.max_storage_buffers_per_shader_stage,
+            max_compute_workgroup_storage_size: lim.max_compute_workgroup_storage_size,
+            max_compute_invocations_per_workgroup: lim.max_compute_invocations_per_workgroup,
+            timestamp_query: a.features().contains(wgpu::Features::TIMESTAMP_QUERY),
         }
     }
 
