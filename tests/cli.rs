@@ -294,8 +294,14 @@ fn adapter_present() -> bool {
     let present = !list.as_array().expect("an array").is_empty();
     for a in list.as_array().unwrap() {
         // what the on-chip kernel's choice reads (gpu::kernel::onchip_capacity)
-        assert!(a["max_compute_workgroup_storage_size"].as_u64().unwrap() > 0, "{a}");
-        assert!(a["max_compute_invocations_per_workgroup"].as_u64().unwrap() > 0, "{a}");
+        assert!(
+            a["max_compute_workgroup_storage_size"].as_u64().unwrap() > 0,
+            "{a}"
+        );
+        assert!(
+            a["max_compute_invocations_per_workgroup"].as_u64().unwrap() > 0,
+            "{a}"
+        );
         assert!(a["timestamp_query"].is_boolean(), "{a}");
     }
     if !present {
@@ -413,15 +419,15 @@ fn run_on_the_gpu_backend_records_the_adapter() {
         assert_eq!(b["shader_compiles"], 1);
         assert_eq!(b["gpu_kernel"], variant);
         // the kernel's rate from the device's clock (llvmpipe has timestamp queries) or from
-        // two horizons: the kernel's time is part of the wall, so it is faster than end to end
+        // two horizons; with timestamps the device time is part of the same (longer) run's
+        // wall, so its rate exceeds that run's end-to-end rate
         let timing = b["kernel_timing"].as_str().unwrap();
         assert!(["timestamps", "two_horizons"].contains(&timing), "{timing}");
         if timing == "timestamps" {
-            let (k, e) = (
-                b["kernel_node_updates_per_s"].as_f64().unwrap(),
-                b["node_updates_per_s"].as_f64().unwrap(),
-            );
-            assert!(k > e, "kernel {k} vs end to end {e}");
+            let k = b["kernel_node_updates_per_s"].as_f64().unwrap();
+            let long_wall = b["two_horizons_wall_s"][1].as_f64().unwrap();
+            let e = 2.0 * b["node_updates"].as_f64().unwrap() / long_wall;
+            assert!(k > e, "kernel {k} vs end to end {e} of the same run");
         }
         // 40 steps of the longer horizon in one dispatch (N = 2 keeps llvmpipe's loop budget
         // above them): the on-chip variant reads and writes the state once per dispatch
