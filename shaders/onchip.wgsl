@@ -67,9 +67,12 @@ fn cf(c: u32) -> f32 {
     return pcoef[c];
 }
 
-// the step's signal value o, as the lead evaluated it
-fn sig_w(o: u32) -> f32 {
-    return wk[wi(W_SIG + o)];
+// The step's signal values as the lead evaluated them, into this invocation's `sig` (the
+// step's functions read them there).
+fn signals_from_lead() {
+    for (var o = 0u; o < NOUT; o++) {
+        sig[o] = wk[wi(W_SIG + o)];
+    }
 }
 
 // Column g of the instance between the storage buffers and workgroup memory.
@@ -117,40 +120,27 @@ fn lead_out() {
     }
 }
 
-// f_i at node j: the value `source_at` computes for agent i.
-fn source_one(i: u32, j: u32) -> f32 {
-    var a = sig_w(O_F + i);
-    let ws = index[2u * NOUT + 2u * i];
-    let we = index[2u * NOUT + 2u * i + 1u];
-    for (var w = ws; w < we; w++) {
-        let s = shared_data[SH_SIN_KX + w * (M + 1u) + j];
-        let c = shared_data[SH_COS_KX + w * (M + 1u) + j];
-        a += sig_w(O_FS + w) * s + sig_w(O_FC + w) * c;
-    }
-    return a;
-}
-
 // Field f's column of `forward_dirichlet_robin` and `backward_dirichlet_robin`; the u_i column
 // also keeps f_max_i (the global variant's `source_at` fold over j).
 fn column_dirichlet_robin(f: u32) {
     var agent = 0u;
-    var top = sig_w(O_R);
+    var top = sig[O_R];
     if f > 0u {
         agent = (f - 1u) % N;
-        top = sig_w(O_Q + agent);
+        top = sig[O_Q + agent];
     }
     let with_f = d.has_f != 0u && f > 0u;
     dr_set(0u, f, top);
     var carry = top;
     var fmax = 0.0;
     if with_f {
-        fmax = max(fmax, abs(source_one(agent, 0u)));
+        fmax = max(fmax, abs(source_value(agent, 0u)));
     }
     for (var j = 1u; j <= M; j++) {
         let mj = shared_data[SH_DR_M + j];
         let x = dr_get(j, f);
         if with_f {
-            let a = source_one(agent, j);
+            let a = source_value(agent, j);
             fmax = max(fmax, abs(a));
             let s = d.dt * a;
             carry = (x + mj * carry) + s;
@@ -178,7 +168,7 @@ fn column_dirichlet_robin(f: u32) {
 fn column_observer(i: u32) {
     let w1 = dr_get(1u, 1u + N + i);
     let w2 = dr_get(2u, 1u + N + i);
-    let g0 = (4.0 * w1 - 3.0 * sig_w(O_Q + i) - w2) * d.inv_2h;
+    let g0 = (4.0 * w1 - 3.0 * sig[O_Q + i] - w2) * d.inv_2h;
     var carry = qh_get(0u, i) - d.two_rh * g0;
     qh_set(0u, i, carry);
     for (var j = 1u; j <= M; j++) {
@@ -259,7 +249,7 @@ fn rows_spread(g: u32) {
                 umin = min(umin, u);
             }
             if has_f {
-                let a = source_one(i, j);
+                let a = source_value(i, j);
                 if i == 0u {
                     hi = a;
                     lo = a;
@@ -357,6 +347,9 @@ fn advance(
             }
         }
         workgroupBarrier();
+        if live && !lead {
+            signals_from_lead();
+        }
         if live && g < F {
             column_dirichlet_robin(g);
         }

@@ -138,19 +138,25 @@ fn eval_signals(row: u32, step: u32) {
     }
 }
 
+// f_i at node j from the step's signal values: its x-independent part plus its waves.
+fn source_value(i: u32, j: u32) -> f32 {
+    var a = sig[O_F + i];
+    let ws = index[2u * NOUT + 2u * i];
+    let we = index[2u * NOUT + 2u * i + 1u];
+    for (var w = ws; w < we; w++) {
+        let s = shared_data[SH_SIN_KX + w * (M + 1u) + j];
+        let c = shared_data[SH_COS_KX + w * (M + 1u) + j];
+        a += sig[O_FS + w] * s + sig[O_FC + w] * c;
+    }
+    return a;
+}
+
 // Twin of `Chunk::source_at`: f_i at node j, folded into f_max and f_spread.
 fn source_at(j: u32) {
     var hi = 0.0;
     var lo = 0.0;
     for (var i = 0u; i < N; i++) {
-        var a = sig[O_F + i];
-        let ws = index[2u * NOUT + 2u * i];
-        let we = index[2u * NOUT + 2u * i + 1u];
-        for (var w = ws; w < we; w++) {
-            let s = shared_data[SH_SIN_KX + w * (M + 1u) + j];
-            let c = shared_data[SH_COS_KX + w * (M + 1u) + j];
-            a += sig[O_FS + w] * s + sig[O_FC + w] * c;
-        }
+        let a = source_value(i, j);
         src[i] = a;
         f_max[i] = max(f_max[i], abs(a));
         if i == 0u {

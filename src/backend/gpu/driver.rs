@@ -120,7 +120,7 @@ impl Timer {
 /// The buffers of a run and their bind group, kept on the device for the next run of the same
 /// shader, chunk capacity and readback size (a sweep's chunks): `Gpu::buffers`.
 pub(crate) struct Buffers {
-    key: String,
+    key: (usize, usize, bool),
     cap: usize,
     timer: Option<Timer>,
     shared: wgpu::Buffer,
@@ -494,10 +494,9 @@ pub fn run(
     let shared_data = plan.shared_data();
     let index_data = plan.index_data();
     let traced_fields = batch.trace.fields && batch.trace.every > 0;
-    let key = format!(
-        "{cap} {traced_fields} {checked}\n{}",
-        layout.shader_source()
-    );
+    // the compiled shader (cached for the device's life, so its address names it), the
+    // capacity and the readback size
+    let key = (std::sync::Arc::as_ptr(&pipes) as usize, cap, traced_fields);
     // the previous run's buffers when they fit this one (a sweep's next chunk), else buffers at
     // the chunk capacity, halved on out-of-memory
     let cached = gpu
@@ -566,7 +565,7 @@ pub fn run(
                     break Buffers {
                         timer: Timer::new(gpu),
                         cap,
-                        key: key.clone(),
+                        key,
                         shared,
                         index,
                         dims,
@@ -1032,9 +1031,8 @@ impl AccView<'_> {
         }
     }
 
-    fn measures(&self, lane: usize) -> InputMeasures {
+    fn measures(&self, lane: usize, i: Inputs) -> InputMeasures {
         let a = &self.layout.acc;
-        let i = self.inputs(lane);
         let max = |v: &[f64]| v.iter().copied().fold(0.0, f64::max);
         InputMeasures {
             f_max: max(&i.f),
@@ -1072,6 +1070,7 @@ impl AccView<'_> {
         t_end: f64,
     ) -> InstanceMetrics {
         let settled = self.sups(true, lane);
+        let inputs = self.inputs(lane);
         let (a, st) = (&self.layout.acc, &self.layout.state);
         let dt = plan.sh.t0_dt;
         let theorems = constants.map(|constants| {
@@ -1100,13 +1099,13 @@ impl AccView<'_> {
                 &settled.track,
                 settled.sync,
                 &settled.closed_loop,
-                &self.measures(lane),
+                &self.measures(lane, inputs.clone()),
             )
         });
         InstanceMetrics {
             sup: self.sups(false, lane),
             settled,
-            inputs: self.inputs(lane),
+            inputs,
             last: self.snapshot(lane, t_end),
             theorems,
         }
