@@ -86,7 +86,14 @@ impl TheoremOutcome {
     /// Folds in one comparison. Ratios are compared by multiplication and divided only when
     /// they set a new worst (this runs for every agent of every instance at every step).
     #[inline]
-    fn record(&mut self, observed: f64, bound: f64, tol: f64, t: f64, agent: Option<usize>) {
+    pub(crate) fn record(
+        &mut self,
+        observed: f64,
+        bound: f64,
+        tol: f64,
+        t: f64,
+        agent: Option<usize>,
+    ) {
         let slack = bound + tol;
         if slack > 0.0 && observed > self.worst_ratio_with_tol * slack {
             self.worst_ratio_with_tol = observed / slack;
@@ -169,6 +176,11 @@ impl TheoremCheck {
 
     pub fn data(&self) -> &BoundData {
         &self.data
+    }
+
+    /// Theorem 3's non-dominated pair coefficients (C~_j, H~_ij C~_i), as [`dominant_pairs`].
+    pub fn pairs(&self) -> &[(f64, f64)] {
+        &self.pairs
     }
 
     /// Replaces the initial-data norms (the check restarts the theorems at t0, the first checked step).

@@ -7,6 +7,7 @@
 
 pub mod check;
 mod constants;
+pub(crate) mod lanes;
 
 use crate::error::{Error, Result};
 use serde::Serialize;

@@ -20,7 +20,8 @@ use crate::metrics::{FieldSample, Inputs, InstanceMetrics, Snapshot, Sups, Trace
 use crate::model::Instance;
 use crate::signals::Signal;
 use crate::signals::noise::{NoiseSpec, unit_signed};
-use crate::theory::check::{CheckSpec, Observation, TheoremCheck};
+use crate::theory::check::{CheckSpec, TheoremCheck};
+use crate::theory::lanes::{LaneCheck, LaneMeasures, LaneObservation};
 use crate::theory::{BoundData, Constants, InitialNorms, InputMeasures};
 
 /// Results of one chunk.
@@ -166,6 +167,37 @@ impl<R: Real> LaneInputs<R> {
             d0: pick(&self.d0),
             d1: pick(&self.d1),
         }
+    }
+
+    /// The running sups of every lane as the theorems' bounds use them (`measures` for all
+    /// lanes at once, columns as the kernel's).
+    #[inline(always)]
+    fn measures_lanes<const L: usize>(&self, out: &mut LaneMeasures) {
+        let n = self.f.len() / L;
+        for (o, &x) in out.f.iter_mut().zip(&self.f) {
+            *o = x.f64();
+        }
+        for (o, &x) in out.q.iter_mut().zip(&self.q) {
+            *o = x.f64();
+        }
+        let (mut f_max, mut d0_max, mut d1_max) = ([0.0; L], [0.0; L], [0.0; L]);
+        for i in 0..n {
+            for lane in 0..L {
+                let k = i * L + lane;
+                f_max[lane] = f64::max(f_max[lane], out.f[k]);
+                d0_max[lane] = f64::max(d0_max[lane], self.d0[k].f64());
+                d1_max[lane] = f64::max(d1_max[lane], self.d1[k].f64());
+            }
+        }
+        for lane in 0..L {
+            out.r[lane] = self.r[lane].f64();
+            out.f_spread[lane] = self.f_spread[lane].f64();
+            out.d0_spread[lane] = self.d0_spread[lane].f64();
+            out.d1_spread[lane] = self.d1_spread[lane].f64();
+        }
+        out.f_max.copy_from_slice(&f_max);
+        out.d0_max.copy_from_slice(&d0_max);
+        out.d1_max.copy_from_slice(&d1_max);
     }
 
     /// The running sups of one lane as the theorems' bounds use them.
@@ -852,7 +884,70 @@ impl<'a, R: Real, const L: usize> Chunk<'a, R, L> {
         }
     }
 
-    /// The norms of one lane's current state, as initial data of the theorems' bounds.
+    /// The norms of every lane's current state, as initial data of the theorems' bounds:
+    /// `InitialNorms::new` of each lane's profiles (`initial_norms`), the same bits (the same
+    /// f64 values, maxima in any order; the spreads as there), in one pass over the chunk's
+    /// state instead of copying out and folding each lane's (3N + 1)(M + 1) values.
+    #[inline(always)]
+    fn initial_norms_lanes(&self) -> Vec<InitialNorms> {
+        let (n, m) = (self.sh.n, self.sh.m);
+        let nf = 2 * n + 1;
+        let mut q_tilde = vec![0.0; n * L];
+        let (mut track, mut u_max, mut v_max, mut qh_max) =
+            ([0.0; L], [0.0; L], [0.0; L], [0.0; L]);
+        let (mut uref_max, mut sync, mut q_tilde_sync) = ([0.0; L], [0.0; L], [0.0; L]);
+        for j in 0..=m {
+            let row = &self.dr[j * nf * L..(j + 1) * nf * L];
+            let qh_row = &self.qh[j * n * L..(j + 1) * n * L];
+            let mut uref = [0.0; L];
+            for lane in 0..L {
+                uref[lane] = row[lane].f64();
+                uref_max[lane] = f64::max(uref_max[lane], uref[lane].abs());
+            }
+            let (mut u_hi, mut u_lo) = ([f64::NEG_INFINITY; L], [f64::INFINITY; L]);
+            let (mut q_hi, mut q_lo) = ([f64::NEG_INFINITY; L], [f64::INFINITY; L]);
+            for i in 0..n {
+                for lane in 0..L {
+                    let (ur, wr) = (row[(1 + i) * L + lane], row[(1 + n + i) * L + lane]);
+                    let (u, v, qh) = (ur.f64(), (ur - wr).f64(), qh_row[i * L + lane].f64());
+                    let qt = u - v - qh;
+                    let k = i * L + lane;
+                    q_tilde[k] = f64::max(q_tilde[k], qt.abs());
+                    track[lane] = f64::max(track[lane], (u - uref[lane]).abs());
+                    u_max[lane] = f64::max(u_max[lane], u.abs());
+                    v_max[lane] = f64::max(v_max[lane], v.abs());
+                    qh_max[lane] = f64::max(qh_max[lane], qh.abs());
+                    (u_hi[lane], u_lo[lane]) = (u_hi[lane].max(u), u_lo[lane].min(u));
+                    (q_hi[lane], q_lo[lane]) = (q_hi[lane].max(qt), q_lo[lane].min(qt));
+                }
+            }
+            let spread = |hi: f64, lo: f64| if hi >= lo { hi - lo } else { 0.0 };
+            for lane in 0..L {
+                sync[lane] = f64::max(sync[lane], spread(u_hi[lane], u_lo[lane]));
+                q_tilde_sync[lane] = f64::max(q_tilde_sync[lane], spread(q_hi[lane], q_lo[lane]));
+            }
+        }
+        (0..L)
+            .map(|lane| {
+                let q_tilde: Vec<f64> = (0..n).map(|i| q_tilde[i * L + lane]).collect();
+                InitialNorms {
+                    q_tilde_max: q_tilde.iter().fold(0.0, |a: f64, &b| a.max(b)),
+                    q_tilde,
+                    track_max: track[lane],
+                    sync_max: sync[lane],
+                    q_tilde_sync_max: q_tilde_sync[lane],
+                    u_max: u_max[lane],
+                    uref: uref_max[lane],
+                    v_max: v_max[lane],
+                    qh_max: qh_max[lane],
+                }
+            })
+            .collect()
+    }
+
+    /// The norms of one lane's current state, as initial data of the theorems' bounds (the
+    /// reference `initial_norms_lanes` is tested against).
+    #[cfg(test)]
     fn initial_norms(&self, lane: usize) -> InitialNorms {
         let (n, m) = (self.sh.n, self.sh.m);
         let f = self.field_sample(lane, 0.0).fields;
@@ -939,7 +1034,15 @@ pub(crate) fn run_chunk<R: Real, const L: usize>(
         q: vec![0.0; n],
         ..Default::default()
     };
-    let (mut est, mut track, mut closed_loop) = (vec![0.0; n], vec![0.0; n], vec![0.0; n]);
+    // the per-step check runs across the chunk's lanes (`theory::lanes`, the same bits as
+    // `TheoremCheck::observe`); the scalar checks keep the constants for the report
+    let mut lane_check = spec
+        .filter(|_| checks.iter().any(|c| c.is_some()))
+        .map(|spec| LaneCheck::<L>::new(n, sh.h, sh.l, spec, &checks));
+    let mut lane_measures = LaneMeasures::zeros(n, L);
+    let (mut est, mut track, mut closed_loop) =
+        (vec![0.0; n * L], vec![0.0; n * L], vec![0.0; n * L]);
+    let mut sync = vec![0.0; L];
 
     for step in 0..=steps {
         let t = step as f64 * sh.t0_dt;
@@ -963,42 +1066,51 @@ pub(crate) fn run_chunk<R: Real, const L: usize>(
         // is applied to the trajectory from t0 = start_step dt (default max(2 dt, 25 h^2 / alpha),
         // docs/theorems.md), with the state at t0 as its initial data
         // (the system is autonomous: a bound from t0 holds for every t >= t0).
-        if let Some(spec) = spec.filter(|_| step >= start_step) {
+        if let (Some(spec), Some(lc)) = (spec, lane_check.as_mut())
+            && step >= start_step
+        {
             let t0 = start_step as f64 * sh.t0_dt;
             for (d, &sigma) in decay.iter_mut().zip(&spec.sigma.sigma) {
                 *d = (-sigma * (t - t0)).exp();
             }
-            for (lane, check) in checks.iter_mut().enumerate() {
-                let Some(check) = check else { continue };
-                if step == start_step {
-                    check.set_initial(chunk.initial_norms(lane));
+            if step == start_step {
+                let initial = chunk.initial_norms_lanes();
+                for ((lane, check), initial) in checks.iter_mut().enumerate().zip(initial) {
+                    if let Some(check) = check {
+                        lc.set_initial(lane, &initial);
+                        check.set_initial(initial);
+                    }
                 }
-                chunk.inputs.measures(lane, L, &mut measures);
-                let o = &chunk.obs;
-                for i in 0..n {
-                    est[i] = o.est[i * L + lane].f64();
-                    track[i] = o.track[i * L + lane].f64();
-                    closed_loop[i] = o.closed_loop[i * L + lane].f64();
-                }
-                let obs = Observation {
-                    t,
-                    est: &est,
-                    track: &track,
-                    sync: o.sync[lane].f64(),
-                    closed_loop: &closed_loop,
-                    inputs: &measures,
-                };
-                check.observe(spec, &decay, &obs);
             }
+            chunk.inputs.measures_lanes::<L>(&mut lane_measures);
+            let o = &chunk.obs;
+            let to_f64 = |dst: &mut [f64], src: &[R]| {
+                for (d, &x) in dst.iter_mut().zip(src) {
+                    *d = x.f64();
+                }
+            };
+            to_f64(&mut est, &o.est);
+            to_f64(&mut track, &o.track);
+            to_f64(&mut closed_loop, &o.closed_loop);
+            to_f64(&mut sync, &o.sync);
+            let obs = LaneObservation {
+                t,
+                est: &est,
+                track: &track,
+                sync: &sync,
+                closed_loop: &closed_loop,
+                inputs: &lane_measures,
+            };
+            lc.observe(spec, &decay, &obs);
         }
         if !traced.is_empty() && step % tr.every == 0 {
             for &(lane, k) in &traced {
                 chunk.snapshot(lane, t);
                 traces[k].samples.push(chunk.snap.clone());
-                if let Some(check) = &checks[lane] {
-                    let active = spec.is_some() && step >= start_step;
+                if let (Some(_), Some(lc)) = (&checks[lane], &lane_check) {
+                    let active = step >= start_step;
                     traces[k].bounds.push(if active {
-                        check.last.clone()
+                        lc.last(lane)
                     } else {
                         crate::theory::check::Bounds::none(n)
                     });
@@ -1014,7 +1126,10 @@ pub(crate) fn run_chunk<R: Real, const L: usize>(
         .map(|lane| {
             chunk.snapshot(lane, steps as f64 * sh.t0_dt);
             let settled = chunk.settled.lane(lane, L);
-            let theorems = checks[lane].take().map(|check| {
+            let theorems = checks[lane].take().map(|mut check| {
+                if let Some(lc) = &lane_check {
+                    check.outcomes = lc.outcomes(lane);
+                }
                 chunk.inputs.measures(lane, L, &mut measures);
                 check.finish(
                     spec.expect("a check exists only with a spec"),
@@ -1035,4 +1150,72 @@ pub(crate) fn run_chunk<R: Real, const L: usize>(
         })
         .collect();
     Ok(ChunkOutput { metrics, traces })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::discretisation::Grid;
+    use crate::model::Scenario;
+    use crate::model::{Amplitudes, PhaseShifts};
+
+    /// `initial_norms_lanes` gives each lane's `InitialNorms::new` of its profiles bit for bit,
+    /// at t = 0 (the paper's incompatible data) and after steps with different amplitudes per
+    /// lane (different spreads, tracking errors and q~ per lane).
+    #[test]
+    fn initial_norms_of_all_lanes_equal_each_lanes() {
+        const L: usize = 8;
+        let sc = Scenario::paper(5).unwrap();
+        let instances = (0..L)
+            .map(|b| crate::model::Instance {
+                gains: sc
+                    .gains
+                    .iter()
+                    .map(|k| k * (0.5 + 0.06 * b as f64))
+                    .collect(),
+                amplitudes: Amplitudes {
+                    D0: 0.3 * b as f64,
+                    D1: 1.0,
+                    A: 0.5 * b as f64,
+                    A0: 3.0 - 0.2 * b as f64,
+                    A1: 0.7,
+                },
+                phases: PhaseShifts {
+                    f: 0.4 * b as f64,
+                    ..Default::default()
+                },
+                noise: Default::default(),
+            })
+            .collect();
+        let grid = Grid::new(40, 1e-3, 0.05).unwrap();
+        let batch = Batch::new(sc, grid, instances, None, false).unwrap();
+        for precision_f32 in [false, true] {
+            let check = |steps: usize| {
+                fn on<R: Real>(batch: &Batch, steps: usize) {
+                    let sh = Shared::<R>::new(batch);
+                    let mut chunk = Chunk::<R, L>::new(&sh, batch, 0, L);
+                    chunk.eval_signals(0.0, 0);
+                    for step in 1..=steps {
+                        chunk.step(step as f64 * sh.t0_dt, step);
+                    }
+                    let all = chunk.initial_norms_lanes();
+                    for (lane, got) in all.iter().enumerate() {
+                        assert_eq!(*got, chunk.initial_norms(lane), "lane {lane} step {steps}");
+                    }
+                    if steps > 0 {
+                        // the lanes differ: the comparison is not of one lane eight times
+                        assert!(all.windows(2).all(|w| w[0].sync_max != w[1].sync_max));
+                    }
+                }
+                if precision_f32 {
+                    on::<f32>(&batch, steps)
+                } else {
+                    on::<f64>(&batch, steps)
+                }
+            };
+            check(0);
+            check(7);
+            check(30);
+        }
+    }
 }

@@ -1,0 +1,965 @@
+//! The theorem check of L instances at once, for the CPU kernel: the same computation as
+//! [`TheoremCheck::observe`](super::check::TheoremCheck::observe), with the same bits, laid out
+//! as the kernel lays out its lanes (every per-agent quantity a column `i * L + lane`, every
+//! per-instance one a column `lane`), so that the bound evaluations, the descents over the sigma
+//! grid and the comparisons run across lanes instead of once per instance.
+//!
+//! Precision: f64, whatever the kernel's precision, as the scalar check: a run's theorem
+//! columns (worst ratios, their times, violation counts) then depend on the kernel's precision
+//! only through the observations, and the lanes can be tested against the scalar check bit for
+//! bit. The kernel's f32 would be accurate enough for the comparisons (the tolerance
+//! 20 h^2 max(1, S) is 1e-3 relative at M = 100, far above f32's 6e-8) and would double the
+//! lanes per vector; that is the next step if the check's cost matters more than that property.
+//!
+//! Same bits as `TheoremCheck::observe`: every bound is evaluated with the same expression in the
+//! same order (sub-expressions that do not depend on sigma are computed once, which rounds them
+//! identically), and the descent is the same sequence of comparisons (see [`descend_lanes`]).
+//! `tests` compare the two bit for bit on random data.
+
+use super::InitialNorms;
+use super::check::{Bounds, CheckSpec, TheoremCheck, TheoremOutcome};
+
+/// Lanes advanced together by one descent: a descent iterates until no lane of its group
+/// moved, so narrower groups waste fewer evaluations on lanes that have settled; 8 f64 lanes are
+/// two 256-bit or one 512-bit vector. Every chunk width (8, 16, 32, 64) is a multiple.
+/// Measured (`speed::lanes_speed`, AVX2, 64 lanes): 150, 145 and 173 ns per lane and step for
+/// groups of 4, 8 and 16.
+const GROUP: usize = 8;
+#[cfg(test)]
+thread_local!(static ITER: std::cell::Cell<u64> = const { std::cell::Cell::new(0) });
+
+/// The running sups of L lanes' inputs, in f64 (the check's precision), columns as the kernel's.
+#[derive(Clone, Debug)]
+pub(crate) struct LaneMeasures {
+    /// ||f_i||, ||q_i|| per agent and lane (`i * L + lane`).
+    pub f: Vec<f64>,
+    pub q: Vec<f64>,
+    /// Per lane.
+    pub r: Vec<f64>,
+    pub f_max: Vec<f64>,
+    pub d0_max: Vec<f64>,
+    pub d1_max: Vec<f64>,
+    pub f_spread: Vec<f64>,
+    pub d0_spread: Vec<f64>,
+    pub d1_spread: Vec<f64>,
+}
+
+impl LaneMeasures {
+    pub fn zeros(n: usize, lanes: usize) -> LaneMeasures {
+        let z = |k: usize| vec![0.0; k];
+        LaneMeasures {
+            f: z(n * lanes),
+            q: z(n * lanes),
+            r: z(lanes),
+            f_max: z(lanes),
+            d0_max: z(lanes),
+            d1_max: z(lanes),
+            f_spread: z(lanes),
+            d0_spread: z(lanes),
+            d1_spread: z(lanes),
+        }
+    }
+}
+
+/// What the kernel observed of L lanes at one time, in f64, columns as the kernel's.
+pub(crate) struct LaneObservation<'a> {
+    pub t: f64,
+    pub est: &'a [f64],
+    pub track: &'a [f64],
+    pub sync: &'a [f64],
+    pub closed_loop: &'a [f64],
+    pub inputs: &'a LaneMeasures,
+}
+
+/// The check state of L lanes.
+pub(crate) struct LaneCheck<const L: usize> {
+    n: usize,
+    /// (20 h^2): the default tolerance per unit of the largest input sup.
+    tol_per_input: f64,
+    l: f64,
+    /// C~_i scaled by the spec's bound scale (Theorem 2's bound is (scale C~_i) factor).
+    scaled_c_tilde: Vec<f64>,
+    /// 1 + 2 C~_i and 4 + 2 C~_i (Theorem 4).
+    t4_c1: Vec<f64>,
+    t4_c2: Vec<f64>,
+    /// Theorem 3's non-dominated pairs (C~_j, H~_ij C~_i) of each lane, padded to the chunk's
+    /// largest count with (0, 0), which adds 0 (or NaN, which `f64::max` skips, where a factor
+    /// is infinite) to a maximum that starts at 0: pair p of lane `lane` at `p * L + lane`.
+    pair_a: Vec<f64>,
+    pair_b: Vec<f64>,
+    pairs: usize,
+    // the initial-data terms, set at t0 (`set_initial`)
+    q_tilde: Vec<f64>,
+    /// max ||ũ0|| + max ||q~0|| (Theorem 2), max ||ũ0^{ij}|| + max ||q~0^{ij}|| (Theorem 3)
+    t2_initial: Vec<f64>,
+    t3_initial: Vec<f64>,
+    /// 2 max ||u0|| + ||uref0||, max ||v0|| + max ||qh0|| (Theorem 4)
+    t4_x: Vec<f64>,
+    t4_y: Vec<f64>,
+    /// Current minimisers on the sigma grid: Theorem 1 and 4 per agent, 2 and 3 per lane.
+    argmin1: Vec<u32>,
+    argmin2: Vec<u32>,
+    argmin3: Vec<u32>,
+    argmin4: Vec<u32>,
+    /// worst_ratio and worst_ratio_with_tol of every theorem per lane (the comparisons' operands;
+    /// the outcomes hold them too, updated together).
+    worst: [Vec<f64>; 4],
+    worst_tol: [Vec<f64>; 4],
+    violations: [Vec<u64>; 4],
+    outcomes: Vec<[TheoremOutcome; 4]>,
+    /// The bounds of the last observed step, per agent and lane or per lane.
+    last_est: Vec<f64>,
+    last_track: Vec<f64>,
+    last_sync: Vec<f64>,
+    last_closed_loop: Vec<f64>,
+    last_tol: Vec<f64>,
+    // per-step scratch
+    tol: Vec<f64>,
+    scratch: Vec<f64>,
+}
+
+impl<const L: usize> LaneCheck<L> {
+    /// The check of the lanes whose entry of `checks` is `Some` (as `TheoremCheck::new` built
+    /// them: constants and pairs; their initial data follow at t0 through `set_initial`).
+    pub fn new(
+        n: usize,
+        h: f64,
+        l: f64,
+        spec: &CheckSpec,
+        checks: &[Option<TheoremCheck>],
+    ) -> Self {
+        assert!(checks.len() <= L, "at most one check per lane");
+        let zeros = |k: usize| vec![0.0; k * L];
+        let mut c = LaneCheck {
+            n,
+            tol_per_input: CheckSpec::DEFAULT_TOL_H2 * (h * h),
+            l,
+            scaled_c_tilde: zeros(n),
+            t4_c1: zeros(n),
+            t4_c2: zeros(n),
+            pair_a: Vec::new(),
+            pair_b: Vec::new(),
+            pairs: 0,
+            q_tilde: zeros(n),
+            t2_initial: zeros(1),
+            t3_initial: zeros(1),
+            t4_x: zeros(1),
+            t4_y: zeros(1),
+            argmin1: vec![(spec.sigma.sigma.len() / 2) as u32; n * L],
+            argmin2: vec![(spec.sigma.sigma.len() / 2) as u32; L],
+            argmin3: vec![(spec.sigma.sigma.len() / 2) as u32; L],
+            argmin4: vec![(spec.sigma.sigma.len() / 2) as u32; n * L],
+            worst: std::array::from_fn(|_| zeros(1)),
+            worst_tol: std::array::from_fn(|_| zeros(1)),
+            violations: std::array::from_fn(|_| vec![0; L]),
+            outcomes: vec![Default::default(); L],
+            last_est: zeros(n),
+            last_track: zeros(n),
+            last_sync: zeros(1),
+            last_closed_loop: zeros(n),
+            last_tol: zeros(1),
+            tol: zeros(1),
+            scratch: zeros(1),
+        };
+        let scale = spec.bound_scale;
+        c.pairs = checks
+            .iter()
+            .flatten()
+            .map(|k| k.pairs().len())
+            .max()
+            .unwrap_or(0);
+        c.pair_a = zeros(c.pairs);
+        c.pair_b = zeros(c.pairs);
+        for (lane, check) in checks.iter().enumerate() {
+            let Some(check) = check else { continue };
+            let ct = &check.data().constants.c_tilde;
+            for i in 0..n {
+                let k = i * L + lane;
+                c.scaled_c_tilde[k] = scale * ct[i];
+                c.t4_c1[k] = 1.0 + 2.0 * ct[i];
+                c.t4_c2[k] = 4.0 + 2.0 * ct[i];
+            }
+            for (p, &(a, b)) in check.pairs().iter().enumerate() {
+                c.pair_a[p * L + lane] = a;
+                c.pair_b[p * L + lane] = b;
+            }
+        }
+        c
+    }
+
+    /// The initial-data norms of one lane (the state at t0, where the check starts).
+    pub fn set_initial(&mut self, lane: usize, ini: &InitialNorms) {
+        for i in 0..self.n {
+            self.q_tilde[i * L + lane] = ini.q_tilde[i];
+        }
+        self.t2_initial[lane] = ini.track_max + ini.q_tilde_max;
+        self.t3_initial[lane] = ini.sync_max + ini.q_tilde_sync_max;
+        self.t4_x[lane] = 2.0 * ini.u_max + ini.uref;
+        self.t4_y[lane] = ini.v_max + ini.qh_max;
+    }
+
+    /// Folds one step of every lane in (`TheoremCheck::observe` lane by lane).
+    /// `decay[k] = exp(-sigma_k (t - t0))`, `g = spec.sigma.inv_gap`.
+    #[inline(always)]
+    pub fn observe(&mut self, spec: &CheckSpec, decay: &[f64], obs: &LaneObservation) {
+        let n = self.n;
+        let g = &spec.sigma.inv_gap[..];
+        assert!(!g.is_empty() && decay.len() == g.len());
+        let len = g.len();
+        let grid = Grid {
+            g,
+            decay: &decay[..len],
+        };
+        let scale = spec.bound_scale;
+        let inp = obs.inputs;
+        let t = obs.t;
+
+        // tol = 20 h^2 max(1, |r|, max ||f_i||, max ||d0_i||, max ||d1_i||, ||q_i||)
+        match spec.tol {
+            Some(tol) => self.tol.fill(tol),
+            None => {
+                let mut s = [1.0; L];
+                for v in [&inp.r, &inp.f_max, &inp.d0_max, &inp.d1_max] {
+                    let v = col::<L>(v, 0);
+                    for lane in 0..L {
+                        s[lane] = f64::max(s[lane], v[lane]);
+                    }
+                }
+                for i in 0..n {
+                    let q = col::<L>(&inp.q, i);
+                    for lane in 0..L {
+                        s[lane] = f64::max(s[lane], q[lane]);
+                    }
+                }
+                for lane in 0..L {
+                    self.tol[lane] = self.tol_per_input * s[lane];
+                }
+            }
+        }
+        self.last_tol.copy_from_slice(&self.tol);
+        let tol = col::<L>(&self.tol, 0);
+        let (mut d1_l, mut d1s_l) = ([0.0; L], [0.0; L]);
+        for lane in 0..L {
+            d1_l[lane] = inp.d1_max[lane] / self.l;
+            d1s_l[lane] = inp.d1_spread[lane] / self.l;
+        }
+        let d = Disturbance {
+            f: col::<L>(&inp.f_max, 0),
+            d0: col::<L>(&inp.d0_max, 0),
+            d1_l: &d1_l,
+        };
+        let t2 = Theorem2Factor {
+            d,
+            initial: col::<L>(&self.t2_initial, 0),
+        };
+        let mut violated = [[false; L]; 4];
+        let best = &mut self.scratch[..];
+
+        // Theorem 1 per agent
+        for i in 0..n {
+            let bound = Theorem1 {
+                q_tilde: col::<L>(&self.q_tilde, i),
+                f: col::<L>(&inp.f, i),
+            };
+            let at = i * L..(i + 1) * L;
+            descend_lanes::<L, _>(&mut self.argmin1[at.clone()], best, grid, &bound);
+            let last = &mut self.last_est[at];
+            let est = col::<L>(obs.est, i);
+            for lane in 0..L {
+                last[lane] = scale * best[lane];
+                violated[0][lane] |= est[lane] > last[lane] + tol[lane];
+            }
+            let last = col::<L>(&self.last_est, i);
+            record_lanes::<L>(
+                &mut self.outcomes,
+                &mut self.worst[0],
+                &mut self.worst_tol[0],
+                0,
+                est,
+                last,
+                tol,
+                t,
+                Some(i + 1),
+            );
+        }
+
+        // Theorem 2: (scale C~_i) times one factor per lane
+        descend_lanes::<L, _>(&mut self.argmin2, best, grid, &t2);
+        for i in 0..n {
+            let sct = col::<L>(&self.scaled_c_tilde, i);
+            let track = col::<L>(obs.track, i);
+            let last = &mut self.last_track[i * L..(i + 1) * L];
+            for lane in 0..L {
+                last[lane] = sct[lane] * best[lane];
+                violated[1][lane] |= track[lane] > last[lane] + tol[lane];
+            }
+            let last = col::<L>(&self.last_track, i);
+            record_lanes::<L>(
+                &mut self.outcomes,
+                &mut self.worst[1],
+                &mut self.worst_tol[1],
+                1,
+                track,
+                last,
+                tol,
+                t,
+                Some(i + 1),
+            );
+        }
+
+        // Theorem 3: the maximum over the non-dominated pairs
+        let t3 = Theorem3 {
+            t2,
+            d_tilde: Disturbance {
+                f: col::<L>(&inp.f_spread, 0),
+                d0: col::<L>(&inp.d0_spread, 0),
+                d1_l: &d1s_l,
+            },
+            initial: col::<L>(&self.t3_initial, 0),
+            pair_a: &self.pair_a,
+            pair_b: &self.pair_b,
+            pairs: self.pairs,
+        };
+        descend_lanes::<L, _>(&mut self.argmin3, best, grid, &t3);
+        let sync = col::<L>(obs.sync, 0);
+        for lane in 0..L {
+            self.last_sync[lane] = scale * best[lane];
+            violated[2][lane] = sync[lane] > self.last_sync[lane] + tol[lane];
+        }
+        let last = col::<L>(&self.last_sync, 0);
+        record_lanes::<L>(
+            &mut self.outcomes,
+            &mut self.worst[2],
+            &mut self.worst_tol[2],
+            2,
+            sync,
+            last,
+            tol,
+            t,
+            None,
+        );
+
+        // Theorem 4 per agent
+        let mut three_r = [0.0; L];
+        for lane in 0..L {
+            three_r[lane] = 3.0 * inp.r[lane];
+        }
+        for i in 0..n {
+            let q = col::<L>(&inp.q, i);
+            let mut two_q = [0.0; L];
+            for lane in 0..L {
+                two_q[lane] = 2.0 * q[lane];
+            }
+            let bound = Theorem4 {
+                d,
+                c1: col::<L>(&self.t4_c1, i),
+                c2: col::<L>(&self.t4_c2, i),
+                x: col::<L>(&self.t4_x, 0),
+                y: col::<L>(&self.t4_y, 0),
+                three_r: &three_r,
+                two_q: &two_q,
+            };
+            let at = i * L..(i + 1) * L;
+            descend_lanes::<L, _>(&mut self.argmin4[at.clone()], best, grid, &bound);
+            let last = &mut self.last_closed_loop[at];
+            let cl = col::<L>(obs.closed_loop, i);
+            for lane in 0..L {
+                last[lane] = scale * best[lane];
+                violated[3][lane] |= cl[lane] > last[lane] + tol[lane];
+            }
+            let last = col::<L>(&self.last_closed_loop, i);
+            record_lanes::<L>(
+                &mut self.outcomes,
+                &mut self.worst[3],
+                &mut self.worst_tol[3],
+                3,
+                cl,
+                last,
+                tol,
+                t,
+                Some(i + 1),
+            );
+        }
+        for (v, flags) in self.violations.iter_mut().zip(violated) {
+            for lane in 0..L {
+                v[lane] += flags[lane] as u64;
+            }
+        }
+    }
+
+    /// One lane's outcomes so far.
+    pub fn outcomes(&self, lane: usize) -> [TheoremOutcome; 4] {
+        let mut o = self.outcomes[lane].clone();
+        for (th, o) in o.iter_mut().enumerate() {
+            o.violations = self.violations[th][lane];
+        }
+        o
+    }
+
+    /// One lane's bounds at the last observed step.
+    pub fn last(&self, lane: usize) -> Bounds {
+        let pick = |v: &[f64]| v.iter().skip(lane).step_by(L).copied().collect();
+        Bounds {
+            est: pick(&self.last_est),
+            track: pick(&self.last_track),
+            sync: self.last_sync[lane],
+            closed_loop: pick(&self.last_closed_loop),
+            tol: self.last_tol[lane],
+        }
+    }
+}
+
+/// Column `i` of a lane-fastest array.
+#[inline(always)]
+fn col<const L: usize>(v: &[f64], i: usize) -> &[f64; L] {
+    v[i * L..(i + 1) * L].try_into().expect("one column")
+}
+
+/// `TheoremOutcome::record` for every lane: the vectorised comparisons find the lanes where a
+/// worst ratio moves (`record`'s own conditions; rare after the first steps), and the outcome's
+/// own method updates those (on the others it would change nothing).
+#[allow(clippy::too_many_arguments)]
+#[inline(always)]
+fn record_lanes<const L: usize>(
+    outcomes: &mut [[TheoremOutcome; 4]],
+    worst: &mut [f64],
+    worst_tol: &mut [f64],
+    th: usize,
+    observed: &[f64; L],
+    bound: &[f64; L],
+    tol: &[f64; L],
+    t: f64,
+    agent: Option<usize>,
+) {
+    let (w, wt) = (col::<L>(worst, 0), col::<L>(worst_tol, 0));
+    let mut moves = [false; L];
+    let mut any = false;
+    for lane in 0..L {
+        let slack = bound[lane] + tol[lane];
+        moves[lane] = (slack > 0.0 && observed[lane] > wt[lane] * slack)
+            | (observed[lane] > w[lane] * bound[lane]);
+        any |= moves[lane];
+    }
+    if !any {
+        return;
+    }
+    for lane in (0..L).filter(|&lane| moves[lane]) {
+        let o = &mut outcomes[lane][th];
+        o.record(observed[lane], bound[lane], tol[lane], t, agent);
+        worst[lane] = o.worst_ratio;
+        worst_tol[lane] = o.worst_ratio_with_tol;
+    }
+}
+
+/// A bound as a function of the lane and the sigma grid point k.
+trait LaneBound {
+    /// The bound of `lane` at a grid point with g = 1 / (lambda - sigma), decay = e^{-sigma t}.
+    fn at(&self, lane: usize, g: f64, decay: f64) -> f64;
+
+    /// The bounds of lanes g0..g0 + GROUP, each at its own grid point: the loop the compiler
+    /// turns into vector instructions (the grid values are loaded before, one by one).
+    #[inline(always)]
+    fn eval_group(
+        &self,
+        g0: usize,
+        g: &[f64; GROUP],
+        decay: &[f64; GROUP],
+        out: &mut [f64; GROUP],
+    ) {
+        for w in 0..GROUP {
+            out[w] = self.at(g0 + w, g[w], decay[w]);
+        }
+    }
+}
+
+/// The sigma grid at this step: g_k = 1 / (lambda - sigma_k), decay_k = e^{-sigma_k (t - t0)}.
+#[derive(Clone, Copy)]
+struct Grid<'a> {
+    g: &'a [f64],
+    decay: &'a [f64],
+}
+
+impl Grid<'_> {
+    /// Both arrays at grid point k, unchecked: [`descend_lanes`] (the only caller of the
+    /// bounds) keeps every k in 0..=last, last = len - 1 of both arrays (asserted in
+    /// `LaneCheck::observe`). A bounds check here would keep the lanes' loop scalar.
+    #[inline(always)]
+    fn at(&self, k: usize) -> (f64, f64) {
+        debug_assert!(k < self.g.len() && k < self.decay.len());
+        // SAFETY: k < len of both arrays, see above.
+        unsafe { (*self.g.get_unchecked(k), *self.decay.get_unchecked(k)) }
+    }
+}
+
+/// D(g) = 2 g max ||f_i|| + max ||d0_i|| + (1/l) max ||d1_i|| per lane (`BoundData::d`), or
+/// D̃ with the spreads.
+#[derive(Clone, Copy)]
+struct Disturbance<'a, const L: usize> {
+    f: &'a [f64; L],
+    d0: &'a [f64; L],
+    d1_l: &'a [f64; L],
+}
+
+impl<const L: usize> Disturbance<'_, L> {
+    #[inline(always)]
+    fn at(&self, lane: usize, g: f64) -> f64 {
+        2.0 * g * self.f[lane] + self.d0[lane] + self.d1_l[lane]
+    }
+}
+
+/// `BoundData::theorem1`: e^{-sigma t} ||q~0_i|| + ||f_i|| / (lambda - sigma).
+struct Theorem1<'a, const L: usize> {
+    q_tilde: &'a [f64; L],
+    f: &'a [f64; L],
+}
+
+impl<const L: usize> LaneBound for Theorem1<'_, L> {
+    #[inline(always)]
+    fn at(&self, lane: usize, g: f64, decay: f64) -> f64 {
+        decay * self.q_tilde[lane] + self.f[lane] * g
+    }
+}
+
+/// `BoundData::theorem2_factor`: D + e^{-sigma t}(max ||ũ0|| + max ||q~0||).
+#[derive(Clone, Copy)]
+struct Theorem2Factor<'a, const L: usize> {
+    d: Disturbance<'a, L>,
+    initial: &'a [f64; L],
+}
+
+impl<const L: usize> LaneBound for Theorem2Factor<'_, L> {
+    #[inline(always)]
+    fn at(&self, lane: usize, g: f64, decay: f64) -> f64 {
+        self.d.at(lane, g) + decay * self.initial[lane]
+    }
+}
+
+/// Theorem 3's bound maximised over the lane's non-dominated pairs (`theorem3_max` of
+/// `BoundData::theorem3_pair_factor` and `theorem2_factor`).
+struct Theorem3<'a, const L: usize> {
+    t2: Theorem2Factor<'a, L>,
+    d_tilde: Disturbance<'a, L>,
+    initial: &'a [f64; L],
+    pair_a: &'a [f64],
+    pair_b: &'a [f64],
+    pairs: usize,
+}
+
+impl<const L: usize> LaneBound for Theorem3<'_, L> {
+    #[inline(always)]
+    fn at(&self, lane: usize, g: f64, decay: f64) -> f64 {
+        let a = self.d_tilde.at(lane, g) + decay * self.initial[lane];
+        let b = self.t2.at(lane, g, decay);
+        let mut m = 0.0;
+        for p in 0..self.pairs {
+            m = f64::max(
+                m,
+                self.pair_a[p * L + lane] * a + self.pair_b[p * L + lane] * b,
+            );
+        }
+        m
+    }
+
+    /// `at` with the loop over the pairs outside the loop over the lanes (the same operations
+    /// per lane, in the same order).
+    #[inline(always)]
+    fn eval_group(
+        &self,
+        g0: usize,
+        g: &[f64; GROUP],
+        decay: &[f64; GROUP],
+        out: &mut [f64; GROUP],
+    ) {
+        let (mut a, mut b) = ([0.0; GROUP], [0.0; GROUP]);
+        for w in 0..GROUP {
+            a[w] = self.d_tilde.at(g0 + w, g[w]) + decay[w] * self.initial[g0 + w];
+            b[w] = self.t2.at(g0 + w, g[w], decay[w]);
+            out[w] = 0.0;
+        }
+        for p in 0..self.pairs {
+            let (pa, pb) = (&self.pair_a[p * L + g0..], &self.pair_b[p * L + g0..]);
+            let (pa, pb) = (&pa[..GROUP], &pb[..GROUP]);
+            for w in 0..GROUP {
+                out[w] = f64::max(out[w], pa[w] * a[w] + pb[w] * b[w]);
+            }
+        }
+    }
+}
+
+/// `BoundData::theorem4`: (1 + 2C~_i) e^{-sigma t}(2 max ||u0|| + ||uref0||) + (4 + 2C~_i)
+/// e^{-sigma t}(max ||v0|| + max ||qh0||) + 3||r|| + 2||q_i|| + (1 + 2C~_i) D.
+struct Theorem4<'a, const L: usize> {
+    d: Disturbance<'a, L>,
+    c1: &'a [f64; L],
+    c2: &'a [f64; L],
+    x: &'a [f64; L],
+    y: &'a [f64; L],
+    three_r: &'a [f64; L],
+    two_q: &'a [f64; L],
+}
+
+impl<const L: usize> LaneBound for Theorem4<'_, L> {
+    #[inline(always)]
+    fn at(&self, lane: usize, g: f64, decay: f64) -> f64 {
+        self.c1[lane] * decay * self.x[lane]
+            + self.c2[lane] * decay * self.y[lane]
+            + self.three_r[lane]
+            + self.two_q[lane]
+            + self.c1[lane] * self.d.at(lane, g)
+    }
+}
+
+/// [`TheoremCheck`](super::check)'s local descent to the grid minimum of a convex function, for
+/// every lane: `k[lane]` is the lane's minimiser from the previous step, `best[lane]` receives
+/// the minimum, `f(lane, k)` evaluates the lane's function at grid point k.
+///
+/// The scalar descent moves left while the left value is smaller, else right while the right one
+/// is, and stops where neither is. Here every lane of a group evaluates both neighbours at once
+/// and moves left if left < best, else right if right < best (the scalar order: it tries the
+/// left first); a lane at an end evaluates its own point again, which is never smaller. The
+/// group repeats until no lane moved, so each lane makes exactly the scalar descent's moves and
+/// ends on the same point with the same value (a settled lane's repeated evaluation gives the
+/// same value again, and no move).
+#[inline(always)]
+fn descend_lanes<const L: usize, B: LaneBound>(
+    k: &mut [u32],
+    best: &mut [f64],
+    grid: Grid,
+    bound: &B,
+) {
+    let len = grid.g.len();
+    debug_assert!(L % GROUP == 0 && len > 0 && grid.decay.len() == len);
+    let last = len - 1;
+    let mut g = [0.0; GROUP];
+    let mut decay = [0.0; GROUP];
+    for g0 in (0..L).step_by(GROUP) {
+        let k = &mut k[g0..g0 + GROUP];
+        let best = &mut best[g0..g0 + GROUP];
+        let mut at = [0usize; GROUP];
+        for w in 0..GROUP {
+            // every grid point evaluated below stays in 0..=last (`Grid::at` is unchecked)
+            at[w] = (k[w] as usize).min(last);
+            (g[w], decay[w]) = grid.at(at[w]);
+        }
+        let mut b = [0.0; GROUP];
+        bound.eval_group(g0, &g, &decay, &mut b);
+        loop {
+            // both neighbours of every lane, then the moves, branch-free across the lanes
+            let (mut left_k, mut right_k) = ([0usize; GROUP], [0usize; GROUP]);
+            let (mut left, mut right) = ([0.0; GROUP], [0.0; GROUP]);
+            for w in 0..GROUP {
+                left_k[w] = at[w].saturating_sub(1);
+                (g[w], decay[w]) = grid.at(left_k[w]);
+            }
+            bound.eval_group(g0, &g, &decay, &mut left);
+            for w in 0..GROUP {
+                right_k[w] = (at[w] + 1).min(last);
+                (g[w], decay[w]) = grid.at(right_k[w]);
+            }
+            bound.eval_group(g0, &g, &decay, &mut right);
+            let mut moved = false;
+            for w in 0..GROUP {
+                let go_left = left[w] < b[w];
+                let go_right = !go_left & (right[w] < b[w]);
+                b[w] = if go_left {
+                    left[w]
+                } else if go_right {
+                    right[w]
+                } else {
+                    b[w]
+                };
+                at[w] = if go_left {
+                    left_k[w]
+                } else if go_right {
+                    right_k[w]
+                } else {
+                    at[w]
+                };
+                moved |= go_left | go_right;
+            }
+            #[cfg(test)]
+            ITER.with(|c| c.set(c.get() + 1));
+            if !moved {
+                break;
+            }
+        }
+        for w in 0..GROUP {
+            k[w] = at[w] as u32;
+            best[w] = b[w];
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::theory::check::Observation;
+    use crate::theory::{BoundData, Constants, InputMeasures, SigmaGrid};
+
+    /// Uniform in [0, 1), one stream per (case, what, index).
+    fn u(case: u64, what: u32, index: u32) -> f64 {
+        crate::rng::uniform(0x1A7E, case, what, index)
+    }
+
+    /// Every lane of a `LaneCheck` gives the bits of its own `TheoremCheck::observe`, step by
+    /// step (bounds) and at the end (outcomes, violations), for random gains, initial data,
+    /// inputs and observations: lanes without a check among them, inputs that are zero (no f,
+    /// no d0), a fixed and the default tolerance, shrunken bounds (violations), sigma grids of
+    /// 1, 3 and 64 points, observations around the bounds so that worst ratios keep moving.
+    fn lanes_equal_scalar<const L: usize>(case: u64) {
+        let n = 2 + (case % 6) as usize;
+        let lambda = 1.0 + 9.0 * u(case, 0, 0);
+        let l = 0.3 + 3.0 * u(case, 0, 1);
+        let points = [1, 3, 64][(case % 3) as usize];
+        let sigma = SigmaGrid::even(lambda, points).unwrap();
+        let mut spec = CheckSpec::new(sigma, (case % 4 == 1).then_some(1e-3)).unwrap();
+        spec.bound_scale = if case % 5 == 2 { 0.3 } else { 1.0 };
+        let h = 0.01 + 0.05 * u(case, 0, 2);
+        let mut w = 10u32;
+        let mut next = || {
+            w += 1;
+            u(case, w, 0)
+        };
+        let mut scalar: Vec<Option<TheoremCheck>> = (0..L)
+            .map(|lane| {
+                if lane % 7 == 3 {
+                    return None;
+                }
+                let gains: Vec<f64> = (0..n).map(|_| (0.02 + 0.95 * next()) * l).collect();
+                let constants = Constants::new(&gains, l, true).ok()?;
+                let data = BoundData {
+                    lambda,
+                    l,
+                    constants,
+                    initial: InitialNorms::default(),
+                };
+                Some(TheoremCheck::new(data, h, points))
+            })
+            .collect();
+        let mut lanes = LaneCheck::<L>::new(n, h, l, &spec, &scalar);
+        for (lane, check) in scalar.iter_mut().enumerate() {
+            let mut ini = InitialNorms {
+                q_tilde: (0..n).map(|_| next()).collect(),
+                track_max: next(),
+                q_tilde_max: next(),
+                sync_max: next(),
+                q_tilde_sync_max: next(),
+                u_max: next(),
+                uref: next(),
+                v_max: next(),
+                qh_max: next(),
+            };
+            if lane % 5 == 1 {
+                ini.q_tilde[0] = 0.0;
+            }
+            lanes.set_initial(lane, &ini);
+            if let Some(c) = check {
+                c.set_initial(ini);
+            }
+        }
+        let mut inp = LaneMeasures::zeros(n, L);
+        let (mut est, mut track, mut cl) = (vec![0.0; n * L], vec![0.0; n * L], vec![0.0; n * L]);
+        let mut sync = vec![0.0; L];
+        let t0 = 0.02;
+        for step in 0..120 {
+            let t = t0 + 0.01 * step as f64;
+            let decay: Vec<f64> = spec
+                .sigma
+                .sigma
+                .iter()
+                .map(|s| (-s * (t - t0)).exp())
+                .collect();
+            // running sups: non-decreasing, some lanes without f or d0
+            let grow = |x: &mut f64, v: f64| *x = x.max(v);
+            let mut next = || {
+                w += 1;
+                u(case, w, step)
+            };
+            for lane in 0..L {
+                let no_f = lane % 4 == 2;
+                grow(&mut inp.r[lane], next());
+                grow(&mut inp.d1_max[lane], 2.0 * next());
+                grow(&mut inp.d1_spread[lane], next());
+                if lane % 3 != 0 {
+                    grow(&mut inp.d0_max[lane], 3.0 * next());
+                    grow(&mut inp.d0_spread[lane], next());
+                }
+                for i in 0..n {
+                    let k = i * L + lane;
+                    grow(&mut inp.q[k], next());
+                    if !no_f {
+                        grow(&mut inp.f[k], 2.0 * next());
+                    }
+                    grow(&mut inp.f_max[lane], inp.f[k]);
+                    grow(&mut inp.f_spread[lane], inp.f[k] * next());
+                    // observations up to a few times the order of the bounds
+                    est[k] = 3.0 * next() * next();
+                    track[k] = 5.0 * next() * next();
+                    cl[k] = 30.0 * next() * next();
+                }
+                sync[lane] = 10.0 * next() * next();
+            }
+            let obs = LaneObservation {
+                t,
+                est: &est,
+                track: &track,
+                sync: &sync,
+                closed_loop: &cl,
+                inputs: &inp,
+            };
+            lanes.observe(&spec, &decay, &obs);
+            for (lane, check) in scalar.iter_mut().enumerate() {
+                let Some(check) = check else { continue };
+                let pick = |v: &[f64]| -> Vec<f64> { (0..n).map(|i| v[i * L + lane]).collect() };
+                let measures = InputMeasures {
+                    f: pick(&inp.f),
+                    q: pick(&inp.q),
+                    r: inp.r[lane],
+                    f_max: inp.f_max[lane],
+                    d0_max: inp.d0_max[lane],
+                    d1_max: inp.d1_max[lane],
+                    f_spread: inp.f_spread[lane],
+                    d0_spread: inp.d0_spread[lane],
+                    d1_spread: inp.d1_spread[lane],
+                };
+                let (e, tr, c) = (pick(&est), pick(&track), pick(&cl));
+                let o = Observation {
+                    t,
+                    est: &e,
+                    track: &tr,
+                    sync: sync[lane],
+                    closed_loop: &c,
+                    inputs: &measures,
+                };
+                check.observe(&spec, &decay, &o);
+                // Debug prints the shortest decimal that round-trips: equal strings, equal bits
+                let bits = |b: &Bounds| format!("{b:?}");
+                assert_eq!(
+                    bits(&lanes.last(lane)),
+                    bits(&check.last),
+                    "case {case} step {step} lane {lane}"
+                );
+            }
+        }
+        if points == 64 {
+            // the descents moved (from the grid's middle, where they start)
+            assert!(lanes.argmin1.iter().chain(&lanes.argmin4).any(|&k| k != 32));
+            assert!(lanes.argmin2.iter().chain(&lanes.argmin3).any(|&k| k != 32));
+        }
+        let mut violations = 0;
+        for (lane, check) in scalar.iter().enumerate() {
+            let Some(check) = check else { continue };
+            let got = lanes.outcomes(lane);
+            assert_eq!(
+                format!("{got:?}"),
+                format!("{:?}", check.outcomes),
+                "case {case} lane {lane}"
+            );
+            violations += got.iter().map(|o| o.violations).sum::<u64>();
+        }
+        if spec.bound_scale < 1.0 {
+            // the shrunken bounds are violated: the test exercises the counting
+            assert!(violations > 0, "case {case}");
+        }
+    }
+
+    #[test]
+    fn every_lane_gives_the_scalar_checks_bits() {
+        for case in 0..12 {
+            lanes_equal_scalar::<8>(case);
+            lanes_equal_scalar::<16>(case + 100);
+            lanes_equal_scalar::<64>(case + 200);
+        }
+    }
+}
+
+#[cfg(test)]
+mod speed {
+    use super::*;
+    use crate::theory::{BoundData, Constants, SigmaGrid};
+
+    /// Not a test: `cargo test --release --lib lanes_speed -- --ignored --nocapture` prints the
+    /// time per lane and step of `LaneCheck::observe` at the paper's size (for profiling).
+    /// The kernel's instruction set (`backend::cpu`'s AVX2 path).
+    #[target_feature(enable = "avx2")]
+    fn observe_avx2<const L: usize>(
+        lc: &mut LaneCheck<L>,
+        spec: &CheckSpec,
+        decay: &[f64],
+        obs: &LaneObservation,
+    ) {
+        lc.observe(spec, decay, obs);
+    }
+
+    #[test]
+    #[ignore]
+    fn lanes_speed() {
+        assert!(std::arch::is_x86_feature_detected!("avx2"));
+        const L: usize = 64;
+        let n = 5;
+        let sigma = SigmaGrid::even(2.0, 64).unwrap();
+        let spec = CheckSpec::new(sigma, None).unwrap();
+        let checks: Vec<Option<TheoremCheck>> = (0..L)
+            .map(|lane| {
+                let gains: Vec<f64> = (0..n)
+                    .map(|i| 0.1 + 0.15 * i as f64 + 0.001 * lane as f64)
+                    .collect();
+                let data = BoundData {
+                    lambda: 2.0,
+                    l: 1.0,
+                    constants: Constants::new(&gains, 1.0, false).unwrap(),
+                    initial: InitialNorms::default(),
+                };
+                Some(TheoremCheck::new(data, 0.01, 64))
+            })
+            .collect();
+        let mut lc = LaneCheck::<L>::new(n, 0.01, 1.0, &spec, &checks);
+        for lane in 0..L {
+            let ini = InitialNorms {
+                q_tilde: vec![0.5; n],
+                track_max: 1.0,
+                q_tilde_max: 0.5,
+                sync_max: 1.0,
+                q_tilde_sync_max: 0.3,
+                u_max: 2.0,
+                uref: 1.0,
+                v_max: 1.0,
+                qh_max: 1.0,
+            };
+            lc.set_initial(lane, &ini);
+        }
+        let mut inp = LaneMeasures::zeros(n, L);
+        inp.f.fill(2.0);
+        inp.q.fill(1.0);
+        inp.r.fill(1.0);
+        inp.f_max.fill(2.0);
+        inp.d0_max.fill(3.0);
+        inp.d1_max.fill(3.0);
+        inp.f_spread.fill(1.0);
+        inp.d0_spread.fill(1.0);
+        inp.d1_spread.fill(1.0);
+        let obs_v = vec![0.1; n * L];
+        let sync = vec![0.1; L];
+        let steps = 20000;
+        let start = std::time::Instant::now();
+        for step in 0..steps {
+            let t = 1e-4 * step as f64;
+            let decay: Vec<f64> = spec.sigma.sigma.iter().map(|s| (-s * t).exp()).collect();
+            let obs = LaneObservation {
+                t,
+                est: &obs_v,
+                track: &obs_v,
+                sync: &sync,
+                closed_loop: &obs_v,
+                inputs: &inp,
+            };
+            // SAFETY: the test runs only where the processor has AVX2 (checked above)
+            unsafe { observe_avx2(&mut lc, &spec, &decay, &obs) };
+        }
+        let ns = start.elapsed().as_secs_f64() * 1e9 / (steps * L) as f64;
+        println!(
+            "observe: {ns:.1} ns per lane-step, {:.2} iterations per group and descent",
+            ITER.with(|c| c.get()) as f64 / (steps * (L / GROUP) * (2 * n + 2)) as f64
+        );
+    }
+}
