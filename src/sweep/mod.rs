@@ -354,6 +354,8 @@ impl Sweep {
                     s.precision,
                     s.chunk.min(s.instances) as usize,
                     rayon::current_num_threads(),
+                    3 * self.scenario.system.n_agents + 1,
+                    s.grid + 1,
                 );
                 let waves = self.scenario.signals.f_waves();
                 crate::batch::memory::footprint(&crate::batch::memory::Shape {

@@ -873,7 +873,7 @@ mod tests {
     }
 }
 
-#[cfg(test)]
+#[cfg(all(test, target_arch = "x86_64"))]
 mod speed {
     use super::*;
     use crate::theory::{BoundData, Constants, SigmaGrid};

@@ -28,15 +28,31 @@ pub const LANES_F64: usize = 8;
 pub const WIDE_LANES_F32: usize = 64;
 pub const WIDE_LANES_F64: usize = 32;
 
-/// The lanes a batch of `instances` runs with on `threads` worker threads: wide chunks when
-/// every thread gets at least one, else one vector per chunk (a single run does not pay for 31
-/// duplicate lanes).
-pub fn lanes_for(precision: Precision, instances: usize, threads: usize) -> usize {
-    let (narrow, wide) = match precision {
-        Precision::F32 => (LANES_F32, WIDE_LANES_F32),
-        Precision::F64 => (LANES_F64, WIDE_LANES_F64),
+/// The largest state (Dirichlet-Robin and observer groups) of one wide chunk: beyond it the
+/// narrow chunks are faster, because the chunks in flight (one per thread) no longer share the
+/// cache. Measured on the 2-core AVX2 host (M = 100, `--no-theorems`, node-updates/s, narrow
+/// against wide): N = 20 (1.6 MB wide in f32) 1.18 vs 1.90·10⁹, N = 50 (3.9 MB) 1.73 vs
+/// 1.77·10⁹, N = 100 (7.8 MB) 1.88 vs 1.55·10⁹, N = 200 (15.5 MB) 2.22 vs 1.10·10⁹ in f32 and
+/// 1.08 vs 0.61·10⁹ in f64.
+pub const WIDE_CHUNK_MAX_BYTES: usize = 4 << 20;
+
+/// The lanes a batch of `instances` runs with on `threads` worker threads, for instances of
+/// `fields` fields (3N + 1) on `nodes` grid nodes (M + 1): wide chunks when every thread gets at
+/// least one and a wide chunk's state fits [`WIDE_CHUNK_MAX_BYTES`], else one vector per chunk
+/// (a single run does not pay for 31 duplicate lanes).
+pub fn lanes_for(
+    precision: Precision,
+    instances: usize,
+    threads: usize,
+    fields: usize,
+    nodes: usize,
+) -> usize {
+    let (narrow, wide, bytes) = match precision {
+        Precision::F32 => (LANES_F32, WIDE_LANES_F32, 4),
+        Precision::F64 => (LANES_F64, WIDE_LANES_F64, 8),
     };
-    if instances >= wide * threads.max(1) {
+    let wide_state = fields.saturating_mul(nodes).saturating_mul(wide * bytes);
+    if instances >= wide * threads.max(1) && wide_state <= WIDE_CHUNK_MAX_BYTES {
         wide
     } else {
         narrow
@@ -127,6 +143,8 @@ fn run_on_isa(
         precision,
         batch.instances.len(),
         rayon::current_num_threads(),
+        3 * batch.n_agents() + 1,
+        batch.grid.m + 1,
     );
     match (precision, lanes) {
         (Precision::F32, WIDE_LANES_F32) => {
@@ -213,4 +231,29 @@ fn run_on<R: Real, const L: usize>(
         backend: "cpu",
         adapter: None,
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn wide_chunks_only_when_every_thread_gets_one_that_fits_the_cache_budget() {
+        let paper = (16, 101); // N = 5, M = 100: 413 KB per wide chunk
+        for (p, narrow, wide) in [
+            (Precision::F32, LANES_F32, WIDE_LANES_F32),
+            (Precision::F64, LANES_F64, WIDE_LANES_F64),
+        ] {
+            assert_eq!(lanes_for(p, 4096, 2, paper.0, paper.1), wide);
+            assert_eq!(lanes_for(p, 2 * wide, 2, paper.0, paper.1), wide);
+            assert_eq!(lanes_for(p, 2 * wide - 1, 2, paper.0, paper.1), narrow);
+            // N = 50 (3.9 MB) still wide, N = 100 (7.8 MB) and N = 200 narrow, in both precisions
+            assert_eq!(lanes_for(p, 4096, 2, 151, 101), wide);
+            assert_eq!(lanes_for(p, 4096, 2, 301, 101), narrow);
+            assert_eq!(lanes_for(p, 4096, 2, 601, 101), narrow);
+            // the same state on a finer grid
+            assert_eq!(lanes_for(p, 4096, 2, 16, 1601), narrow);
+            assert_eq!(lanes_for(p, 4096, 2, usize::MAX, usize::MAX), narrow);
+        }
+    }
 }
