@@ -133,6 +133,55 @@ pub struct ScalingPoint {
     pub wall_s: f64,
 }
 
+/// The points of a `scaling.json` that `bench --scaling --out` wrote (for `pdesync plot`).
+pub fn read_scaling(path: &std::path::Path) -> Result<Vec<ScalingPoint>> {
+    let bad = |what: &str| Error::input(format!("{}: {what}", path.display()));
+    let text = std::fs::read_to_string(path)
+        .map_err(|e| Error::input(format!("{}: {e}", path.display())))?;
+    let doc: serde_json::Value =
+        serde_json::from_str(&text).map_err(|e| bad(&format!("not JSON ({e})")))?;
+    let points = doc["points"]
+        .as_array()
+        .ok_or_else(|| bad("no 'points' array"))?;
+    let one_of = |v: &serde_json::Value, names: &[&'static str], key: &str| {
+        names
+            .iter()
+            .copied()
+            .find(|n| v.as_str() == Some(*n))
+            .ok_or_else(|| bad(&format!("'{key}' must be one of {names:?}, got {v}")))
+    };
+    points
+        .iter()
+        .map(|p| {
+            let int = |key: &str| {
+                p[key]
+                    .as_u64()
+                    .map(|x| x as usize)
+                    .ok_or_else(|| bad(&format!("'{key}' is not a whole number in {p}")))
+            };
+            let num = |key: &str| {
+                p[key]
+                    .as_f64()
+                    .ok_or_else(|| bad(&format!("'{key}' is not a number in {p}")))
+            };
+            Ok(ScalingPoint {
+                axis: one_of(&p["axis"], &["B", "M", "N", "steps"], "axis")?,
+                value: int("value")?,
+                precision: one_of(&p["precision"], &["f32", "f64"], "precision")?,
+                theorems: p["theorems"]
+                    .as_bool()
+                    .ok_or_else(|| bad(&format!("'theorems' is not true/false in {p}")))?,
+                batch: int("batch")?,
+                grid: int("grid")?,
+                agents: int("agents")?,
+                steps: int("steps")?,
+                node_updates_per_s: num("node_updates_per_s")?,
+                wall_s: num("wall_s")?,
+            })
+        })
+        .collect()
+}
+
 /// Runs the study on the CPU; `on_point` sees each point as it is measured.
 pub fn scaling(
     spec: &ScalingSpec,
@@ -248,6 +297,14 @@ mod tests {
         let [png, svg] =
             crate::reports::plots::write_scaling_plot(&dir.join("s"), &points).unwrap();
         assert!(png.exists() && svg.exists());
+        // what `bench --scaling --out` writes, `pdesync plot` reads back
+        let json = dir.join("scaling.json");
+        crate::reports::write_json(&json, &serde_json::json!({ "points": &points })).unwrap();
+        let back = read_scaling(&json).unwrap();
+        assert_eq!(format!("{back:?}"), format!("{points:?}"));
+        std::fs::write(&json, r#"{"points": [{"axis": "Q"}]}"#).unwrap();
+        let err = read_scaling(&json).unwrap_err().to_string();
+        assert!(err.contains("'axis' must be one of"), "{err}");
         let _ = std::fs::remove_dir_all(&dir);
     }
 }

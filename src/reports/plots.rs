@@ -477,7 +477,8 @@ pub fn write_scaling_plot(
                         if theorems { "on" } else { "off" }
                     ),
                     x: pts.iter().map(|p| (p.value as f64).log10()).collect(),
-                    y: pts.iter().map(|p| p.node_updates_per_s).collect(),
+                    // in 10^9: the axis' labels stay short enough to be read
+                    y: pts.iter().map(|p| p.node_updates_per_s / 1e9).collect(),
                 });
             }
         }
@@ -485,7 +486,7 @@ pub fn write_scaling_plot(
             panels.push(Panel::Lines {
                 title: format!("Throughput against the {name}"),
                 x_label: format!("log10 {axis}"),
-                y_label: "node-updates/s".into(),
+                y_label: "node-updates/s (10^9)".into(),
                 series,
             });
         }
