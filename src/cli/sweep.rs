@@ -17,7 +17,7 @@ pub struct SweepArgs {
     /// Override a key of the spec: --set instances=1000 --set amplitudes.A='{dist="fixed",value=2}'.
     #[arg(long = "set", value_name = "KEY=VALUE")]
     pub sets: Vec<String>,
-    /// Run directory (default: out/<spec name>).
+    /// Run directory (default: out/SPEC_NAME, the spec file's name without .toml).
     #[arg(long)]
     pub out: Option<PathBuf>,
     /// Continue an interrupted sweep in --out: finished chunks are kept, the rest run.

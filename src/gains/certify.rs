@@ -33,7 +33,7 @@ pub struct Certificate {
     /// 1-based agent and node j of the output.
     pub agent: usize,
     pub node: usize,
-    /// The computed gain G[family][agent] at that node.
+    /// The computed gain `G[family][agent]` at that node.
     pub G: f64,
     /// u_agent(x_node, T) of the simulation under the worst-case input.
     pub attained: f64,

@@ -4,8 +4,8 @@
 //! of sup-norm 1 of an output at a time t is the l1 norm over steps of its discrete impulse
 //! responses, summed over the sources of a family. [`compute`] runs every source as one lane of
 //! a batch (`impulse`), reads off per family F ∈ {f, d0, d1}:
-//! - tracking: G[F][i] = max_x Σ_sources Σ_n |u_i(x, n)| (u_ref = 0 here), and
-//!   gamma_i = max((λ/2) G[f][i], G[d0][i], l G[d1][i]): the exact asymptotic gain with respect
+//! - tracking: `G[F][i]` = max_x Σ_sources Σ_n |u_i(x, n)| (u_ref = 0 here), and
+//!   gamma_i = max((λ/2) `G[f][i]`, `G[d0][i]`, l `G[d1][i]`): the exact asymptotic gain with respect
 //!   to the theorems' measure D = (2/λ)F + D0 + D1/l (σ → 0; linear in the three sups, so the worst
 //!   case over the simplex D = 1 is a vertex), against C̃_i (Theorem 2);
 //! - synchronisation: the same for u_a - u_b, max over pairs, against Theorem 3's pair bound per
@@ -120,18 +120,18 @@ pub struct Argmax {
 #[derive(Clone, Debug, PartialEq, Serialize)]
 #[allow(non_snake_case)]
 pub struct Tracking {
-    /// G[F][i]: worst-case sup |u_i - u_ref| per unit sup-norm of family F.
+    /// `G[F][i]`: worst-case sup |u_i - u_ref| per unit sup-norm of family F.
     pub G: PerFamily<Vec<f64>>,
-    /// The node attaining G[F][i].
+    /// The node attaining `G[F][i]`.
     pub node: PerFamily<Vec<usize>>,
-    /// gamma_i = max((λ/2) G[f][i], G[d0][i], l G[d1][i]).
+    /// gamma_i = max((λ/2) `G[f][i]`, `G[d0][i]`, l `G[d1][i]`).
     pub gamma: Vec<f64>,
     pub argmax: Vec<Argmax>,
     pub C_tilde: Vec<f64>,
     /// C̃_i / gamma_i.
     pub ratio: Vec<f64>,
-    /// C̃_i per unit of each family's share of D: C̃_i / ((λ/2) G[f][i]), C̃_i / G[d0][i],
-    /// C̃_i / (l G[d1][i]).
+    /// C̃_i per unit of each family's share of D: C̃_i / ((λ/2) `G[f][i]`), C̃_i / `G[d0][i]`,
+    /// C̃_i / (l `G[d1][i]`).
     pub ratio_family: PerFamily<Vec<f64>>,
 }
 
@@ -140,7 +140,7 @@ pub struct Tracking {
 pub struct Synchronisation {
     /// max over pairs and nodes of the family's l1 gain of u_a - u_b.
     pub G: PerFamily<f64>,
-    /// max over pairs of max((λ/2) G[f], G[d0], l G[d1]) of the pair.
+    /// max over pairs of max((λ/2) `G[f]`, `G[d0]`, l `G[d1]`) of the pair.
     pub gamma: f64,
     /// The pair attaining gamma (agents 1-based).
     pub worst_pair: [usize; 2],

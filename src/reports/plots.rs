@@ -44,7 +44,7 @@ pub enum Panel {
         y_label: String,
         series: Vec<Series>,
     },
-    /// z[i][j] over (x = xs[i], y = ys[j]) as coloured cells, with a colour bar.
+    /// `z[i][j]` over (x = `xs[i]`, y = `ys[j]`) as coloured cells, with a colour bar.
     Heat {
         title: String,
         x_label: String,

@@ -241,7 +241,7 @@ pub struct InitialNorms {
 }
 
 impl InitialNorms {
-    /// From the initial profiles on the grid: u[i][j], v[i][j], qh[i][j], uref[j].
+    /// From the initial profiles on the grid: `u[i][j]`, `v[i][j]`, `qh[i][j]`, `uref[j]`.
     pub fn new(u: &[Vec<f64>], v: &[Vec<f64>], qh: &[Vec<f64>], uref: &[f64]) -> InitialNorms {
         let n = u.len();
         let norm = |f: &dyn Fn(usize) -> f64, len: usize| {
@@ -285,9 +285,9 @@ impl InitialNorms {
 pub struct InputMeasures {
     /// ||f_i||_{C(Q_t)} per agent.
     pub f: Vec<f64>,
-    /// ||q_i||_{C[0,t]} per agent.
+    /// ||q_i|| over C([0, t]) per agent.
     pub q: Vec<f64>,
-    /// ||r||_{C[0,t]}
+    /// ||r|| over C([0, t])
     pub r: f64,
     /// max_i ||f_i||, max_i ||d0_i||, max_i ||d1_i||
     pub f_max: f64,
