@@ -611,7 +611,7 @@ impl<const L: usize> LaneBound for Theorem4<'_, L> {
 
 /// [`TheoremCheck`](super::check)'s local descent to the grid minimum of a convex function, for
 /// every lane: `k[lane]` is the lane's minimiser from the previous step, `best[lane]` receives
-/// the minimum, `f(lane, k)` evaluates the lane's function at grid point k.
+/// the minimum, `bound` evaluates the lanes' functions at their grid points.
 ///
 /// The scalar descent moves left while the left value is smaller, else right while the right one
 /// is, and stops where neither is. Here every lane of a group evaluates both neighbours at once
