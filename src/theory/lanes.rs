@@ -101,12 +101,7 @@ pub(crate) struct LaneCheck<const L: usize> {
     argmin2: Vec<u32>,
     argmin3: Vec<u32>,
     argmin4: Vec<u32>,
-    /// worst_ratio and worst_ratio_with_tol of every theorem per lane (the comparisons' operands;
-    /// the outcomes hold them too, updated together).
-    worst: [Vec<f64>; 4],
-    worst_tol: [Vec<f64>; 4],
-    violations: [Vec<u64>; 4],
-    outcomes: Vec<[TheoremOutcome; 4]>,
+    results: LaneOutcomes<L>,
     /// The bounds of the last observed step, per agent and lane or per lane.
     last_est: Vec<f64>,
     last_track: Vec<f64>,
@@ -149,10 +144,12 @@ impl<const L: usize> LaneCheck<L> {
             argmin2: vec![(spec.sigma.sigma.len() / 2) as u32; L],
             argmin3: vec![(spec.sigma.sigma.len() / 2) as u32; L],
             argmin4: vec![(spec.sigma.sigma.len() / 2) as u32; n * L],
-            worst: std::array::from_fn(|_| zeros(1)),
-            worst_tol: std::array::from_fn(|_| zeros(1)),
-            violations: std::array::from_fn(|_| vec![0; L]),
-            outcomes: vec![Default::default(); L],
+            results: LaneOutcomes {
+                worst: std::array::from_fn(|_| zeros(1)),
+                worst_tol: std::array::from_fn(|_| zeros(1)),
+                violations: std::array::from_fn(|_| vec![0; L]),
+                outcomes: vec![Default::default(); L],
+            },
             last_est: zeros(n),
             last_track: zeros(n),
             last_sync: zeros(1),
@@ -263,48 +260,23 @@ impl<const L: usize> LaneCheck<L> {
             };
             let at = i * L..(i + 1) * L;
             descend_lanes::<L, _>(&mut self.argmin1[at.clone()], best, grid, &bound);
-            let last = &mut self.last_est[at];
-            let est = col::<L>(obs.est, i);
-            for lane in 0..L {
-                last[lane] = scale * best[lane];
-                violated[0][lane] |= est[lane] > last[lane] + tol[lane];
-            }
-            let last = col::<L>(&self.last_est, i);
-            record_lanes::<L>(
-                &mut self.outcomes,
-                &mut self.worst[0],
-                &mut self.worst_tol[0],
-                0,
-                est,
-                last,
-                tol,
-                t,
-                Some(i + 1),
-            );
+            scaled(&mut self.last_est[at], scale, best);
+            let (est, bound) = (col::<L>(obs.est, i), col::<L>(&self.last_est, i));
+            self.results
+                .compare(0, est, bound, tol, t, Some(i + 1), &mut violated[0]);
         }
 
         // Theorem 2: (scale C~_i) times one factor per lane
         descend_lanes::<L, _>(&mut self.argmin2, best, grid, &t2);
         for i in 0..n {
             let sct = col::<L>(&self.scaled_c_tilde, i);
-            let track = col::<L>(obs.track, i);
             let last = &mut self.last_track[i * L..(i + 1) * L];
             for lane in 0..L {
                 last[lane] = sct[lane] * best[lane];
-                violated[1][lane] |= track[lane] > last[lane] + tol[lane];
             }
-            let last = col::<L>(&self.last_track, i);
-            record_lanes::<L>(
-                &mut self.outcomes,
-                &mut self.worst[1],
-                &mut self.worst_tol[1],
-                1,
-                track,
-                last,
-                tol,
-                t,
-                Some(i + 1),
-            );
+            let (track, bound) = (col::<L>(obs.track, i), col::<L>(&self.last_track, i));
+            self.results
+                .compare(1, track, bound, tol, t, Some(i + 1), &mut violated[1]);
         }
 
         // Theorem 3: the maximum over the non-dominated pairs
@@ -321,23 +293,10 @@ impl<const L: usize> LaneCheck<L> {
             pairs: self.pairs,
         };
         descend_lanes::<L, _>(&mut self.argmin3, best, grid, &t3);
-        let sync = col::<L>(obs.sync, 0);
-        for lane in 0..L {
-            self.last_sync[lane] = scale * best[lane];
-            violated[2][lane] = sync[lane] > self.last_sync[lane] + tol[lane];
-        }
-        let last = col::<L>(&self.last_sync, 0);
-        record_lanes::<L>(
-            &mut self.outcomes,
-            &mut self.worst[2],
-            &mut self.worst_tol[2],
-            2,
-            sync,
-            last,
-            tol,
-            t,
-            None,
-        );
+        scaled(&mut self.last_sync, scale, best);
+        let (sync, bound) = (col::<L>(obs.sync, 0), col::<L>(&self.last_sync, 0));
+        self.results
+            .compare(2, sync, bound, tol, t, None, &mut violated[2]);
 
         // Theorem 4 per agent
         let mut three_r = [0.0; L];
@@ -361,26 +320,15 @@ impl<const L: usize> LaneCheck<L> {
             };
             let at = i * L..(i + 1) * L;
             descend_lanes::<L, _>(&mut self.argmin4[at.clone()], best, grid, &bound);
-            let last = &mut self.last_closed_loop[at];
-            let cl = col::<L>(obs.closed_loop, i);
-            for lane in 0..L {
-                last[lane] = scale * best[lane];
-                violated[3][lane] |= cl[lane] > last[lane] + tol[lane];
-            }
-            let last = col::<L>(&self.last_closed_loop, i);
-            record_lanes::<L>(
-                &mut self.outcomes,
-                &mut self.worst[3],
-                &mut self.worst_tol[3],
-                3,
-                cl,
-                last,
-                tol,
-                t,
-                Some(i + 1),
+            scaled(&mut self.last_closed_loop[at], scale, best);
+            let (cl, bound) = (
+                col::<L>(obs.closed_loop, i),
+                col::<L>(&self.last_closed_loop, i),
             );
+            self.results
+                .compare(3, cl, bound, tol, t, Some(i + 1), &mut violated[3]);
         }
-        for (v, flags) in self.violations.iter_mut().zip(violated) {
+        for (v, flags) in self.results.violations.iter_mut().zip(violated) {
             for lane in 0..L {
                 v[lane] += flags[lane] as u64;
             }
@@ -389,9 +337,9 @@ impl<const L: usize> LaneCheck<L> {
 
     /// One lane's outcomes so far.
     pub fn outcomes(&self, lane: usize) -> [TheoremOutcome; 4] {
-        let mut o = self.outcomes[lane].clone();
+        let mut o = self.results.outcomes[lane].clone();
         for (th, o) in o.iter_mut().enumerate() {
-            o.violations = self.violations[th][lane];
+            o.violations = self.results.violations[th][lane];
         }
         o
     }
@@ -415,39 +363,64 @@ fn col<const L: usize>(v: &[f64], i: usize) -> &[f64; L] {
     v[i * L..(i + 1) * L].try_into().expect("one column")
 }
 
-/// `TheoremOutcome::record` for every lane: the vectorised comparisons find the lanes where a
-/// worst ratio moves (`record`'s own conditions; rare after the first steps), and the outcome's
-/// own method updates those (on the others it would change nothing).
-#[allow(clippy::too_many_arguments)]
+/// `bound[lane] = scale * best[lane]`.
 #[inline(always)]
-fn record_lanes<const L: usize>(
-    outcomes: &mut [[TheoremOutcome; 4]],
-    worst: &mut [f64],
-    worst_tol: &mut [f64],
-    th: usize,
-    observed: &[f64; L],
-    bound: &[f64; L],
-    tol: &[f64; L],
-    t: f64,
-    agent: Option<usize>,
-) {
-    let (w, wt) = (col::<L>(worst, 0), col::<L>(worst_tol, 0));
-    let mut moves = [false; L];
-    let mut any = false;
-    for lane in 0..L {
-        let slack = bound[lane] + tol[lane];
-        moves[lane] = (slack > 0.0 && observed[lane] > wt[lane] * slack)
-            | (observed[lane] > w[lane] * bound[lane]);
-        any |= moves[lane];
+fn scaled(bound: &mut [f64], scale: f64, best: &[f64]) {
+    for (b, &x) in bound.iter_mut().zip(best) {
+        *b = scale * x;
     }
-    if !any {
-        return;
-    }
-    for lane in (0..L).filter(|&lane| moves[lane]) {
-        let o = &mut outcomes[lane][th];
-        o.record(observed[lane], bound[lane], tol[lane], t, agent);
-        worst[lane] = o.worst_ratio;
-        worst_tol[lane] = o.worst_ratio_with_tol;
+}
+
+/// The worst ratios, their times and the violation counts of every theorem and lane.
+struct LaneOutcomes<const L: usize> {
+    /// worst_ratio and worst_ratio_with_tol of every theorem per lane (the comparisons' operands;
+    /// the outcomes hold them too, updated together).
+    worst: [Vec<f64>; 4],
+    worst_tol: [Vec<f64>; 4],
+    violations: [Vec<u64>; 4],
+    outcomes: Vec<[TheoremOutcome; 4]>,
+}
+
+impl<const L: usize> LaneOutcomes<L> {
+    /// Compares one theorem's observations with their bounds in every lane (one agent's, or the
+    /// lane's one value): flags `violated` where observed > bound + tol, and does
+    /// `TheoremOutcome::record` — the vectorised comparisons find the lanes where a worst ratio
+    /// moves (`record`'s own conditions; rare after the first steps), and the outcome's own
+    /// method updates those (on the others it would change nothing).
+    #[allow(clippy::too_many_arguments)]
+    #[inline(always)]
+    fn compare(
+        &mut self,
+        th: usize,
+        observed: &[f64; L],
+        bound: &[f64; L],
+        tol: &[f64; L],
+        t: f64,
+        agent: Option<usize>,
+        violated: &mut [bool; L],
+    ) {
+        let (w, wt) = (
+            col::<L>(&self.worst[th], 0),
+            col::<L>(&self.worst_tol[th], 0),
+        );
+        let mut moves = [false; L];
+        let mut any = false;
+        for lane in 0..L {
+            violated[lane] |= observed[lane] > bound[lane] + tol[lane];
+            let slack = bound[lane] + tol[lane];
+            moves[lane] = (slack > 0.0 && observed[lane] > wt[lane] * slack)
+                | (observed[lane] > w[lane] * bound[lane]);
+            any |= moves[lane];
+        }
+        if !any {
+            return;
+        }
+        for lane in (0..L).filter(|&lane| moves[lane]) {
+            let o = &mut self.outcomes[lane][th];
+            o.record(observed[lane], bound[lane], tol[lane], t, agent);
+            self.worst[th][lane] = o.worst_ratio;
+            self.worst_tol[th][lane] = o.worst_ratio_with_tol;
+        }
     }
 }
 
