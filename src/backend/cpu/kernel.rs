@@ -302,6 +302,23 @@ fn min<R: Real>(a: R, b: R) -> R {
     a.min(b)
 }
 
+/// `acc` raised to `x` where `x` is larger. Where `acc` is not NaN, the value of IEEE maxNum
+/// (`max`): a NaN `x` is ignored, and a tie keeps `acc` (so a running sup started at +0 never
+/// turns -0); but one vector instruction (x86 `max` has these semantics) where `max` costs
+/// three. A NaN state never gets this far unreported (`non_finite_lane`).
+/// (Used in the lane-block loops over `[R; V]` registers; in loops over slices the compiler
+/// did not vectorise this form.)
+#[inline(always)]
+fn raise<R: Real>(acc: R, x: R) -> R {
+    if x > acc { x } else { acc }
+}
+
+/// `acc` lowered to `x` where `x` is smaller (see `raise`).
+#[inline(always)]
+fn lower<R: Real>(acc: R, x: R) -> R {
+    if x < acc { x } else { acc }
+}
+
 /// `cur += a * prev`, element by element.
 #[inline(always)]
 fn add_scaled<R: Real>(cur: &mut [R], prev: &[R], a: R) {
@@ -391,6 +408,7 @@ fn observer_input<R: Real>(qh0: &mut [R], w1: &[R], w2: &[R], q: &[R], two_rh: R
 }
 
 /// `u += U0 phi_j + U1 psi_j`.
+#[cfg(test)]
 #[inline(always)]
 fn apply_controls<R: Real>(u: &mut [R], u0: &[R], u1: &[R], phi: R, psi: R) {
     for ((u, &a), &b) in u.iter_mut().zip(u0).zip(u1) {
@@ -399,6 +417,7 @@ fn apply_controls<R: Real>(u: &mut [R], u0: &[R], u1: &[R], phi: R, psi: R) {
 }
 
 /// Running norms of u_i, v_i = u_i - w_i and qh_i at one node.
+#[cfg(test)]
 #[inline(always)]
 fn fold_norms<R: Real>(nu: &mut [R], nv: &mut [R], nq: &mut [R], u: &[R], w: &[R], qh: &[R]) {
     for (((((nu, nv), nq), &u), &w), &q) in nu
@@ -417,6 +436,7 @@ fn fold_norms<R: Real>(nu: &mut [R], nv: &mut [R], nq: &mut [R], u: &[R], w: &[R
 
 /// Tracking errors and the spread max_i u_i - min_i u_i at one node; updates sync and the
 /// reference norm.
+#[cfg(test)]
 #[inline(always)]
 fn fold_track_sync<R: Real, const L: usize>(
     track: &mut [R],
@@ -789,8 +809,21 @@ impl<'a, R: Real, const L: usize> Chunk<'a, R, L> {
     /// Step 6 and the metrics in one pass: u_i = uhat_i + U0_i phi + U1_i psi (phi_0 = 1 and
     /// psi_0 = 0 give u_i(0) = q_i + U0_i), then the max norms over j = 0..M.
     /// Without controls it only observes (used at t = 0).
+    /// Lane blocks of 64 bytes (`combine_and_observe_blocks`); every chunk width is a multiple.
     #[inline(always)]
     fn combine_and_observe(&mut self, apply_controls: bool) {
+        if size_of::<R>() == 4 && L % 16 == 0 {
+            self.combine_and_observe_blocks::<16>(apply_controls)
+        } else {
+            self.combine_and_observe_blocks::<8>(apply_controls)
+        }
+    }
+
+    /// `combine_and_observe` node by node, over whole rows (the reference the lane blocks are
+    /// tested against).
+    #[cfg(test)]
+    #[inline(always)]
+    fn combine_and_observe_nodes(&mut self, apply_controls: bool) {
         let (n, m) = (self.sh.n, self.sh.m);
         let row = (2 * n + 1) * L;
         let nl = n * L;
@@ -815,6 +848,77 @@ impl<'a, R: Real, const L: usize> Chunk<'a, R, L> {
             let qh = &self.qh[j * nl..(j + 1) * nl];
             fold_norms(&mut o.norm_u, &mut o.norm_v, &mut o.norm_qh, u, w, qh);
             fold_track_sync::<R, L>(&mut o.track, &mut o.sync, &mut o.norm_uref, u, uref);
+        }
+        errors_and_closed_loop::<R, L>(o, &self.q, &self.qh[..nl]);
+    }
+
+    /// `combine_and_observe` lane block by lane block: for V lanes (64 bytes) and one agent the
+    /// walk along x keeps the control coefficients and the four running norms in registers and
+    /// touches u_i, w_i, qh_i and u_ref once per node (the node-major walk loads and stores every
+    /// accumulator at every node). The same operations on the same values; a max is exact in
+    /// any order, so the bits are those of the node-major walk.
+    #[inline(always)]
+    fn combine_and_observe_blocks<const V: usize>(&mut self, apply_controls: bool) {
+        assert!(L % V == 0, "lane blocks tile the chunk");
+        let (n, m) = (self.sh.n, self.sh.m);
+        let row = (2 * n + 1) * L;
+        let nl = n * L;
+        let (phi, psi) = (&self.sh.phi[..=m], &self.sh.psi[..=m]);
+        let dr = &mut self.dr[..(m + 1) * row];
+        let qh = &self.qh[..(m + 1) * nl];
+        let o = &mut self.obs;
+        let pack = |v: &[R], at: usize| -> [R; V] { v[at..at + V].try_into().expect("one block") };
+        for lb in (0..L).step_by(V) {
+            for i in 0..n {
+                let k = i * L + lb;
+                let (u0, u1) = (pack(&self.u0, k), pack(&self.u1, k));
+                let (mut nu, mut nv, mut nq, mut tr) =
+                    ([R::ZERO; V], [R::ZERO; V], [R::ZERO; V], [R::ZERO; V]);
+                for j in 0..=m {
+                    let base = j * row;
+                    let uref = pack(dr, base + lb);
+                    let w = pack(dr, base + (1 + n + i) * L + lb);
+                    let q = pack(qh, j * nl + k);
+                    let at = base + (1 + i) * L + lb;
+                    let mut u = pack(dr, at);
+                    if apply_controls {
+                        for v in 0..V {
+                            u[v] += u0[v] * phi[j] + u1[v] * psi[j];
+                        }
+                    }
+                    for v in 0..V {
+                        nu[v] = raise(nu[v], u[v].abs());
+                        nv[v] = raise(nv[v], (u[v] - w[v]).abs());
+                        nq[v] = raise(nq[v], q[v].abs());
+                        tr[v] = raise(tr[v], (u[v] - uref[v]).abs());
+                    }
+                    dr[at..at + V].copy_from_slice(&u);
+                }
+                o.norm_u[k..k + V].copy_from_slice(&nu);
+                o.norm_v[k..k + V].copy_from_slice(&nv);
+                o.norm_qh[k..k + V].copy_from_slice(&nq);
+                o.track[k..k + V].copy_from_slice(&tr);
+            }
+            let (mut sync, mut nuref) = ([R::ZERO; V], [R::ZERO; V]);
+            for j in 0..=m {
+                let base = j * row;
+                let uref = pack(dr, base + lb);
+                let mut hi = pack(dr, base + L + lb);
+                let mut lo = hi;
+                for i in 1..n {
+                    let u = pack(dr, base + (1 + i) * L + lb);
+                    for v in 0..V {
+                        hi[v] = raise(hi[v], u[v]);
+                        lo[v] = lower(lo[v], u[v]);
+                    }
+                }
+                for v in 0..V {
+                    nuref[v] = raise(nuref[v], uref[v].abs());
+                    sync[v] = raise(sync[v], hi[v] - lo[v]);
+                }
+            }
+            o.sync[lb..lb + V].copy_from_slice(&sync);
+            o.norm_uref[lb..lb + V].copy_from_slice(&nuref);
         }
         errors_and_closed_loop::<R, L>(o, &self.q, &self.qh[..nl]);
     }
@@ -1159,6 +1263,87 @@ mod tests {
     use crate::model::Scenario;
     use crate::model::{Amplitudes, PhaseShifts};
 
+    /// The lane-block combination and observation gives the node-by-node walk's bits: the
+    /// state after the controls and every observation, after steps with different amplitudes,
+    /// gains and phases per lane (f32 and f64, narrow and wide chunks, with and without the
+    /// controls, N = 2, 5 and 7, grids of 7 and 40 intervals).
+    #[test]
+    fn lane_blocks_combine_and_observe_as_the_node_walk() {
+        fn on<R: Real, const L: usize>(n: usize, m: usize) {
+            let sc = Scenario::paper(n).unwrap();
+            let instances = (0..L)
+                .map(|b| crate::model::Instance {
+                    gains: sc
+                        .gains
+                        .iter()
+                        .map(|k| k * (0.5 + 0.03 * b as f64))
+                        .collect(),
+                    amplitudes: Amplitudes {
+                        D0: 0.1 * b as f64,
+                        D1: 1.0,
+                        A: 0.2 * b as f64,
+                        A0: 3.0 - 0.05 * b as f64,
+                        A1: 0.7,
+                    },
+                    phases: PhaseShifts {
+                        f: 0.4 * b as f64,
+                        d0: 0.1 * b as f64,
+                        ..Default::default()
+                    },
+                    noise: Default::default(),
+                })
+                .collect();
+            let grid = Grid::new(m, 1e-3, 0.05).unwrap();
+            let batch = Batch::new(sc, grid, instances, None, false).unwrap();
+            let sh = Shared::<R>::new(&batch);
+            let mut chunk = Chunk::<R, L>::new(&sh, &batch, 0, L);
+            chunk.eval_signals(0.0, 0);
+            for step in 1..=9 {
+                let t = step as f64 * sh.t0_dt;
+                chunk.eval_signals(t, step);
+                chunk.forward_dirichlet_robin();
+                chunk.backward_dirichlet_robin();
+                chunk.observer();
+                chunk.controls();
+                for apply in [false, true] {
+                    let before = chunk.dr.clone();
+                    chunk.combine_and_observe_nodes(apply);
+                    let (dr, o) = (chunk.dr.clone(), observed(&chunk.obs));
+                    chunk.dr = before;
+                    chunk.combine_and_observe(apply);
+                    assert!(bits(&dr) == bits(&chunk.dr), "state, step {step}");
+                    assert!(o == observed(&chunk.obs), "observations, step {step}");
+                    assert!(o[0].iter().any(|&x| x != o[0][0]), "the lanes differ");
+                    if !apply {
+                        chunk.dr = dr;
+                    }
+                }
+            }
+        }
+        fn bits<R: Real>(v: &[R]) -> Vec<u64> {
+            v.iter().map(|x| x.f64().to_bits()).collect()
+        }
+        fn observed<R: Real>(o: &Observed<R>) -> Vec<Vec<u64>> {
+            [
+                &o.track,
+                &o.norm_u,
+                &o.norm_v,
+                &o.norm_qh,
+                &o.norm_uref,
+                &o.sync,
+                &o.est,
+                &o.closed_loop,
+                &o.j,
+            ]
+            .map(|v| bits(v))
+            .to_vec()
+        }
+        on::<f32, 16>(5, 40);
+        on::<f32, 64>(2, 7);
+        on::<f64, 8>(5, 40);
+        on::<f64, 32>(7, 40);
+    }
+
     /// `initial_norms_lanes` gives each lane's `InitialNorms::new` of its profiles bit for bit,
     /// at t = 0 (the paper's incompatible data) and after steps with different amplitudes per
     /// lane (different spreads, tracking errors and q~ per lane).
@@ -1216,6 +1401,104 @@ mod tests {
             check(0);
             check(7);
             check(30);
+        }
+    }
+}
+
+#[cfg(all(test, target_arch = "x86_64"))]
+mod speed {
+    use super::*;
+    use crate::discretisation::Grid;
+    use crate::model::Scenario;
+    use std::time::Instant;
+
+    const STAGES: [&str; 7] = [
+        "signals", "forward", "backward", "observer", "controls", "combine", "absorb",
+    ];
+
+    /// The step's stages timed one by one, ns per instance-step each, in the kernel's
+    /// instruction set (`backend::cpu`'s AVX2 path); `NODES` times the node-by-node
+    /// combination (the reference) instead of the lane blocks.
+    #[target_feature(enable = "avx2")]
+    fn stages_avx2<R: Real, const L: usize, const NODES: bool>(batch: &Batch) -> [f64; 7] {
+        let sh = Shared::<R>::new(batch);
+        let mut chunk = Chunk::<R, L>::new(&sh, batch, 0, L);
+        chunk.eval_signals(0.0, 0);
+        let mut ns = [0.0; 7];
+        for step in 1..=batch.grid.steps {
+            let mut lap = Instant::now();
+            let mut tick = |k: usize| {
+                let now = Instant::now();
+                ns[k] += (now - lap).as_nanos() as f64;
+                lap = now;
+            };
+            chunk.eval_signals(step as f64 * sh.t0_dt, step);
+            tick(0);
+            chunk.forward_dirichlet_robin();
+            tick(1);
+            chunk.backward_dirichlet_robin();
+            tick(2);
+            chunk.observer();
+            tick(3);
+            chunk.controls();
+            tick(4);
+            if NODES {
+                chunk.combine_and_observe_nodes(true);
+            } else {
+                chunk.combine_and_observe(true);
+            }
+            tick(5);
+            chunk.absorb(true);
+            tick(6);
+        }
+        ns.map(|x| x / (batch.grid.steps * L) as f64)
+    }
+
+    /// Not a test: `cargo test --release --lib kernel_stages_speed -- --ignored --nocapture`
+    /// prints the cost of each stage of the step at the paper's size with A = 2, A0 = A1 = 3
+    /// (wide chunks, one thread; for profiling: perf cannot tell the inlined stages apart).
+    #[test]
+    #[ignore]
+    fn kernel_stages_speed() {
+        assert!(std::arch::is_x86_feature_detected!("avx2"));
+        let sc = Scenario::paper(5).unwrap();
+        let amplitudes = crate::model::Amplitudes {
+            A: 2.0,
+            A0: 3.0,
+            A1: 3.0,
+            ..Default::default()
+        };
+        let instances = (0..64)
+            .map(|_| crate::model::Instance {
+                gains: sc.gains.clone(),
+                amplitudes,
+                phases: Default::default(),
+                noise: Default::default(),
+            })
+            .collect();
+        let grid = Grid::new(100, 1e-3, 0.4).unwrap();
+        let batch = Batch::new(sc, grid, instances, None, false).unwrap();
+        for _ in 0..3 {
+            // SAFETY: the processor has AVX2 (asserted above)
+            let runs = unsafe {
+                [
+                    stages_avx2::<f32, 64, false>(&batch),
+                    stages_avx2::<f32, 64, true>(&batch),
+                    stages_avx2::<f64, 32, false>(&batch),
+                    stages_avx2::<f64, 32, true>(&batch),
+                ]
+            };
+            println!(
+                "ns per instance-step: f32 (64 lanes) lane-block and node-walk combine, f64 (32 lanes) the same"
+            );
+            for (k, name) in STAGES.iter().enumerate() {
+                let row = runs.map(|r| format!("{:8.1}", r[k])).join(" ");
+                println!("{name:>9} {row}");
+            }
+            let total = runs
+                .map(|r| format!("{:8.1}", r.iter().sum::<f64>()))
+                .join(" ");
+            println!("{:>9} {total}", "total");
         }
     }
 }
