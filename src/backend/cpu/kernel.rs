@@ -874,16 +874,22 @@ impl<'a, R: Real, const L: usize> Chunk<'a, R, L> {
                 let (u0, u1) = (pack(&self.u0, k), pack(&self.u1, k));
                 let (mut nu, mut nv, mut nq, mut tr) =
                     ([R::ZERO; V], [R::ZERO; V], [R::ZERO; V], [R::ZERO; V]);
-                for j in 0..=m {
-                    let base = j * row;
-                    let uref = pack(dr, base + lb);
-                    let w = pack(dr, base + (1 + n + i) * L + lb);
-                    let q = pack(qh, j * nl + k);
-                    let at = base + (1 + i) * L + lb;
-                    let mut u = pack(dr, at);
+                // node by node, rows and coefficients as iterators (no index arithmetic or
+                // bounds checks on the state in the loop)
+                let (at_w, at_u) = ((1 + n + i) * L + lb, (1 + i) * L + lb);
+                for ((node, qh_node), (&phi, &psi)) in dr
+                    .chunks_exact_mut(row)
+                    .zip(qh.chunks_exact(nl))
+                    .zip(phi.iter().zip(psi))
+                {
+                    let uref: [R; V] = node[lb..][..V].try_into().expect("one block");
+                    let w: [R; V] = node[at_w..][..V].try_into().expect("one block");
+                    let q: [R; V] = qh_node[k..][..V].try_into().expect("one block");
+                    let slot: &mut [R; V] = (&mut node[at_u..][..V]).try_into().expect("one block");
+                    let mut u = *slot;
                     if apply_controls {
                         for v in 0..V {
-                            u[v] += u0[v] * phi[j] + u1[v] * psi[j];
+                            u[v] += u0[v] * phi + u1[v] * psi;
                         }
                     }
                     for v in 0..V {
@@ -892,7 +898,7 @@ impl<'a, R: Real, const L: usize> Chunk<'a, R, L> {
                         nq[v] = raise(nq[v], q[v].abs());
                         tr[v] = raise(tr[v], (u[v] - uref[v]).abs());
                     }
-                    dr[at..at + V].copy_from_slice(&u);
+                    *slot = u;
                 }
                 o.norm_u[k..k + V].copy_from_slice(&nu);
                 o.norm_v[k..k + V].copy_from_slice(&nv);
