@@ -273,8 +273,9 @@ struct Chunk<'a, R: Real, const L: usize> {
     f_const: Vec<R>,
     f_sin: Vec<R>,
     f_cos: Vec<R>,
-    /// f_i at the current node, then max_j |f_i| of the step.
-    src: Vec<R>,
+    /// f_i on the whole grid at the current time (node-major as the state: index
+    /// `j * N * L + i * L + lane`), then max_j |f_i| of the step.
+    source: Vec<R>,
     f_max: Vec<R>,
     /// max over nodes of max_i f_i - min_i f_i in this step, per lane.
     f_spread: Vec<R>,
@@ -519,7 +520,11 @@ impl<'a, R: Real, const L: usize> Chunk<'a, R, L> {
             f_const: zeros(n),
             f_sin: zeros(nw),
             f_cos: zeros(nw),
-            src: zeros(n),
+            source: if has_f {
+                zeros((m + 1) * n)
+            } else {
+                Vec::new()
+            },
             f_max: zeros(n),
             has_f,
             tab_row: 0,
@@ -627,11 +632,10 @@ impl<'a, R: Real, const L: usize> Chunk<'a, R, L> {
         }
     }
 
-    /// `src` = f_i at node j for every agent and lane; folds |f_i| into `f_max`.
-    #[inline(always)]
-    fn source_at(&mut self, j: usize) {
-        // accumulate in local packs: locals cannot alias the chunk's arrays, so the compiler
-        // keeps them in vector registers
+    /// f_i at node j for every agent and lane into `src`; folds |f_i| into `f_max` and the
+    /// spread into `f_spread` (node by node: the reference `source_table` is tested against).
+    #[cfg(test)]
+    fn source_at(&mut self, j: usize, src: &mut [R]) {
         let tab = self.sh.inputs.as_deref();
         let f_node = tab.and_then(|t| t.f_node.as_deref().map(|v| (v, t.nodes)));
         for i in 0..self.sh.n {
@@ -654,11 +658,101 @@ impl<'a, R: Real, const L: usize> Chunk<'a, R, L> {
                     acc[lane] += x;
                 }
             }
-            self.src[i * L..(i + 1) * L].copy_from_slice(&acc);
+            src[i * L..(i + 1) * L].copy_from_slice(&acc);
         }
-        fold_abs(&mut self.f_max, &self.src);
-        let sp = spread::<R, L>(&self.src);
+        fold_abs(&mut self.f_max, src);
+        let sp = spread::<R, L>(src);
         fold_max(&mut self.f_spread, &sp);
+    }
+
+    /// f_i on the whole grid into `source`, with max_j |f_i| in `f_max` and max_j of the spread
+    /// max_i f_i - min_i f_i in `f_spread`, lane block by lane block (64 bytes): for one agent
+    /// and block the walk along x keeps the time factors and the running |f_i| in registers,
+    /// where forming f_i node by node inside the forward sweep (`source_at`) cost as much as
+    /// the sweep itself (per agent and node: copies of whole lane packs, three folds). The same
+    /// operations on the same values: f_const + (fs sin + fc cos) per wave in order, then the
+    /// tabulated value; maxima in another order, which is exact.
+    #[inline(always)]
+    fn source_table(&mut self) {
+        if size_of::<R>() == 4 && L % 16 == 0 {
+            self.source_table_blocks::<16>()
+        } else {
+            self.source_table_blocks::<8>()
+        }
+    }
+
+    #[inline(always)]
+    fn source_table_blocks<const V: usize>(&mut self) {
+        assert!(L % V == 0, "lane blocks tile the chunk");
+        let sh = self.sh;
+        let (n, m) = (sh.n, sh.m);
+        let nl = n * L;
+        let tab = sh.inputs.as_deref();
+        let f_node = tab.and_then(|t| t.f_node.as_deref().map(|v| (v, t.nodes)));
+        let table = &mut self.source[..(m + 1) * nl];
+        let pack = |v: &[R], at: usize| -> [R; V] { v[at..at + V].try_into().expect("one block") };
+        for i in 0..n {
+            let (start, end) = sh.wave_range[i];
+            let tabulated = f_node.map(|(v, nodes)| {
+                let at = (self.tab_row * n + i) * nodes;
+                &v[at..at + m + 1]
+            });
+            for lb in (0..L).step_by(V) {
+                let k = i * L + lb;
+                let f0 = pack(&self.f_const, k);
+                if start == end {
+                    for node in table.chunks_exact_mut(nl) {
+                        node[k..k + V].copy_from_slice(&f0);
+                    }
+                }
+                for w in start..end {
+                    let wave = &sh.waves[w];
+                    let (fs, fc) = (pack(&self.f_sin, w * L + lb), pack(&self.f_cos, w * L + lb));
+                    let kx = wave.sin_kx[..=m].iter().zip(&wave.cos_kx[..=m]);
+                    for (node, (&s, &c)) in table.chunks_exact_mut(nl).zip(kx) {
+                        let slot: &mut [R; V] =
+                            (&mut node[k..][..V]).try_into().expect("one block");
+                        let mut f = if w == start { f0 } else { *slot };
+                        for v in 0..V {
+                            f[v] += fs[v] * s + fc[v] * c;
+                        }
+                        *slot = f;
+                    }
+                }
+                let mut f_max = [R::ZERO; V];
+                for (j, node) in table.chunks_exact_mut(nl).enumerate() {
+                    let slot: &mut [R; V] = (&mut node[k..][..V]).try_into().expect("one block");
+                    if let Some(x) = tabulated {
+                        let x = R::of(x[j]);
+                        for f in slot.iter_mut() {
+                            *f += x;
+                        }
+                    }
+                    for v in 0..V {
+                        f_max[v] = raise(f_max[v], slot[v].abs());
+                    }
+                }
+                self.f_max[k..k + V].copy_from_slice(&f_max);
+            }
+        }
+        for lb in (0..L).step_by(V) {
+            let mut f_spread = [R::ZERO; V];
+            for node in table.chunks_exact(nl) {
+                let mut hi = pack(node, lb);
+                let mut lo = hi;
+                for i in 1..n {
+                    let f = pack(node, i * L + lb);
+                    for v in 0..V {
+                        hi[v] = raise(hi[v], f[v]);
+                        lo[v] = lower(lo[v], f[v]);
+                    }
+                }
+                for v in 0..V {
+                    f_spread[v] = raise(f_spread[v], hi[v] - lo[v]);
+                }
+            }
+            self.f_spread[lb..lb + V].copy_from_slice(&f_spread);
+        }
     }
 
     /// max_j |f_i(x_j)| over the whole grid (t = 0 only; steps fuse it into the sweep).
@@ -666,9 +760,7 @@ impl<'a, R: Real, const L: usize> Chunk<'a, R, L> {
         self.f_max.fill(R::ZERO);
         self.f_spread.fill(R::ZERO);
         if self.has_f {
-            for j in 0..=self.sh.m {
-                self.source_at(j);
-            }
+            self.source_table();
         }
     }
 
@@ -685,14 +777,11 @@ impl<'a, R: Real, const L: usize> Chunk<'a, R, L> {
         self.f_max.fill(R::ZERO);
         self.f_spread.fill(R::ZERO);
         if self.has_f {
-            self.source_at(0);
+            self.source_table();
         }
         let dt = self.sh.dt;
         for j in 1..=m {
             let mj = self.sh.dr_m[j];
-            if self.has_f {
-                self.source_at(j);
-            }
             let (before, after) = self.dr.split_at_mut(j * row);
             let prev = &before[(j - 1) * row..];
             let cur = &mut after[..row];
@@ -700,7 +789,8 @@ impl<'a, R: Real, const L: usize> Chunk<'a, R, L> {
                 add_scaled(&mut cur[..L], &prev[..L], mj);
                 let (cu, cw) = cur[L..].split_at_mut(nl);
                 let (pu, pw) = prev[L..].split_at(nl);
-                forward_with_source(cu, cw, pu, pw, &self.src, dt, mj);
+                let src = &self.source[j * nl..(j + 1) * nl];
+                forward_with_source(cu, cw, pu, pw, src, dt, mj);
             } else {
                 add_scaled(cur, prev, mj);
             }
@@ -1348,6 +1438,88 @@ mod tests {
         on::<f32, 64>(2, 7);
         on::<f64, 8>(5, 40);
         on::<f64, 32>(7, 40);
+    }
+
+    /// The source table gives `source_at`'s bits at every node, and its running |f_i| and
+    /// spread: agents with two waves, one, none (a constant only), tabulated f at nodes (and
+    /// uniform f) on top; f32 and f64, narrow and wide chunks, lanes with different amplitudes
+    /// and phases, at several times.
+    #[test]
+    fn source_table_as_node_by_node() {
+        use crate::signals::table::{Channel, InputTable};
+        use crate::signals::{Signal, Term};
+        fn on<R: Real, const L: usize>(tabulated: bool) {
+            let (n, m) = (3, 12);
+            let mut sc = Scenario::paper(n).unwrap();
+            sc.signals.f = vec![
+                Signal::new(vec![
+                    Term::constant(-0.5),
+                    Term::wave(1.0, 1.0, 10.0, 0.0),
+                    Term::wave(0.3, 3.0, -4.0, 0.5),
+                ]),
+                Signal::new(vec![Term::constant(1.2), Term::sin(0.4, 7.0, 0.0)]),
+                Signal::new(vec![Term::wave(0.7, 2.0, 10.0, 1.0)]),
+            ];
+            let instances = (0..L)
+                .map(|b| crate::model::Instance {
+                    gains: sc.gains.clone(),
+                    amplitudes: Amplitudes {
+                        A: 0.5 + 0.1 * b as f64,
+                        ..Default::default()
+                    },
+                    phases: PhaseShifts {
+                        f: 0.3 * b as f64,
+                        ..Default::default()
+                    },
+                    noise: Default::default(),
+                })
+                .collect();
+            let grid = Grid::new(m, 1e-3, 0.01).unwrap();
+            let mut batch = Batch::new(sc, grid, instances, None, false).unwrap();
+            if tabulated {
+                let steps = batch.grid.steps + 1;
+                let column = |c: usize| (0..steps).map(|s| 0.01 * (s * c) as f64 - 0.2).collect();
+                let columns = vec![
+                    (Channel::FNode(0, 3), column(1)),
+                    (Channel::FNode(2, 0), column(2)),
+                    (Channel::F(1), column(3)),
+                ];
+                batch = batch
+                    .with_inputs(&InputTable::per_step(columns, "test").unwrap())
+                    .unwrap();
+            }
+            let sh = Shared::<R>::new(&batch);
+            let mut chunk = Chunk::<R, L>::new(&sh, &batch, 0, L);
+            assert!(chunk.has_f);
+            let nl = n * L;
+            for step in [0, 1, 4, 9] {
+                chunk.eval_signals(step as f64 * sh.t0_dt, step);
+                chunk.f_max.fill(R::ZERO);
+                chunk.f_spread.fill(R::ZERO);
+                let mut want = vec![R::ZERO; (m + 1) * nl];
+                for j in 0..=m {
+                    chunk.source_at(j, &mut want[j * nl..(j + 1) * nl]);
+                }
+                let (f_max, f_spread) = (chunk.f_max.clone(), chunk.f_spread.clone());
+                chunk.source_table();
+                let bits = |v: &[R]| v.iter().map(|x| x.f64().to_bits()).collect::<Vec<_>>();
+                assert_eq!(bits(&want), bits(&chunk.source), "f, step {step}");
+                assert_eq!(bits(&f_max), bits(&chunk.f_max), "|f|, step {step}");
+                assert_eq!(
+                    bits(&f_spread),
+                    bits(&chunk.f_spread),
+                    "spread, step {step}"
+                );
+                assert!(f_spread.iter().all(|&x| x > R::ZERO));
+                assert!(f_max.windows(2).any(|w| w[0] != w[1]), "the lanes differ");
+            }
+        }
+        for tabulated in [false, true] {
+            on::<f32, 16>(tabulated);
+            on::<f32, 64>(tabulated);
+            on::<f64, 8>(tabulated);
+            on::<f64, 32>(tabulated);
+        }
     }
 
     /// `initial_norms_lanes` gives each lane's `InitialNorms::new` of its profiles bit for bit,
