@@ -1052,6 +1052,20 @@ impl<'a, R: Real, const L: usize> Chunk<'a, R, L> {
     /// reaches z, U0 and qh(0) within the step: each solve is dense (the inverse of an
     /// irreducible M-matrix is positive), so one bad node spoils its whole field.
     fn non_finite_lane(&self) -> Option<usize> {
+        // one branch-free pass first (the padding lanes repeat the chunk's last instance, so
+        // they are non-finite only with it); the search by lane only when something is
+        let nl = self.sh.n * L;
+        let (z, u0, qh) = (&self.z[..nl], &self.u0[..nl], &self.qh[..nl]);
+        let any = z
+            .iter()
+            .zip(u0)
+            .zip(qh)
+            .fold(false, |bad, ((&z, &u0), &qh)| {
+                bad | !(z + u0 + qh).is_finite()
+            });
+        if !any {
+            return None;
+        }
         (0..self.count).find(|&lane| {
             (0..self.sh.n).any(|i| {
                 let k = i * L + lane;
