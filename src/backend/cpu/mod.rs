@@ -28,13 +28,15 @@ pub const LANES_F64: usize = 8;
 pub const WIDE_LANES_F32: usize = 64;
 pub const WIDE_LANES_F64: usize = 32;
 
-/// The largest state (Dirichlet-Robin and observer groups) of one wide chunk: beyond it the
-/// narrow chunks are faster, because the chunks in flight (one per thread) no longer share the
-/// cache. Measured on the 2-core AVX2 host (M = 100, `--no-theorems`, node-updates/s, narrow
-/// against wide): N = 20 (1.6 MB wide in f32) 1.18 vs 1.90·10⁹, N = 50 (3.9 MB) 1.73 vs
-/// 1.77·10⁹, N = 100 (7.8 MB) 1.88 vs 1.55·10⁹, N = 200 (15.5 MB) 2.22 vs 1.10·10⁹ in f32 and
-/// 1.08 vs 0.61·10⁹ in f64.
-pub const WIDE_CHUNK_MAX_BYTES: usize = 4 << 20;
+/// The largest state (Dirichlet-Robin and observer groups, 3N + 1 fields) of one wide chunk:
+/// beyond it the narrow chunks are faster, because the chunks in flight (one per thread) no
+/// longer share the cache. Measured on the 2-core AVX2 host (M = 100, A = 2, A0 = A1 = 3, check
+/// on, B·N = 20 480, node-updates/s, narrow against wide; the chunks also hold f on the grid,
+/// N more fields): N = 10 (0.8 MB wide) 2.10–2.19 vs 2.12–2.20·10⁹ in f32, 1.22–1.23 vs
+/// 1.20–1.21·10⁹ in f64; N = 20 (1.6 MB) 2.16–2.19 vs 1.97–2.01 and 1.21–1.22 vs 1.09–1.10;
+/// N = 50 (3.9 MB) 2.14 vs 1.50–1.55 and 1.12–1.21 vs 0.93–0.95. (Before the lane-block
+/// kernel the narrow chunks were slower up to N = 50, and the limit was 4 MiB.)
+pub const WIDE_CHUNK_MAX_BYTES: usize = 1 << 20;
 
 /// The lanes a batch of `instances` runs with on `threads` worker threads, for instances of
 /// `fields` fields (3N + 1) on `nodes` grid nodes (M + 1): wide chunks when every thread gets at
@@ -247,8 +249,10 @@ mod tests {
             assert_eq!(lanes_for(p, 4096, 2, paper.0, paper.1), wide);
             assert_eq!(lanes_for(p, 2 * wide, 2, paper.0, paper.1), wide);
             assert_eq!(lanes_for(p, 2 * wide - 1, 2, paper.0, paper.1), narrow);
-            // N = 50 (3.9 MB) still wide, N = 100 (7.8 MB) and N = 200 narrow, in both precisions
-            assert_eq!(lanes_for(p, 4096, 2, 151, 101), wide);
+            // N = 10 (0.8 MB) still wide, N = 20 (1.6 MB), 50 and 100 narrow, in both precisions
+            assert_eq!(lanes_for(p, 4096, 2, 31, 101), wide);
+            assert_eq!(lanes_for(p, 4096, 2, 61, 101), narrow);
+            assert_eq!(lanes_for(p, 4096, 2, 151, 101), narrow);
             assert_eq!(lanes_for(p, 4096, 2, 301, 101), narrow);
             assert_eq!(lanes_for(p, 4096, 2, 601, 101), narrow);
             // the same state on a finer grid
