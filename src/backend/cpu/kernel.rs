@@ -2,6 +2,9 @@
 //! instances). Every field value is a pack `[R; L]`; the layout is node-major, then field, then
 //! lane, so each sweep advances all fields of all lanes of one node together: the recurrences
 //! along x are independent across fields and lanes, which hides their latency and vectorises.
+//! The passes that fold running maxima along x (the combination with the metrics, the source on
+//! the grid) go lane block by lane block instead (64 bytes of lanes, one agent at a time), so the
+//! maxima stay in registers along x (`combine_and_observe_blocks`, `source_table_blocks`).
 //!
 //! Fields of the Dirichlet-Robin group (F = 2N + 1 per node): 0 = u_ref, 1..=N = u_i,
 //! N+1..=2N = w_i. Deviation from DESIGN.md, same mathematics: instead of v_i the kernel carries
@@ -274,8 +277,9 @@ struct Chunk<'a, R: Real, const L: usize> {
     f_sin: Vec<R>,
     f_cos: Vec<R>,
     /// f_i on the whole grid at the current time (node-major as the state: index
-    /// `j * N * L + i * L + lane`), then max_j |f_i| of the step.
+    /// `j * N * L + i * L + lane`; empty where no lane has a source).
     source: Vec<R>,
+    /// max_j |f_i| in this step, per agent and lane.
     f_max: Vec<R>,
     /// max over nodes of max_i f_i - min_i f_i in this step, per lane.
     f_spread: Vec<R>,
@@ -1373,6 +1377,32 @@ mod tests {
     use crate::model::Scenario;
     use crate::model::{Amplitudes, PhaseShifts};
 
+    /// `count` paper instances that differ lane by lane: gains, amplitudes and phases.
+    fn differing_instances(sc: &Scenario, count: usize) -> Vec<crate::model::Instance> {
+        (0..count)
+            .map(|b| crate::model::Instance {
+                gains: sc
+                    .gains
+                    .iter()
+                    .map(|k| k * (0.5 + 0.03 * b as f64))
+                    .collect(),
+                amplitudes: Amplitudes {
+                    D0: 0.1 * b as f64,
+                    D1: 1.0,
+                    A: 0.2 * b as f64,
+                    A0: 3.0 - 0.05 * b as f64,
+                    A1: 0.7,
+                },
+                phases: PhaseShifts {
+                    f: 0.4 * b as f64,
+                    d0: 0.1 * b as f64,
+                    ..Default::default()
+                },
+                noise: Default::default(),
+            })
+            .collect()
+    }
+
     /// The lane-block combination and observation gives the node-by-node walk's bits: the
     /// state after the controls and every observation, after steps with different amplitudes,
     /// gains and phases per lane (f32 and f64, narrow and wide chunks, with and without the
@@ -1381,28 +1411,7 @@ mod tests {
     fn lane_blocks_combine_and_observe_as_the_node_walk() {
         fn on<R: Real, const L: usize>(n: usize, m: usize) {
             let sc = Scenario::paper(n).unwrap();
-            let instances = (0..L)
-                .map(|b| crate::model::Instance {
-                    gains: sc
-                        .gains
-                        .iter()
-                        .map(|k| k * (0.5 + 0.03 * b as f64))
-                        .collect(),
-                    amplitudes: Amplitudes {
-                        D0: 0.1 * b as f64,
-                        D1: 1.0,
-                        A: 0.2 * b as f64,
-                        A0: 3.0 - 0.05 * b as f64,
-                        A1: 0.7,
-                    },
-                    phases: PhaseShifts {
-                        f: 0.4 * b as f64,
-                        d0: 0.1 * b as f64,
-                        ..Default::default()
-                    },
-                    noise: Default::default(),
-                })
-                .collect();
+            let instances = differing_instances(&sc, L);
             let grid = Grid::new(m, 1e-3, 0.05).unwrap();
             let batch = Batch::new(sc, grid, instances, None, false).unwrap();
             let sh = Shared::<R>::new(&batch);
@@ -1543,27 +1552,7 @@ mod tests {
     fn initial_norms_of_all_lanes_equal_each_lanes() {
         const L: usize = 8;
         let sc = Scenario::paper(5).unwrap();
-        let instances = (0..L)
-            .map(|b| crate::model::Instance {
-                gains: sc
-                    .gains
-                    .iter()
-                    .map(|k| k * (0.5 + 0.06 * b as f64))
-                    .collect(),
-                amplitudes: Amplitudes {
-                    D0: 0.3 * b as f64,
-                    D1: 1.0,
-                    A: 0.5 * b as f64,
-                    A0: 3.0 - 0.2 * b as f64,
-                    A1: 0.7,
-                },
-                phases: PhaseShifts {
-                    f: 0.4 * b as f64,
-                    ..Default::default()
-                },
-                noise: Default::default(),
-            })
-            .collect();
+        let instances = differing_instances(&sc, L);
         let grid = Grid::new(40, 1e-3, 0.05).unwrap();
         let batch = Batch::new(sc, grid, instances, None, false).unwrap();
         for precision_f32 in [false, true] {
