@@ -1381,10 +1381,11 @@ mod tests {
     fn differing_instances(sc: &Scenario, count: usize) -> Vec<crate::model::Instance> {
         (0..count)
             .map(|b| crate::model::Instance {
+                // factors 0.5 to 1.4: the paper's gains stay in (0, l)
                 gains: sc
                     .gains
                     .iter()
-                    .map(|k| k * (0.5 + 0.03 * b as f64))
+                    .map(|k| k * (0.5 + 0.9 * b as f64 / count as f64))
                     .collect(),
                 amplitudes: Amplitudes {
                     D0: 0.1 * b as f64,
@@ -1550,38 +1551,31 @@ mod tests {
     /// lane (different spreads, tracking errors and q~ per lane).
     #[test]
     fn initial_norms_of_all_lanes_equal_each_lanes() {
-        const L: usize = 8;
-        let sc = Scenario::paper(5).unwrap();
-        let instances = differing_instances(&sc, L);
-        let grid = Grid::new(40, 1e-3, 0.05).unwrap();
-        let batch = Batch::new(sc, grid, instances, None, false).unwrap();
-        for precision_f32 in [false, true] {
-            let check = |steps: usize| {
-                fn on<R: Real>(batch: &Batch, steps: usize) {
-                    let sh = Shared::<R>::new(batch);
-                    let mut chunk = Chunk::<R, L>::new(&sh, batch, 0, L);
-                    chunk.eval_signals(0.0, 0);
-                    for step in 1..=steps {
-                        chunk.step(step as f64 * sh.t0_dt, step);
-                    }
-                    let all = chunk.initial_norms_lanes();
-                    for (lane, got) in all.iter().enumerate() {
-                        assert_eq!(*got, chunk.initial_norms(lane), "lane {lane} step {steps}");
-                    }
-                    if steps > 0 {
-                        // the lanes differ: the comparison is not of one lane eight times
-                        assert!(all.windows(2).all(|w| w[0].sync_max != w[1].sync_max));
-                    }
-                }
-                if precision_f32 {
-                    on::<f32>(&batch, steps)
-                } else {
-                    on::<f64>(&batch, steps)
-                }
-            };
-            check(0);
-            check(7);
-            check(30);
+        fn on<R: Real, const L: usize>(steps: usize) {
+            let sc = Scenario::paper(5).unwrap();
+            let instances = differing_instances(&sc, L);
+            let grid = Grid::new(40, 1e-3, 0.05).unwrap();
+            let batch = Batch::new(sc, grid, instances, None, false).unwrap();
+            let sh = Shared::<R>::new(&batch);
+            let mut chunk = Chunk::<R, L>::new(&sh, &batch, 0, L);
+            chunk.eval_signals(0.0, 0);
+            for step in 1..=steps {
+                chunk.step(step as f64 * sh.t0_dt, step);
+            }
+            let all = chunk.initial_norms_lanes();
+            for (lane, got) in all.iter().enumerate() {
+                assert_eq!(*got, chunk.initial_norms(lane), "lane {lane} step {steps}");
+            }
+            if steps > 0 {
+                // the lanes differ: the comparison is not of one lane L times
+                assert!(all.windows(2).all(|w| w[0].sync_max != w[1].sync_max));
+            }
+        }
+        for steps in [0, 7, 30] {
+            on::<f64, 8>(steps);
+            on::<f64, 32>(steps);
+            on::<f32, 16>(steps);
+            on::<f32, 64>(steps);
         }
     }
 }
