@@ -13,7 +13,11 @@
 //!
 //! Every bound is convex in sigma (sums of e^{-sigma t} and 1/(lambda - sigma) with positive
 //! weights, and maxima of such), so on the grid its minimum is found by local descent from the
-//! previous step's minimiser: a few evaluations per step instead of the whole grid.
+//! previous step's minimiser: a few evaluations per step instead of the whole grid. And most
+//! steps need no bound at all: where a cheap lower bound of it (its floors) already shows that
+//! the comparison cannot count — no violation, no new worst ratio — it is skipped
+//! ([`TheoremOutcome::may_count`], [`floor_decay`]; 98 % of the comparisons at the paper's
+//! size).
 //!
 //! A violation is counted when observed > bound + tol. The scheme's consistency error at x = 0
 //! leaves a disturbance-free estimation residual of order h^2 (DESIGN.md §4: 4.94e-4 = 4.94 h^2
@@ -112,6 +116,31 @@ impl TheoremOutcome {
             self.worst_agent = agent;
         }
     }
+
+    /// Whether [`record`](Self::record) or the violation count (observed > bound + tol) could
+    /// change for some bound >= `lower`: false only where neither can. The conditions are
+    /// `record`'s and the count's with `lower` for the bound, which in floating point too give
+    /// a smaller right-hand side (rounding is monotone, and the worst ratios and `tol` are
+    /// >= 0); `record`'s `slack > 0` is dropped (it only stops a change), and a NaN operand
+    /// (an infinite worst ratio times a zero) answers true.
+    ///
+    /// The check's `lower` is the larger of two lower bounds of a bound's grid minimum. The
+    /// floor at g_min: the bound's own expression at the sigma grid's smallest
+    /// g = 1 / (lambda - sigma) and no decay (e^{-sigma t} replaced by 0). Every theorem's
+    /// bound is built from >= 0 operands by +, * and max, each monotone in every operand also
+    /// as rounded, and it increases with g and with the decay; so this floor is at most the
+    /// bound's computed value at every grid point, exactly (a NaN floor, from an infinite
+    /// constant times the zero decay, answers true). And the decayed floor ([`floor_decay`]),
+    /// tight while the initial-data terms dominate, where the floor at g_min is loose.
+    /// Where the bound itself is infinite or NaN no comparison can count, so any lower bound
+    /// is right there.
+    #[inline(always)]
+    pub(crate) fn may_count(&self, observed: f64, lower: f64, tol: f64) -> bool {
+        let slack = lower + tol;
+        !(observed <= slack
+            && observed <= self.worst_ratio_with_tol * slack
+            && observed <= self.worst_ratio * lower)
+    }
 }
 
 /// Each theorem's bound at the last observed step (minimised over sigma, as checked): per agent
@@ -148,6 +177,11 @@ pub struct TheoremCheck {
     argmin: Vec<usize>,
     /// Theorem 3's pair coefficients (C~_j, H~_ij C~_i) that are not dominated by another pair.
     pairs: Vec<(f64, f64)>,
+    /// Per family as `argmin`: the decayed floors ([`floor_decay`]).
+    floor: Vec<f64>,
+    /// The first and the last observed time (NaN before the first).
+    t_first: f64,
+    t_last: f64,
     pub outcomes: [TheoremOutcome; 4],
     /// The bounds of the last observed step.
     pub last: Bounds,
@@ -172,6 +206,9 @@ impl TheoremCheck {
             h2: h * h,
             argmin: vec![sigma_points / 2; 2 * n + 2],
             pairs,
+            floor: vec![0.0; 2 * n + 2],
+            t_first: f64::NAN,
+            t_last: f64::NAN,
             outcomes: Default::default(),
             last: Bounds::none(n),
         }
@@ -201,7 +238,33 @@ impl TheoremCheck {
     }
 
     /// Folds one step in. `decay[k] = exp(-sigma_k t)` for the grid's sigma values.
+    ///
+    /// A comparison is made only where it could count ([`TheoremOutcome::may_count`] with a
+    /// lower bound of the bound: the larger of its floor at g_min and its decayed floor,
+    /// [`floor_decay`]); only there the descent's minimiser moves. Skipping the others changes
+    /// no outcome (they could not count), so every bound is the grid minimum found by descent
+    /// from its minimiser at the last step whose comparison counted: the same value as a
+    /// descent from the previous step's minimiser unless rounding leaves the bound two local
+    /// minima on the grid (tested: `observe_every_step` gives the same bits). `self.last`
+    /// holds every bound of this step all the same (descents whose minimisers are not kept
+    /// where skipped).
     pub fn observe(&mut self, spec: &CheckSpec, decay: &[f64], obs: &Observation) {
+        self.observe_with(spec, decay, obs, true)
+    }
+
+    /// `observe` with every comparison made and every minimiser kept (`lazy` false): the
+    /// check as it was before the skipped comparisons, for the tests that they change nothing.
+    #[cfg(test)]
+    pub(crate) fn observe_every_step(
+        &mut self,
+        spec: &CheckSpec,
+        decay: &[f64],
+        obs: &Observation,
+    ) {
+        self.observe_with(spec, decay, obs, false)
+    }
+
+    fn observe_with(&mut self, spec: &CheckSpec, decay: &[f64], obs: &Observation, lazy: bool) {
         let n = self.data.constants.n();
         let g = &spec.sigma.inv_gap;
         let scale = spec.bound_scale;
@@ -210,47 +273,130 @@ impl TheoremCheck {
         let d = &self.data;
         let mut violated = [false; 4];
         self.last.tol = tol;
+        let g_min = g.iter().copied().fold(f64::INFINITY, f64::min);
+        // the floors are lower bounds only with a scale >= 0
+        let lazy = lazy && scale >= 0.0;
+        if self.t_first.is_nan() {
+            self.t_first = obs.t;
+        }
+        let kappa = floor_decay(&spec.sigma.sigma, self.t_first, self.t_last, obs.t);
+        self.t_last = obs.t;
+        let (len, argmin, floor) = (g.len(), &mut self.argmin, &mut self.floor);
+        // the lower bound of a bound at this step from its floor at g_min (`may_count`) and
+        // its decayed floor
+        let mut lower = |k: usize, at_g_min: f64| {
+            floor[k] *= kappa;
+            f64::max(at_g_min, floor[k])
+        };
+        let mut lowers = Vec::with_capacity(2 * n);
 
         for i in 0..n {
-            let b = scale
-                * descend(&mut self.argmin[i], g.len(), |k| {
-                    d.theorem1(i, g[k], decay[k], inp)
-                });
-            self.outcomes[0].record(obs.est[i], b, tol, obs.t, Some(i + 1));
-            self.last.est[i] = b;
-            violated[0] |= obs.est[i] > b + tol;
+            lowers.push(scale * lower(i, d.theorem1(i, g_min, 0.0, inp)));
         }
-        let factor = descend(&mut self.argmin[n], g.len(), |k| {
+        let t2_lower = lower(n, d.theorem2_factor(g_min, 0.0, inp));
+        let pairs = &self.pairs;
+        let t3 = |g: f64, decay: f64| {
+            let a = d.theorem3_pair_factor(g, decay, inp);
+            let b = d.theorem2_factor(g, decay, inp);
+            theorem3_max(pairs, a, b)
+        };
+        let t3_lower = scale * lower(n + 1, t3(g_min, 0.0));
+        for i in 0..n {
+            lowers.push(scale * lower(n + 2 + i, d.theorem4(i, g_min, 0.0, inp)));
+        }
+        let keep = |floor: &mut f64, count: bool, value: f64| {
+            if count {
+                *floor = value * (1.0 - FLOOR_MARGIN);
+            }
+        };
+
+        for i in 0..n {
+            let o = &mut self.outcomes[0];
+            let count = !lazy || o.may_count(obs.est[i], lowers[i], tol);
+            let v = descend_from(&mut argmin[i], count, len, |k| {
+                d.theorem1(i, g[k], decay[k], inp)
+            });
+            keep(&mut floor[i], count, v);
+            let b = scale * v;
+            self.last.est[i] = b;
+            if count {
+                o.record(obs.est[i], b, tol, obs.t, Some(i + 1));
+                violated[0] |= obs.est[i] > b + tol;
+            }
+        }
+        let o = &mut self.outcomes[1];
+        let count = !lazy
+            || (0..n).any(|i| {
+                let lower = scale * d.constants.c_tilde[i] * t2_lower;
+                o.may_count(obs.track[i], lower, tol)
+            });
+        let factor = descend_from(&mut argmin[n], count, len, |k| {
             d.theorem2_factor(g[k], decay[k], inp)
         });
+        keep(&mut floor[n], count, factor);
         for i in 0..n {
             let b = scale * d.constants.c_tilde[i] * factor;
-            self.outcomes[1].record(obs.track[i], b, tol, obs.t, Some(i + 1));
             self.last.track[i] = b;
-            violated[1] |= obs.track[i] > b + tol;
+            if count {
+                o.record(obs.track[i], b, tol, obs.t, Some(i + 1));
+                violated[1] |= obs.track[i] > b + tol;
+            }
         }
-        let pairs = &self.pairs;
-        let b3 = scale
-            * descend(&mut self.argmin[n + 1], g.len(), |k| {
-                let a = d.theorem3_pair_factor(g[k], decay[k], inp);
-                let b = d.theorem2_factor(g[k], decay[k], inp);
-                theorem3_max(pairs, a, b)
-            });
-        self.outcomes[2].record(obs.sync, b3, tol, obs.t, None);
+        let o = &mut self.outcomes[2];
+        let count = !lazy || o.may_count(obs.sync, t3_lower, tol);
+        let v = descend_from(&mut argmin[n + 1], count, len, |k| t3(g[k], decay[k]));
+        keep(&mut floor[n + 1], count, v);
+        let b3 = scale * v;
         self.last.sync = b3;
-        violated[2] |= obs.sync > b3 + tol;
+        if count {
+            o.record(obs.sync, b3, tol, obs.t, None);
+            violated[2] |= obs.sync > b3 + tol;
+        }
         for i in 0..n {
-            let b = scale
-                * descend(&mut self.argmin[n + 2 + i], g.len(), |k| {
-                    d.theorem4(i, g[k], decay[k], inp)
-                });
-            self.outcomes[3].record(obs.closed_loop[i], b, tol, obs.t, Some(i + 1));
+            let o = &mut self.outcomes[3];
+            let count = !lazy || o.may_count(obs.closed_loop[i], lowers[n + i], tol);
+            let v = descend_from(&mut argmin[n + 2 + i], count, len, |k| {
+                d.theorem4(i, g[k], decay[k], inp)
+            });
+            keep(&mut floor[n + 2 + i], count, v);
+            let b = scale * v;
             self.last.closed_loop[i] = b;
-            violated[3] |= obs.closed_loop[i] > b + tol;
+            if count {
+                o.record(obs.closed_loop[i], b, tol, obs.t, Some(i + 1));
+                violated[3] |= obs.closed_loop[i] > b + tol;
+            }
         }
         for (o, v) in self.outcomes.iter_mut().zip(violated) {
             o.violations += v as u64;
         }
+    }
+}
+
+/// A descent's minimum, stored as its decayed floor, times 1 - FLOOR_MARGIN: covers the
+/// rounding of the bounds' evaluations (relative 1e-15), a descent ending on a rounding
+/// plateau above the grid's minimum (< 64 such), and the decays' own rounding (relative
+/// < 1500 u while sigma_max (t - t0) <= DECAY_LIMIT).
+pub(crate) const FLOOR_MARGIN: f64 = 1e-9;
+/// Taken off the decay factor at every step: covers its own rounding and the floor's product.
+const STEP_MARGIN: f64 = 1e-12;
+/// The decayed floors are used while sigma_max (t - t0) stays below this: the grid's decays
+/// e^{-sigma (t - t0)} are then normal numbers (> 1e-304), each within 1500 u of its value.
+const DECAY_LIMIT: f64 = 700.0;
+
+/// The factor by which every decayed floor falls from the last observed time to `t`.
+///
+/// Between two steps a bound falls by at most e^{-sigma_max (t - t_last)} at every grid point:
+/// only its terms in e^{-sigma t} fall, none faster than that, and the input sups and the
+/// initial data do not fall (running sups; data fixed at t0). So a minimum found at some step
+/// times the factors since is below the bound's minimum at this step: the decayed floor, a
+/// second lower bound besides the floor at g_min, which is loose while the initial-data terms
+/// are large. 0 (no decayed floor) at the first step and from DECAY_LIMIT on.
+pub(crate) fn floor_decay(sigma: &[f64], t_first: f64, t_last: f64, t: f64) -> f64 {
+    let s_max = sigma.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+    if t_last >= t_first && s_max * (t - t_first) <= DECAY_LIMIT {
+        (-s_max * (t - t_last)).exp() * (1.0 - STEP_MARGIN)
+    } else {
+        0.0
     }
 }
 
@@ -399,6 +545,16 @@ pub fn dominant_pairs(c: &super::Constants) -> Vec<(f64, f64)> {
     }
     kept.sort_by_key(|&(p, _, _)| p);
     kept.into_iter().map(|(_, a, b)| (a, b)).collect()
+}
+
+/// [`descend`] from `*k`, which moves to the minimiser only where `keep`.
+fn descend_from(k: &mut usize, keep: bool, len: usize, f: impl Fn(usize) -> f64) -> f64 {
+    let mut at = *k;
+    let b = descend(&mut at, len, f);
+    if keep {
+        *k = at;
+    }
+    b
 }
 
 /// Local descent to the grid minimum of a convex function, starting at `*k`.

@@ -17,7 +17,7 @@
 //! `tests` compare the two bit for bit on random data.
 
 use super::InitialNorms;
-use super::check::{Bounds, CheckSpec, TheoremCheck, TheoremOutcome};
+use super::check::{Bounds, CheckSpec, FLOOR_MARGIN, TheoremCheck, TheoremOutcome, floor_decay};
 
 /// Lanes advanced together by one descent: a descent iterates until no lane of its group
 /// moved, so narrower groups waste fewer evaluations on lanes that have settled; 8 f64 lanes are
@@ -25,8 +25,15 @@ use super::check::{Bounds, CheckSpec, TheoremCheck, TheoremOutcome};
 /// Measured (`speed::lanes_speed`, AVX2, 64 lanes): 150, 145 and 173 ns per lane and step for
 /// groups of 4, 8 and 16.
 const GROUP: usize = 8;
+
+/// A lane's flag, 0 or 1, as wide as the check's f64 (the lanes' loops then stay vector loops:
+/// `[bool; L]` costs a pack of every comparison's mask, measured 30 % of the check).
+type Mask = u64;
 #[cfg(test)]
 thread_local!(static ITER: std::cell::Cell<u64> = const { std::cell::Cell::new(0) });
+/// The lanes' comparisons made (`count`), per theorem bound (T2 once per lane).
+#[cfg(test)]
+thread_local!(static COUNTED: std::cell::Cell<u64> = const { std::cell::Cell::new(0) });
 
 /// The running sups of L lanes' inputs, in f64 (the check's precision), columns as the kernel's.
 #[derive(Clone, Debug)]
@@ -101,6 +108,14 @@ pub(crate) struct LaneCheck<const L: usize> {
     argmin2: Vec<u32>,
     argmin3: Vec<u32>,
     argmin4: Vec<u32>,
+    /// The decayed floors (`check::floor_decay`), as the minimisers.
+    floor1: Vec<f64>,
+    floor2: Vec<f64>,
+    floor3: Vec<f64>,
+    floor4: Vec<f64>,
+    /// The first and the last observed time (NaN before the first).
+    t_first: f64,
+    t_last: f64,
     results: LaneOutcomes<L>,
     /// The bounds of the last observed step, per agent and lane or per lane.
     last_est: Vec<f64>,
@@ -123,7 +138,10 @@ impl<const L: usize> LaneCheck<L> {
         spec: &CheckSpec,
         checks: &[Option<TheoremCheck>],
     ) -> Self {
-        assert!(checks.len() <= L, "at most one check per lane");
+        assert!(
+            checks.len() <= L && L <= 64,
+            "at most one check per lane, 64 lanes"
+        );
         let zeros = |k: usize| vec![0.0; k * L];
         let mut c = LaneCheck {
             n,
@@ -144,6 +162,12 @@ impl<const L: usize> LaneCheck<L> {
             argmin2: vec![(spec.sigma.sigma.len() / 2) as u32; L],
             argmin3: vec![(spec.sigma.sigma.len() / 2) as u32; L],
             argmin4: vec![(spec.sigma.sigma.len() / 2) as u32; n * L],
+            floor1: zeros(n),
+            floor2: zeros(1),
+            floor3: zeros(1),
+            floor4: zeros(n),
+            t_first: f64::NAN,
+            t_last: f64::NAN,
             results: LaneOutcomes {
                 worst: std::array::from_fn(|_| zeros(1)),
                 worst_tol: std::array::from_fn(|_| zeros(1)),
@@ -195,10 +219,13 @@ impl<const L: usize> LaneCheck<L> {
         self.t4_y[lane] = ini.v_max + ini.qh_max;
     }
 
-    /// Folds one step of every lane in (`TheoremCheck::observe` lane by lane).
-    /// `decay[k] = exp(-sigma_k (t - t0))`, `g = spec.sigma.inv_gap`.
+    /// Folds one step of every lane in (`TheoremCheck::observe` lane by lane): a bound is
+    /// found by descent only in the lanes where a comparison with it could count (its floor
+    /// says so, `TheoremOutcome::may_count`) and in the lanes of `wanted` (bit `lane`), whose
+    /// [`last`](Self::last) bounds are then this step's; the minimisers move only in the
+    /// first. `decay[k] = exp(-sigma_k (t - t0))`, `g = spec.sigma.inv_gap`.
     #[inline(always)]
-    pub fn observe(&mut self, spec: &CheckSpec, decay: &[f64], obs: &LaneObservation) {
+    pub fn observe(&mut self, spec: &CheckSpec, decay: &[f64], obs: &LaneObservation, wanted: u64) {
         let n = self.n;
         let g = &spec.sigma.inv_gap[..];
         assert!(!g.is_empty() && decay.len() == g.len());
@@ -206,10 +233,19 @@ impl<const L: usize> LaneCheck<L> {
         let grid = Grid {
             g,
             decay: &decay[..len],
+            g_min: g.iter().copied().fold(f64::INFINITY, f64::min),
         };
         let scale = spec.bound_scale;
+        // a negative scale would turn the floors into upper bounds (`TheoremCheck::observe`)
+        let lazy = scale >= 0.0;
+        let wanted: [Mask; L] = std::array::from_fn(|lane| wanted >> lane & 1);
         let inp = obs.inputs;
         let t = obs.t;
+        if self.t_first.is_nan() {
+            self.t_first = t;
+        }
+        let kappa = floor_decay(&spec.sigma.sigma, self.t_first, self.t_last, t);
+        self.t_last = t;
 
         // tol = 20 h^2 max(1, |r|, max ||f_i||, max ||d0_i||, max ||d1_i||, ||q_i||)
         match spec.tol {
@@ -249,34 +285,74 @@ impl<const L: usize> LaneCheck<L> {
             d,
             initial: col::<L>(&self.t2_initial, 0),
         };
-        let mut violated = [[false; L]; 4];
+        let mut violated = [[0; L]; 4];
         let best = &mut self.scratch[..];
 
         // Theorem 1 per agent
+        let mut lanes = CheckedLanes {
+            results: &mut self.results,
+            best,
+            violated: &mut violated,
+            grid,
+            tol,
+            t,
+            scale,
+            lazy,
+            kappa,
+            wanted: &wanted,
+        };
         for i in 0..n {
             let bound = Theorem1 {
                 q_tilde: col::<L>(&self.q_tilde, i),
                 f: col::<L>(&inp.f, i),
             };
             let at = i * L..(i + 1) * L;
-            descend_lanes::<L, _>(&mut self.argmin1[at.clone()], best, grid, &bound);
-            scaled(&mut self.last_est[at], scale, best);
-            let (est, bound) = (col::<L>(obs.est, i), col::<L>(&self.last_est, i));
-            self.results
-                .compare(0, est, bound, tol, t, Some(i + 1), &mut violated[0]);
+            lanes.check(
+                0,
+                Some(i + 1),
+                &bound,
+                col::<L>(obs.est, i),
+                &mut self.argmin1[at.clone()],
+                &mut self.floor1[at.clone()],
+                &mut self.last_est[at],
+            );
         }
 
         // Theorem 2: (scale C~_i) times one factor per lane
-        descend_lanes::<L, _>(&mut self.argmin2, best, grid, &t2);
+        let mut lower = [0.0; L];
+        floors(&mut lower, grid, &t2);
+        decayed_floors(&mut lower, &mut self.floor2, kappa);
+        let mut count = [!lazy as Mask; L];
         for i in 0..n {
             let sct = col::<L>(&self.scaled_c_tilde, i);
-            let last = &mut self.last_track[i * L..(i + 1) * L];
+            let mut lower_i = [0.0; L];
             for lane in 0..L {
-                last[lane] = sct[lane] * best[lane];
+                lower_i[lane] = sct[lane] * lower[lane];
             }
-            let (track, bound) = (col::<L>(obs.track, i), col::<L>(&self.last_track, i));
-            self.results
-                .compare(1, track, bound, tol, t, Some(i + 1), &mut violated[1]);
+            let track = col::<L>(obs.track, i);
+            lanes.results.may_count(1, track, &lower_i, tol, &mut count);
+        }
+        #[cfg(test)]
+        COUNTED.with(|c| c.set(c.get() + count.iter().sum::<u64>()));
+        let want = or(&count, &wanted);
+        if any(&want) {
+            let best = &mut *lanes.best;
+            descend_lanes::<L, _>(&mut self.argmin2, best, grid, &t2, &want, &count);
+            keep_floors(&mut self.floor2, best, &count);
+            for i in 0..n {
+                let sct = col::<L>(&self.scaled_c_tilde, i);
+                let last = &mut self.last_track[i * L..(i + 1) * L];
+                for lane in 0..L {
+                    if want[lane] != 0 {
+                        last[lane] = sct[lane] * best[lane];
+                    }
+                }
+                let (track, bound) = (col::<L>(obs.track, i), col::<L>(&self.last_track, i));
+                let violated = &mut lanes.violated[1];
+                lanes
+                    .results
+                    .compare(1, track, bound, tol, t, Some(i + 1), violated, &count);
+            }
         }
 
         // Theorem 3: the maximum over the non-dominated pairs
@@ -292,11 +368,9 @@ impl<const L: usize> LaneCheck<L> {
             pair_b: &self.pair_b,
             pairs: self.pairs,
         };
-        descend_lanes::<L, _>(&mut self.argmin3, best, grid, &t3);
-        scaled(&mut self.last_sync, scale, best);
-        let (sync, bound) = (col::<L>(obs.sync, 0), col::<L>(&self.last_sync, 0));
-        self.results
-            .compare(2, sync, bound, tol, t, None, &mut violated[2]);
+        let sync = col::<L>(obs.sync, 0);
+        let (argmin, floor, last) = (&mut self.argmin3, &mut self.floor3, &mut self.last_sync);
+        lanes.check(2, None, &t3, sync, argmin, floor, last);
 
         // Theorem 4 per agent
         let mut three_r = [0.0; L];
@@ -319,14 +393,15 @@ impl<const L: usize> LaneCheck<L> {
                 two_q: &two_q,
             };
             let at = i * L..(i + 1) * L;
-            descend_lanes::<L, _>(&mut self.argmin4[at.clone()], best, grid, &bound);
-            scaled(&mut self.last_closed_loop[at], scale, best);
-            let (cl, bound) = (
+            lanes.check(
+                3,
+                Some(i + 1),
+                &bound,
                 col::<L>(obs.closed_loop, i),
-                col::<L>(&self.last_closed_loop, i),
+                &mut self.argmin4[at.clone()],
+                &mut self.floor4[at.clone()],
+                &mut self.last_closed_loop[at],
             );
-            self.results
-                .compare(3, cl, bound, tol, t, Some(i + 1), &mut violated[3]);
         }
         for (v, flags) in self.results.violations.iter_mut().zip(violated) {
             for lane in 0..L {
@@ -363,12 +438,117 @@ fn col<const L: usize>(v: &[f64], i: usize) -> &[f64; L] {
     v[i * L..(i + 1) * L].try_into().expect("one column")
 }
 
-/// `bound[lane] = scale * best[lane]`.
-#[inline(always)]
-fn scaled(bound: &mut [f64], scale: f64, best: &[f64]) {
-    for (b, &x) in bound.iter_mut().zip(best) {
-        *b = scale * x;
+/// What the comparisons of one step share: the outcomes, the scratch of the descents' minima,
+/// the step's violation flags (per theorem and lane), the grid, the tolerances and the time.
+struct CheckedLanes<'a, const L: usize> {
+    results: &'a mut LaneOutcomes<L>,
+    best: &'a mut [f64],
+    violated: &'a mut [[Mask; L]; 4],
+    grid: Grid<'a>,
+    tol: &'a [f64; L],
+    t: f64,
+    scale: f64,
+    /// The floors may skip comparisons (`TheoremCheck::observe`: not with a negative scale).
+    lazy: bool,
+    /// The decayed floors' factor since the last step (`check::floor_decay`).
+    kappa: f64,
+    wanted: &'a [Mask; L],
+}
+
+impl<const L: usize> CheckedLanes<'_, L> {
+    /// One bound of theorem `th` (`agent`'s, or the lane's only one) against `observed` in
+    /// every lane: its floors find the lanes where the comparison could count; those descend
+    /// from their minimisers `argmin` (and move them, and store their decayed `floor`), and are
+    /// compared; the lanes of `wanted` descend too, and every descending lane's `last` is this
+    /// step's bound.
+    #[allow(clippy::too_many_arguments)]
+    #[inline(always)]
+    fn check<B: LaneBound>(
+        &mut self,
+        th: usize,
+        agent: Option<usize>,
+        bound: &B,
+        observed: &[f64; L],
+        argmin: &mut [u32],
+        floor: &mut [f64],
+        last: &mut [f64],
+    ) {
+        let mut lower = [0.0; L];
+        floors(&mut lower, self.grid, bound);
+        decayed_floors(&mut lower, floor, self.kappa);
+        scale_lanes(&mut lower, self.scale);
+        let mut count = [!self.lazy as Mask; L];
+        self.results
+            .may_count(th, observed, &lower, self.tol, &mut count);
+        #[cfg(test)]
+        COUNTED.with(|c| c.set(c.get() + count.iter().sum::<u64>()));
+        let want = or(&count, self.wanted);
+        if !any(&want) {
+            return;
+        }
+        descend_lanes::<L, _>(argmin, self.best, self.grid, bound, &want, &count);
+        keep_floors(floor, self.best, &count);
+        scaled(last, self.scale, self.best, &want);
+        let (bound, violated) = (col::<L>(last, 0), &mut self.violated[th]);
+        self.results.compare(
+            th, observed, bound, self.tol, self.t, agent, violated, &count,
+        );
     }
+}
+
+#[inline(always)]
+fn any<const L: usize>(m: &[Mask; L]) -> bool {
+    m.iter().fold(0, |a, &b| a | b) != 0
+}
+
+/// Decays the stored floors by `kappa` and raises the floors at g_min to them (as
+/// `TheoremCheck::observe`).
+#[inline(always)]
+fn decayed_floors<const L: usize>(lower: &mut [f64; L], floor: &mut [f64], kappa: f64) {
+    for (lower, floor) in lower.iter_mut().zip(floor) {
+        *floor *= kappa;
+        *lower = f64::max(*lower, *floor);
+    }
+}
+
+/// Stores the minima of the lanes of `count` as their decayed floors.
+#[inline(always)]
+fn keep_floors<const L: usize>(floor: &mut [f64], best: &[f64], count: &[Mask; L]) {
+    for ((floor, &b), &c) in floor.iter_mut().zip(best).zip(count) {
+        if c != 0 {
+            *floor = b * (1.0 - FLOOR_MARGIN);
+        }
+    }
+}
+
+/// `bound[lane] = scale * best[lane]` in the lanes of `want`.
+#[inline(always)]
+fn scaled<const L: usize>(bound: &mut [f64], scale: f64, best: &[f64], want: &[Mask; L]) {
+    for ((b, &x), &w) in bound.iter_mut().zip(best).zip(want) {
+        if w != 0 {
+            *b = scale * x;
+        }
+    }
+}
+
+/// `x[lane] = scale * x[lane]`.
+#[inline(always)]
+fn scale_lanes<const L: usize>(x: &mut [f64; L], scale: f64) {
+    for x in x.iter_mut() {
+        *x = scale * *x;
+    }
+}
+
+#[inline(always)]
+fn or<const L: usize>(a: &[Mask; L], b: &[Mask; L]) -> [Mask; L] {
+    std::array::from_fn(|lane| a[lane] | b[lane])
+}
+
+/// Every lane's floor of `bound`: its value at the grid's smallest g without decay, at most
+/// its value at every grid point (`TheoremOutcome::may_count`).
+#[inline(always)]
+fn floors<const L: usize, B: LaneBound>(floor: &mut [f64; L], grid: Grid, bound: &B) {
+    bound.eval_all(grid.g_min, 0.0, floor);
 }
 
 /// The worst ratios, their times and the violation counts of every theorem and lane.
@@ -386,7 +566,9 @@ impl<const L: usize> LaneOutcomes<L> {
     /// lane's one value): flags `violated` where observed > bound + tol, and does
     /// `TheoremOutcome::record` — the vectorised comparisons find the lanes where a worst ratio
     /// moves (`record`'s own conditions; rare after the first steps), and the outcome's own
-    /// method updates those (on the others it would change nothing).
+    /// method updates those (on the others it would change nothing). Only in the lanes of
+    /// `count`: the others' comparisons cannot count (`may_count`), and their `bound` need not
+    /// be this step's.
     #[allow(clippy::too_many_arguments)]
     #[inline(always)]
     fn compare(
@@ -397,29 +579,54 @@ impl<const L: usize> LaneOutcomes<L> {
         tol: &[f64; L],
         t: f64,
         agent: Option<usize>,
-        violated: &mut [bool; L],
+        violated: &mut [Mask; L],
+        count: &[Mask; L],
     ) {
         let (w, wt) = (
             col::<L>(&self.worst[th], 0),
             col::<L>(&self.worst_tol[th], 0),
         );
-        let mut moves = [false; L];
-        let mut any = false;
+        let mut moves = [0; L];
+        let mut any = 0;
         for lane in 0..L {
-            violated[lane] |= observed[lane] > bound[lane] + tol[lane];
+            violated[lane] |= count[lane] & (observed[lane] > bound[lane] + tol[lane]) as Mask;
             let slack = bound[lane] + tol[lane];
-            moves[lane] = (slack > 0.0 && observed[lane] > wt[lane] * slack)
-                | (observed[lane] > w[lane] * bound[lane]);
+            moves[lane] = count[lane]
+                & (((slack > 0.0) & (observed[lane] > wt[lane] * slack))
+                    | (observed[lane] > w[lane] * bound[lane])) as Mask;
             any |= moves[lane];
         }
-        if !any {
+        if any == 0 {
             return;
         }
-        for lane in (0..L).filter(|&lane| moves[lane]) {
+        for lane in (0..L).filter(|&lane| moves[lane] != 0) {
             let o = &mut self.outcomes[lane][th];
             o.record(observed[lane], bound[lane], tol[lane], t, agent);
             self.worst[th][lane] = o.worst_ratio;
             self.worst_tol[th][lane] = o.worst_ratio_with_tol;
+        }
+    }
+
+    /// `count[lane] |= TheoremOutcome::may_count(...)` of theorem `th` in every lane, with the
+    /// worst ratios as `compare` keeps them.
+    #[inline(always)]
+    fn may_count(
+        &self,
+        th: usize,
+        observed: &[f64; L],
+        lower: &[f64; L],
+        tol: &[f64; L],
+        count: &mut [Mask; L],
+    ) {
+        let (w, wt) = (
+            col::<L>(&self.worst[th], 0),
+            col::<L>(&self.worst_tol[th], 0),
+        );
+        for lane in 0..L {
+            let slack = lower[lane] + tol[lane];
+            count[lane] |= !((observed[lane] <= slack)
+                & (observed[lane] <= wt[lane] * slack)
+                & (observed[lane] <= w[lane] * lower[lane])) as Mask;
         }
     }
 }
@@ -428,6 +635,14 @@ impl<const L: usize> LaneOutcomes<L> {
 trait LaneBound {
     /// The bound of `lane` at a grid point with g = 1 / (lambda - sigma), decay = e^{-sigma t}.
     fn at(&self, lane: usize, g: f64, decay: f64) -> f64;
+
+    /// The bounds of all lanes at one grid point (or at the floors' argument).
+    #[inline(always)]
+    fn eval_all<const L: usize>(&self, g: f64, decay: f64, out: &mut [f64; L]) {
+        for (lane, out) in out.iter_mut().enumerate() {
+            *out = self.at(lane, g, decay);
+        }
+    }
 
     /// The bounds of lanes g0..g0 + GROUP, each at its own grid point: the loop the compiler
     /// turns into vector instructions (the grid values are loaded before, one by one).
@@ -450,6 +665,8 @@ trait LaneBound {
 struct Grid<'a> {
     g: &'a [f64],
     decay: &'a [f64],
+    /// The smallest g (the floors' argument).
+    g_min: f64,
 }
 
 impl Grid<'_> {
@@ -536,6 +753,24 @@ impl<const L: usize> LaneBound for Theorem3<'_, L> {
     /// `at` with the loop over the pairs outside the loop over the lanes (the same operations
     /// per lane, in the same order).
     #[inline(always)]
+    fn eval_all<const L2: usize>(&self, g: f64, decay: f64, out: &mut [f64; L2]) {
+        let (mut a, mut b) = ([0.0; L2], [0.0; L2]);
+        for lane in 0..L2 {
+            a[lane] = self.d_tilde.at(lane, g) + decay * self.initial[lane];
+            b[lane] = self.t2.at(lane, g, decay);
+            out[lane] = 0.0;
+        }
+        for p in 0..self.pairs {
+            let (pa, pb) = (&self.pair_a[p * L..], &self.pair_b[p * L..]);
+            let (pa, pb) = (&pa[..L2], &pb[..L2]);
+            for lane in 0..L2 {
+                out[lane] = f64::max(out[lane], pa[lane] * a[lane] + pb[lane] * b[lane]);
+            }
+        }
+    }
+
+    /// As `eval_all`, each lane at its own grid point.
+    #[inline(always)]
     fn eval_group(
         &self,
         g0: usize,
@@ -593,12 +828,17 @@ impl<const L: usize> LaneBound for Theorem4<'_, L> {
 /// group repeats until no lane moved, so each lane makes exactly the scalar descent's moves and
 /// ends on the same point with the same value (a settled lane's repeated evaluation gives the
 /// same value again, and no move).
+///
+/// Only the groups with a lane in `want` descend (`best` of the others is left as it was), and
+/// the minimisers `k` move only in the lanes of `keep`.
 #[inline(always)]
 fn descend_lanes<const L: usize, B: LaneBound>(
     k: &mut [u32],
     best: &mut [f64],
     grid: Grid,
     bound: &B,
+    want: &[Mask; L],
+    keep: &[Mask; L],
 ) {
     let len = grid.g.len();
     debug_assert!(L % GROUP == 0 && len > 0 && grid.decay.len() == len);
@@ -606,8 +846,12 @@ fn descend_lanes<const L: usize, B: LaneBound>(
     let mut g = [0.0; GROUP];
     let mut decay = [0.0; GROUP];
     for g0 in (0..L).step_by(GROUP) {
+        if want[g0..g0 + GROUP].iter().all(|&w| w == 0) {
+            continue;
+        }
         let k = &mut k[g0..g0 + GROUP];
         let best = &mut best[g0..g0 + GROUP];
+        let keep = &keep[g0..g0 + GROUP];
         let mut at = [0usize; GROUP];
         for w in 0..GROUP {
             // every grid point evaluated below stays in 0..=last (`Grid::at` is unchecked)
@@ -657,7 +901,9 @@ fn descend_lanes<const L: usize, B: LaneBound>(
             }
         }
         for w in 0..GROUP {
-            k[w] = at[w] as u32;
+            if keep[w] != 0 {
+                k[w] = at[w] as u32;
+            }
             best[w] = b[w];
         }
     }
@@ -679,6 +925,13 @@ mod tests {
     /// inputs and observations: lanes without a check among them, inputs that are zero (no f,
     /// no d0), a fixed and the default tolerance, shrunken bounds (violations), sigma grids of
     /// 1, 3 and 64 points, observations around the bounds so that worst ratios keep moving.
+    ///
+    /// And the skipped comparisons change nothing: the outcomes equal those of the check that
+    /// compares at every step (`observe_every_step`), and those of lanes whose bounds are
+    /// wanted at other steps (every third lane at every tenth step), with observations
+    /// at random (most comparisons skipped, asserted, except with shrunken bounds, violated at most
+    /// steps) or within 3 % of the previous step's bounds (most made: the floors are tested
+    /// where they decide).
     fn lanes_equal_scalar<const L: usize>(case: u64) {
         let n = 2 + (case % 6) as usize;
         let lambda = 1.0 + 9.0 * u(case, 0, 0);
@@ -730,11 +983,20 @@ mod tests {
                 c.set_initial(ini);
             }
         }
+        let mut eager = scalar.clone();
+        let mut unwanted = LaneCheck::<L>::new(n, h, l, &spec, &scalar);
+        for (lane, check) in scalar.iter().enumerate() {
+            if let Some(c) = check {
+                unwanted.set_initial(lane, &c.data().initial);
+            }
+        }
+        let near_bounds = case % 2 == 1;
+        let (mut counted, steps) = (0, 120);
         let mut inp = LaneMeasures::zeros(n, L);
         let (mut est, mut track, mut cl) = (vec![0.0; n * L], vec![0.0; n * L], vec![0.0; n * L]);
         let mut sync = vec![0.0; L];
         let t0 = 0.02;
-        for step in 0..120 {
+        for step in 0..steps {
             let t = t0 + 0.01 * step as f64;
             let decay: Vec<f64> = spec
                 .sigma
@@ -771,6 +1033,17 @@ mod tests {
                     cl[k] = 30.0 * next() * next();
                 }
                 sync[lane] = 10.0 * next() * next();
+                if let Some(e) = eager[lane].as_ref().filter(|_| near_bounds && step > 0) {
+                    let b = &e.last;
+                    let mut near = |x: f64| x * (0.97 + 0.06 * next());
+                    for i in 0..n {
+                        let k = i * L + lane;
+                        est[k] = near(b.est[i]);
+                        track[k] = near(b.track[i]);
+                        cl[k] = near(b.closed_loop[i]);
+                    }
+                    sync[lane] = near(b.sync);
+                }
             }
             let obs = LaneObservation {
                 t,
@@ -780,9 +1053,18 @@ mod tests {
                 closed_loop: &cl,
                 inputs: &inp,
             };
-            lanes.observe(&spec, &decay, &obs);
+            lanes.observe(&spec, &decay, &obs, u64::MAX);
+            let some = if step % 10 == 0 {
+                0x4924_9249_2492_4924
+            } else {
+                0
+            };
+            let before = COUNTED.with(|c| c.get());
+            unwanted.observe(&spec, &decay, &obs, some);
+            counted += COUNTED.with(|c| c.get()) - before;
             for (lane, check) in scalar.iter_mut().enumerate() {
                 let Some(check) = check else { continue };
+                let eager = eager[lane].as_mut().expect("a check in the lane");
                 let pick = |v: &[f64]| -> Vec<f64> { (0..n).map(|i| v[i * L + lane]).collect() };
                 let measures = InputMeasures {
                     f: pick(&inp.f),
@@ -805,14 +1087,21 @@ mod tests {
                     inputs: &measures,
                 };
                 check.observe(&spec, &decay, &o);
+                eager.observe_every_step(&spec, &decay, &o);
                 // Debug prints the shortest decimal that round-trips: equal strings, equal bits
                 let bits = |b: &Bounds| format!("{b:?}");
-                assert_eq!(
-                    bits(&lanes.last(lane)),
-                    bits(&check.last),
-                    "case {case} step {step} lane {lane}"
-                );
+                let at = format!("case {case} step {step} lane {lane}");
+                assert_eq!(bits(&lanes.last(lane)), bits(&check.last), "{at}");
+                assert_eq!(bits(&eager.last), bits(&check.last), "{at}");
             }
+        }
+        // every lane compares 2n + 2 bounds at every step without the floors
+        let every_step = (steps as usize * (2 * n + 2) * L) as u64;
+        if !near_bounds && spec.bound_scale == 1.0 {
+            assert!(
+                counted < every_step / 2,
+                "case {case}: {counted} of {every_step}"
+            );
         }
         if points == 64 {
             // the descents moved (from the grid's middle, where they start)
@@ -823,11 +1112,12 @@ mod tests {
         for (lane, check) in scalar.iter().enumerate() {
             let Some(check) = check else { continue };
             let got = lanes.outcomes(lane);
-            assert_eq!(
-                format!("{got:?}"),
-                format!("{:?}", check.outcomes),
-                "case {case} lane {lane}"
-            );
+            let want = format!("{:?}", check.outcomes);
+            assert_eq!(format!("{got:?}"), want, "case {case} lane {lane}");
+            let every_step = &eager[lane].as_ref().expect("a check").outcomes;
+            assert_eq!(format!("{every_step:?}"), want, "case {case} lane {lane}");
+            let other_wanted = unwanted.outcomes(lane);
+            assert_eq!(format!("{other_wanted:?}"), want, "case {case} lane {lane}");
             violations += got.iter().map(|o| o.violations).sum::<u64>();
         }
         if spec.bound_scale < 1.0 {
@@ -861,7 +1151,7 @@ mod speed {
         decay: &[f64],
         obs: &LaneObservation,
     ) {
-        lc.observe(spec, decay, obs);
+        lc.observe(spec, decay, obs, 0);
     }
 
     #[test]
@@ -911,13 +1201,16 @@ mod speed {
         inp.f_spread.fill(1.0);
         inp.d0_spread.fill(1.0);
         inp.d1_spread.fill(1.0);
-        let obs_v = vec![0.1; n * L];
-        let sync = vec![0.1; L];
+        // observations decaying faster than the bounds: after the first steps no worst ratio
+        // moves, as in a run (`bench` at the paper's size: 0.2 % of the comparisons move one)
+        let (mut obs_v, mut sync) = (vec![0.0; n * L], vec![0.0; L]);
         let steps = 20000;
         let start = std::time::Instant::now();
         for step in 0..steps {
             let t = 1e-4 * step as f64;
             let decay: Vec<f64> = spec.sigma.sigma.iter().map(|s| (-s * t).exp()).collect();
+            obs_v.fill(0.1 * (-50.0 * t).exp());
+            sync.fill(0.1 * (-50.0 * t).exp());
             let obs = LaneObservation {
                 t,
                 est: &obs_v,

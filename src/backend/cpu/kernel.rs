@@ -1319,7 +1319,13 @@ pub(crate) fn run_chunk<R: Real, const L: usize>(
                 closed_loop: &closed_loop,
                 inputs: &lane_measures,
             };
-            lc.observe(spec, &decay, &obs);
+            // the traced lanes' bounds of this step, if it is traced (`LaneCheck::last`)
+            let wanted = if !traced.is_empty() && step % tr.every == 0 {
+                traced.iter().fold(0u64, |m, &(lane, _)| m | 1 << lane)
+            } else {
+                0
+            };
+            lc.observe(spec, &decay, &obs, wanted);
         }
         if !traced.is_empty() && step % tr.every == 0 {
             for &(lane, k) in &traced {
