@@ -31,6 +31,9 @@ const GROUP: usize = 8;
 type Mask = u64;
 #[cfg(test)]
 thread_local!(static ITER: std::cell::Cell<u64> = const { std::cell::Cell::new(0) });
+/// Groups of lanes whose comparisons the skip thresholds decided (`Thresholds`).
+#[cfg(test)]
+thread_local!(static QUICK: std::cell::Cell<u64> = const { std::cell::Cell::new(0) });
 /// The lanes' comparisons made (`count`), per theorem bound (T2 once per lane).
 #[cfg(test)]
 thread_local!(static COUNTED: std::cell::Cell<u64> = const { std::cell::Cell::new(0) });
@@ -113,6 +116,13 @@ pub(crate) struct LaneCheck<const L: usize> {
     floor2: Vec<f64>,
     floor3: Vec<f64>,
     floor4: Vec<f64>,
+    /// The skip thresholds ([`Thresholds`]): T1, T2 and T4 per agent, T3 per lane.
+    thr1: Vec<f64>,
+    thr2: Vec<f64>,
+    thr3: Vec<f64>,
+    thr4: Vec<f64>,
+    /// The last step's floor decay factor (NaN before the first step).
+    kappa_last: f64,
     /// The first and the last observed time (NaN before the first).
     t_first: f64,
     t_last: f64,
@@ -166,6 +176,11 @@ impl<const L: usize> LaneCheck<L> {
             floor2: zeros(1),
             floor3: zeros(1),
             floor4: zeros(n),
+            thr1: vec![f64::NAN; n * L],
+            thr2: vec![f64::NAN; n * L],
+            thr3: vec![f64::NAN; L],
+            thr4: vec![f64::NAN; n * L],
+            kappa_last: f64::NAN,
             t_first: f64::NAN,
             t_last: f64::NAN,
             results: LaneOutcomes {
@@ -246,6 +261,8 @@ impl<const L: usize> LaneCheck<L> {
         }
         let kappa = floor_decay(&spec.sigma.sigma, self.t_first, self.t_last, t);
         self.t_last = t;
+        let thresholds = Thresholds::decay(kappa, self.kappa_last);
+        self.kappa_last = kappa;
 
         // tol = 20 h^2 max(1, |r|, max ||f_i||, max ||d0_i||, max ||d1_i||, ||q_i||)
         match spec.tol {
@@ -299,6 +316,7 @@ impl<const L: usize> LaneCheck<L> {
             scale,
             lazy,
             kappa,
+            thresholds,
             wanted: &wanted,
         };
         for i in 0..n {
@@ -314,23 +332,41 @@ impl<const L: usize> LaneCheck<L> {
                 col::<L>(obs.est, i),
                 &mut self.argmin1[at.clone()],
                 &mut self.floor1[at.clone()],
+                &mut self.thr1[at.clone()],
                 &mut self.last_est[at],
             );
         }
 
         // Theorem 2: (scale C~_i) times one factor per lane
-        let mut lower = [0.0; L];
-        floors(&mut lower, grid, &t2);
-        decayed_floors(&mut lower, &mut self.floor2, kappa);
         let mut count = [!lazy as Mask; L];
-        for i in 0..n {
-            let sct = col::<L>(&self.scaled_c_tilde, i);
-            let mut lower_i = [0.0; L];
-            for lane in 0..L {
-                lower_i[lane] = sct[lane] * lower[lane];
+        decay_lanes(&mut self.floor2, kappa);
+        for thr in &mut self.thr2 {
+            *thr *= thresholds.factor;
+        }
+        for g0 in (0..L).step_by(GROUP).filter(|_| lazy) {
+            let quick = (0..n).all(|i| {
+                let (track, thr) = (&obs.track[i * L + g0..], &self.thr2[i * L + g0..]);
+                below(&track[..GROUP], &thr[..GROUP])
+            });
+            if quick {
+                continue;
             }
-            let track = col::<L>(obs.track, i);
-            lanes.results.may_count(1, track, &lower_i, tol, &mut count);
+            let mut lower = [0.0; GROUP];
+            t2.eval_group(g0, &[grid.g_min; GROUP], &[0.0; GROUP], &mut lower);
+            for w in 0..GROUP {
+                lower[w] = f64::max(lower[w], self.floor2[g0 + w]);
+            }
+            for i in 0..n {
+                let sct = &self.scaled_c_tilde[i * L + g0..];
+                let mut lower_i = [0.0; GROUP];
+                for w in 0..GROUP {
+                    lower_i[w] = sct[w] * lower[w];
+                }
+                let track = col::<L>(obs.track, i);
+                let thr = &mut self.thr2[i * L..(i + 1) * L];
+                let results = &lanes.results;
+                results.may_count_group(1, g0, track, &lower_i, tol, &mut count, thr);
+            }
         }
         #[cfg(test)]
         COUNTED.with(|c| c.set(c.get() + count.iter().sum::<u64>()));
@@ -339,6 +375,10 @@ impl<const L: usize> LaneCheck<L> {
             let best = &mut *lanes.best;
             descend_lanes::<L, _>(&mut self.argmin2, best, grid, &t2, &want, &count);
             keep_floors(&mut self.floor2, best, &count);
+            for i in 0..n {
+                let thr = &mut self.thr2[i * L..(i + 1) * L];
+                Thresholds::forget(thr, &count);
+            }
             for i in 0..n {
                 let sct = col::<L>(&self.scaled_c_tilde, i);
                 let last = &mut self.last_track[i * L..(i + 1) * L];
@@ -370,7 +410,7 @@ impl<const L: usize> LaneCheck<L> {
         };
         let sync = col::<L>(obs.sync, 0);
         let (argmin, floor, last) = (&mut self.argmin3, &mut self.floor3, &mut self.last_sync);
-        lanes.check(2, None, &t3, sync, argmin, floor, last);
+        lanes.check(2, None, &t3, sync, argmin, floor, &mut self.thr3, last);
 
         // Theorem 4 per agent
         let mut three_r = [0.0; L];
@@ -400,6 +440,7 @@ impl<const L: usize> LaneCheck<L> {
                 col::<L>(obs.closed_loop, i),
                 &mut self.argmin4[at.clone()],
                 &mut self.floor4[at.clone()],
+                &mut self.thr4[at.clone()],
                 &mut self.last_closed_loop[at],
             );
         }
@@ -452,6 +493,7 @@ struct CheckedLanes<'a, const L: usize> {
     lazy: bool,
     /// The decayed floors' factor since the last step (`check::floor_decay`).
     kappa: f64,
+    thresholds: Thresholds,
     wanted: &'a [Mask; L],
 }
 
@@ -471,15 +513,29 @@ impl<const L: usize> CheckedLanes<'_, L> {
         observed: &[f64; L],
         argmin: &mut [u32],
         floor: &mut [f64],
+        thr: &mut [f64],
         last: &mut [f64],
     ) {
-        let mut lower = [0.0; L];
-        floors(&mut lower, self.grid, bound);
-        decayed_floors(&mut lower, floor, self.kappa);
-        scale_lanes(&mut lower, self.scale);
         let mut count = [!self.lazy as Mask; L];
-        self.results
-            .may_count(th, observed, &lower, self.tol, &mut count);
+        decay_lanes(floor, self.kappa);
+        for thr in thr.iter_mut() {
+            *thr *= self.thresholds.factor;
+        }
+        let (g, decay) = ([self.grid.g_min; GROUP], [0.0; GROUP]);
+        for g0 in (0..L).step_by(GROUP).filter(|_| self.lazy) {
+            if below(&observed[g0..g0 + GROUP], &thr[g0..g0 + GROUP]) {
+                #[cfg(test)]
+                QUICK.with(|c| c.set(c.get() + 1));
+                continue;
+            }
+            let mut lower = [0.0; GROUP];
+            bound.eval_group(g0, &g, &decay, &mut lower);
+            for w in 0..GROUP {
+                lower[w] = self.scale * f64::max(lower[w], floor[g0 + w]);
+            }
+            self.results
+                .may_count_group(th, g0, observed, &lower, self.tol, &mut count, thr);
+        }
         #[cfg(test)]
         COUNTED.with(|c| c.set(c.get() + count.iter().sum::<u64>()));
         let want = or(&count, self.wanted);
@@ -488,6 +544,7 @@ impl<const L: usize> CheckedLanes<'_, L> {
         }
         descend_lanes::<L, _>(argmin, self.best, self.grid, bound, &want, &count);
         keep_floors(floor, self.best, &count);
+        Thresholds::forget(thr, &count);
         scaled(last, self.scale, self.best, &want);
         let (bound, violated) = (col::<L>(last, 0), &mut self.violated[th]);
         self.results.compare(
@@ -501,13 +558,79 @@ fn any<const L: usize>(m: &[Mask; L]) -> bool {
     m.iter().fold(0, |a, &b| a | b) != 0
 }
 
-/// Decays the stored floors by `kappa` and raises the floors at g_min to them (as
-/// `TheoremCheck::observe`).
+/// Decays the stored floors by `kappa` (as `TheoremCheck::observe`: every step, in every lane).
 #[inline(always)]
-fn decayed_floors<const L: usize>(lower: &mut [f64; L], floor: &mut [f64], kappa: f64) {
-    for (lower, floor) in lower.iter_mut().zip(floor) {
+fn decay_lanes(floor: &mut [f64], kappa: f64) {
+    for floor in floor {
         *floor *= kappa;
-        *lower = f64::max(*lower, *floor);
+    }
+}
+
+/// Whether every observation is at most its threshold (NaN: no).
+#[inline(always)]
+fn below(observed: &[f64], thr: &[f64]) -> bool {
+    observed
+        .iter()
+        .zip(thr)
+        .fold(true, |all, (&o, &t)| all & (o <= t))
+}
+
+/// A lane's skip threshold for one bound: an observation at most this cannot count, without
+/// the floors being evaluated — a quick test before [`LaneOutcomes::may_count_group`] that
+/// gives the same answer where it answers (so the same bits).
+///
+/// Where `may_count` answered no with a lower bound `lower`, the observations that cannot
+/// count with it are those at most min(lower + tol, wt (lower + tol), w lower). Until the
+/// lane's next comparison, w and wt stay, tol only grows, and the floors fall by at most the
+/// decay factor per step (the floor at g_min does not fall; the decayed floor falls by it). So
+/// that minimum, less a margin of 1e-9 and decayed with the floors (less 1e-12 per step), stays
+/// below what `may_count` would compare with: the margins cover the roundings of the floors'
+/// and the thresholds' own products (u per step). NaN (always answer "test") before a
+/// lane's first test, after a comparison that counted (its worst ratios moved) and where a
+/// term is NaN.
+#[derive(Clone, Copy)]
+struct Thresholds {
+    /// The per-step factor of the thresholds.
+    factor: f64,
+}
+
+impl Thresholds {
+    const MARGIN: f64 = 1e-9;
+
+    /// The thresholds' factor at a step whose floor decay factor is `kappa`, the last step's
+    /// `kappa_last`: kappa less the margin; once the decayed floors are off (kappa = 0, the
+    /// floors at g_min only, which do not fall) 1, except at the step they go off (0: every
+    /// lane tests again, without its decayed floor).
+    fn decay(kappa: f64, kappa_last: f64) -> Thresholds {
+        let factor = if kappa > 0.0 {
+            kappa * (1.0 - 1e-12)
+        } else if kappa_last == 0.0 {
+            1.0
+        } else {
+            0.0
+        };
+        Thresholds { factor }
+    }
+
+    /// The threshold of `may_count`'s three comparisons' right-hand sides.
+    #[inline(always)]
+    fn of(slack: f64, with_tol: f64, ratio: f64) -> f64 {
+        let min = f64::min(slack, f64::min(with_tol, ratio));
+        if slack.is_nan() | with_tol.is_nan() | ratio.is_nan() {
+            f64::NAN
+        } else {
+            min * (1.0 - Self::MARGIN)
+        }
+    }
+
+    /// No threshold in the lanes of `count` (their worst ratios and floors changed).
+    #[inline(always)]
+    fn forget<const L: usize>(thr: &mut [f64], count: &[Mask; L]) {
+        for (thr, &c) in thr.iter_mut().zip(count) {
+            if c != 0 {
+                *thr = f64::NAN;
+            }
+        }
     }
 }
 
@@ -531,24 +654,9 @@ fn scaled<const L: usize>(bound: &mut [f64], scale: f64, best: &[f64], want: &[M
     }
 }
 
-/// `x[lane] = scale * x[lane]`.
-#[inline(always)]
-fn scale_lanes<const L: usize>(x: &mut [f64; L], scale: f64) {
-    for x in x.iter_mut() {
-        *x = scale * *x;
-    }
-}
-
 #[inline(always)]
 fn or<const L: usize>(a: &[Mask; L], b: &[Mask; L]) -> [Mask; L] {
     std::array::from_fn(|lane| a[lane] | b[lane])
-}
-
-/// Every lane's floor of `bound`: its value at the grid's smallest g without decay, at most
-/// its value at every grid point (`TheoremOutcome::may_count`).
-#[inline(always)]
-fn floors<const L: usize, B: LaneBound>(floor: &mut [f64; L], grid: Grid, bound: &B) {
-    bound.eval_all(grid.g_min, 0.0, floor);
 }
 
 /// The worst ratios, their times and the violation counts of every theorem and lane.
@@ -607,26 +715,30 @@ impl<const L: usize> LaneOutcomes<L> {
         }
     }
 
-    /// `count[lane] |= TheoremOutcome::may_count(...)` of theorem `th` in every lane, with the
-    /// worst ratios as `compare` keeps them.
+    /// `count[lane] |= TheoremOutcome::may_count(...)` of theorem `th` in the lanes
+    /// g0..g0 + GROUP (`lower` theirs), with the worst ratios as `compare` keeps them; and
+    /// their skip thresholds ([`Thresholds`]).
+    #[allow(clippy::too_many_arguments)]
     #[inline(always)]
-    fn may_count(
+    fn may_count_group(
         &self,
         th: usize,
+        g0: usize,
         observed: &[f64; L],
-        lower: &[f64; L],
+        lower: &[f64; GROUP],
         tol: &[f64; L],
         count: &mut [Mask; L],
+        thr: &mut [f64],
     ) {
-        let (w, wt) = (
-            col::<L>(&self.worst[th], 0),
-            col::<L>(&self.worst_tol[th], 0),
-        );
-        for lane in 0..L {
-            let slack = lower[lane] + tol[lane];
-            count[lane] |= !((observed[lane] <= slack)
-                & (observed[lane] <= wt[lane] * slack)
-                & (observed[lane] <= w[lane] * lower[lane])) as Mask;
+        let (w, wt) = (&self.worst[th][g0..], &self.worst_tol[th][g0..]);
+        let (observed, tol) = (&observed[g0..g0 + GROUP], &tol[g0..g0 + GROUP]);
+        let (count, thr) = (&mut count[g0..g0 + GROUP], &mut thr[g0..g0 + GROUP]);
+        for v in 0..GROUP {
+            let slack = lower[v] + tol[v];
+            let (with_tol, ratio) = (wt[v] * slack, w[v] * lower[v]);
+            let o = observed[v];
+            count[v] |= !((o <= slack) & (o <= with_tol) & (o <= ratio)) as Mask;
+            thr[v] = Thresholds::of(slack, with_tol, ratio);
         }
     }
 }
@@ -635,14 +747,6 @@ impl<const L: usize> LaneOutcomes<L> {
 trait LaneBound {
     /// The bound of `lane` at a grid point with g = 1 / (lambda - sigma), decay = e^{-sigma t}.
     fn at(&self, lane: usize, g: f64, decay: f64) -> f64;
-
-    /// The bounds of all lanes at one grid point (or at the floors' argument).
-    #[inline(always)]
-    fn eval_all<const L: usize>(&self, g: f64, decay: f64, out: &mut [f64; L]) {
-        for (lane, out) in out.iter_mut().enumerate() {
-            *out = self.at(lane, g, decay);
-        }
-    }
 
     /// The bounds of lanes g0..g0 + GROUP, each at its own grid point: the loop the compiler
     /// turns into vector instructions (the grid values are loaded before, one by one).
@@ -752,24 +856,6 @@ impl<const L: usize> LaneBound for Theorem3<'_, L> {
 
     /// `at` with the loop over the pairs outside the loop over the lanes (the same operations
     /// per lane, in the same order).
-    #[inline(always)]
-    fn eval_all<const L2: usize>(&self, g: f64, decay: f64, out: &mut [f64; L2]) {
-        let (mut a, mut b) = ([0.0; L2], [0.0; L2]);
-        for lane in 0..L2 {
-            a[lane] = self.d_tilde.at(lane, g) + decay * self.initial[lane];
-            b[lane] = self.t2.at(lane, g, decay);
-            out[lane] = 0.0;
-        }
-        for p in 0..self.pairs {
-            let (pa, pb) = (&self.pair_a[p * L..], &self.pair_b[p * L..]);
-            let (pa, pb) = (&pa[..L2], &pb[..L2]);
-            for lane in 0..L2 {
-                out[lane] = f64::max(out[lane], pa[lane] * a[lane] + pb[lane] * b[lane]);
-            }
-        }
-    }
-
-    /// As `eval_all`, each lane at its own grid point.
     #[inline(always)]
     fn eval_group(
         &self,
@@ -930,8 +1016,9 @@ mod tests {
     /// compares at every step (`observe_every_step`), and those of lanes whose bounds are
     /// wanted at other steps (every third lane at every tenth step), with observations
     /// at random (most comparisons skipped, asserted, except with shrunken bounds, violated at most
-    /// steps) or within 3 % of the previous step's bounds (most made: the floors are tested
-    /// where they decide).
+    /// steps) or within 3 % or 1e-6 of the previous step's bounds (many made: the floors and
+    /// the skip thresholds are tested where they decide; the tests fail with a threshold or a
+    /// decayed floor 1e-3 too high, or one that does not decay).
     fn lanes_equal_scalar<const L: usize>(case: u64) {
         let n = 2 + (case % 6) as usize;
         let lambda = 1.0 + 9.0 * u(case, 0, 0);
@@ -991,6 +1078,12 @@ mod tests {
             }
         }
         let near_bounds = case % 2 == 1;
+        // within 3 %, or within 1e-6 (where the thresholds and the decayed floors, tight where
+        // a bound falls at the fastest rate, decide records)
+        let spread = if case % 4 == 1 { 0.03 } else { 1e-6 };
+        // and the other observations 0, so that whole groups of lanes skip on the thresholds
+        let quiet = case % 8 == 7;
+        let s_max = spec.sigma.sigma.iter().copied().fold(0.0, f64::max);
         let (mut counted, steps) = (0, 120);
         let mut inp = LaneMeasures::zeros(n, L);
         let (mut est, mut track, mut cl) = (vec![0.0; n * L], vec![0.0; n * L], vec![0.0; n * L]);
@@ -1033,9 +1126,18 @@ mod tests {
                     cl[k] = 30.0 * next() * next();
                 }
                 sync[lane] = 10.0 * next() * next();
-                if let Some(e) = eager[lane].as_ref().filter(|_| near_bounds && step > 0) {
-                    let b = &e.last;
-                    let mut near = |x: f64| x * (0.97 + 0.06 * next());
+                if let Some(e) = eager[lane].as_ref().filter(|_| near_bounds) {
+                    // no observation before the first bounds, none far above them
+                    let zeros = Bounds {
+                        est: vec![0.0; n],
+                        track: vec![0.0; n],
+                        closed_loop: vec![0.0; n],
+                        ..Default::default()
+                    };
+                    let b = if step == 0 { &zeros } else { &e.last };
+                    // the previous bounds as fast as a bound can fall (`floor_decay`)
+                    let fall = (-s_max * 0.01).exp();
+                    let mut near = |x: f64| x * fall * (1.0 + spread * (2.0 * next() - 1.0));
                     for i in 0..n {
                         let k = i * L + lane;
                         est[k] = near(b.est[i]);
@@ -1043,6 +1145,17 @@ mod tests {
                         cl[k] = near(b.closed_loop[i]);
                     }
                     sync[lane] = near(b.sync);
+                    if quiet {
+                        // Theorem 1 without f (the bound falls at the fastest rate) only
+                        for i in 0..n {
+                            let k = i * L + lane;
+                            if !no_f {
+                                est[k] = 0.0;
+                            }
+                            (track[k], cl[k]) = (0.0, 0.0);
+                        }
+                        sync[lane] = 0.0;
+                    }
                 }
             }
             let obs = LaneObservation {
@@ -1120,7 +1233,7 @@ mod tests {
             assert_eq!(format!("{other_wanted:?}"), want, "case {case} lane {lane}");
             violations += got.iter().map(|o| o.violations).sum::<u64>();
         }
-        if spec.bound_scale < 1.0 {
+        if spec.bound_scale < 1.0 && !near_bounds {
             // the shrunken bounds are violated: the test exercises the counting
             assert!(violations > 0, "case {case}");
         }
