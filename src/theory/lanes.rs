@@ -13,8 +13,11 @@
 //!
 //! Same bits as `TheoremCheck::observe`: every bound is evaluated with the same expression in the
 //! same order (sub-expressions that do not depend on sigma are computed once, which rounds them
-//! identically), and the descent is the same sequence of comparisons (see [`descend_lanes`]).
-//! `tests` compare the two bit for bit on random data.
+//! identically), the same comparisons are skipped (the floors, `TheoremOutcome::may_count`),
+//! and the descent is the same sequence of comparisons (see [`descend_lanes`]). Before the
+//! floors, a quick test per group of lanes ([`Thresholds`]) that answers only where the floors
+//! would answer "skip". `tests` compare the two bit for bit on random data, and both with the
+//! check that compares at every step.
 
 use super::InitialNorms;
 use super::check::{Bounds, CheckSpec, FLOOR_MARGIN, TheoremCheck, TheoremOutcome, floor_decay};
