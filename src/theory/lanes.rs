@@ -602,15 +602,15 @@ impl Thresholds {
 
     /// The thresholds' factor at a step whose floor decay factor is `kappa`, the last step's
     /// `kappa_last`: kappa less the margin; once the decayed floors are off (kappa = 0, the
-    /// floors at g_min only, which do not fall) 1, except at the step they go off (0: every
-    /// lane tests again, without its decayed floor).
+    /// floors at g_min only, which do not fall) 1, except at the step they go off and at the
+    /// first (NaN: every lane tests again, without its decayed floor).
     fn decay(kappa: f64, kappa_last: f64) -> Thresholds {
         let factor = if kappa > 0.0 {
             kappa * (1.0 - 1e-12)
         } else if kappa_last == 0.0 {
             1.0
         } else {
-            0.0
+            f64::NAN
         };
         Thresholds { factor }
     }
@@ -1087,13 +1087,17 @@ mod tests {
         // and the other observations 0, so that whole groups of lanes skip on the thresholds
         let quiet = case % 8 == 7;
         let s_max = spec.sigma.sigma.iter().copied().fold(0.0, f64::max);
+        // long steps in some cases: sigma_max (t - t0) passes 700, where the decayed floors
+        // go off (`check::floor_decay`) and the decays underflow
+        let long_steps = case % 6 == 5;
+        let dt = if long_steps { 3.0 } else { 0.01 };
         let (mut counted, steps) = (0, 120);
         let mut inp = LaneMeasures::zeros(n, L);
         let (mut est, mut track, mut cl) = (vec![0.0; n * L], vec![0.0; n * L], vec![0.0; n * L]);
         let mut sync = vec![0.0; L];
         let t0 = 0.02;
         for step in 0..steps {
-            let t = t0 + 0.01 * step as f64;
+            let t = t0 + dt * step as f64;
             let decay: Vec<f64> = spec
                 .sigma
                 .sigma
@@ -1139,7 +1143,7 @@ mod tests {
                     };
                     let b = if step == 0 { &zeros } else { &e.last };
                     // the previous bounds as fast as a bound can fall (`floor_decay`)
-                    let fall = (-s_max * 0.01).exp();
+                    let fall = (-s_max * dt).exp();
                     let mut near = |x: f64| x * fall * (1.0 + spread * (2.0 * next() - 1.0));
                     for i in 0..n {
                         let k = i * L + lane;
@@ -1208,7 +1212,22 @@ mod tests {
                 let bits = |b: &Bounds| format!("{b:?}");
                 let at = format!("case {case} step {step} lane {lane}");
                 assert_eq!(bits(&lanes.last(lane)), bits(&check.last), "{at}");
-                assert_eq!(bits(&eager.last), bits(&check.last), "{at}");
+                if long_steps {
+                    // where the decays underflow, a bound can be flat up to rounding, and a
+                    // descent from an older minimiser can end one rounding off (check.rs)
+                    let (a, b) = (&eager.last, &check.last);
+                    let all = |b: &Bounds| {
+                        let mut v =
+                            [b.est.clone(), b.track.clone(), b.closed_loop.clone()].concat();
+                        v.push(b.sync);
+                        v
+                    };
+                    for (x, y) in all(a).into_iter().zip(all(b)) {
+                        assert!(x == y || (x - y).abs() <= 1e-14 * x.abs(), "{at}: {x} {y}");
+                    }
+                } else {
+                    assert_eq!(bits(&eager.last), bits(&check.last), "{at}");
+                }
             }
         }
         // every lane compares 2n + 2 bounds at every step without the floors
@@ -1231,7 +1250,16 @@ mod tests {
             let want = format!("{:?}", check.outcomes);
             assert_eq!(format!("{got:?}"), want, "case {case} lane {lane}");
             let every_step = &eager[lane].as_ref().expect("a check").outcomes;
-            assert_eq!(format!("{every_step:?}"), want, "case {case} lane {lane}");
+            if long_steps {
+                for (e, c) in every_step.iter().zip(&check.outcomes) {
+                    assert_eq!(e.violations, c.violations, "case {case} lane {lane}");
+                    let (x, y) = (e.worst_ratio, c.worst_ratio);
+                    let close = x == y || (x - y).abs() <= 1e-14 * x;
+                    assert!(close, "case {case} lane {lane}: {e:?} {c:?}");
+                }
+            } else {
+                assert_eq!(format!("{every_step:?}"), want, "case {case} lane {lane}");
+            }
             let other_wanted = unwanted.outcomes(lane);
             assert_eq!(format!("{other_wanted:?}"), want, "case {case} lane {lane}");
             violations += got.iter().map(|o| o.violations).sum::<u64>();
