@@ -139,6 +139,8 @@ pub(crate) struct LaneCheck<const L: usize> {
     // per-step scratch
     tol: Vec<f64>,
     scratch: Vec<f64>,
+    /// e^{-sigma_k (t - t0)} of the step, where a descent needs them ([`StepDecays`]).
+    decay: Vec<f64>,
 }
 
 impl<const L: usize> LaneCheck<L> {
@@ -171,10 +173,11 @@ impl<const L: usize> LaneCheck<L> {
             t3_initial: zeros(1),
             t4_x: zeros(1),
             t4_y: zeros(1),
-            argmin1: vec![(spec.sigma.sigma.len() / 2) as u32; n * L],
-            argmin2: vec![(spec.sigma.sigma.len() / 2) as u32; L],
-            argmin3: vec![(spec.sigma.sigma.len() / 2) as u32; L],
-            argmin4: vec![(spec.sigma.sigma.len() / 2) as u32; n * L],
+            // at the grid's first point, as `TheoremCheck::new`
+            argmin1: vec![0; n * L],
+            argmin2: vec![0; L],
+            argmin3: vec![0; L],
+            argmin4: vec![0; n * L],
             floor1: zeros(n),
             floor2: zeros(1),
             floor3: zeros(1),
@@ -199,6 +202,7 @@ impl<const L: usize> LaneCheck<L> {
             last_tol: zeros(1),
             tol: zeros(1),
             scratch: zeros(1),
+            decay: vec![0.0; spec.sigma.sigma.len()],
         };
         let scale = spec.bound_scale;
         c.pairs = checks
@@ -241,17 +245,19 @@ impl<const L: usize> LaneCheck<L> {
     /// found by descent only in the lanes where a comparison with it could count (its floor
     /// says so, `TheoremOutcome::may_count`) and in the lanes of `wanted` (bit `lane`), whose
     /// [`last`](Self::last) bounds are then this step's; the minimisers move only in the
-    /// first. `decay[k] = exp(-sigma_k (t - t0))`, `g = spec.sigma.inv_gap`.
+    /// first. The bounds decay as e^{-sigma_k (t - t0)} (`TheoremCheck::observe`'s `decay`),
+    /// `g = spec.sigma.inv_gap`.
     #[inline(always)]
-    pub fn observe(&mut self, spec: &CheckSpec, decay: &[f64], obs: &LaneObservation, wanted: u64) {
+    pub fn observe(&mut self, spec: &CheckSpec, t0: f64, obs: &LaneObservation, wanted: u64) {
         let n = self.n;
         let g = &spec.sigma.inv_gap[..];
-        assert!(!g.is_empty() && decay.len() == g.len());
-        let len = g.len();
-        let grid = Grid {
-            g,
-            decay: &decay[..len],
-            g_min: g.iter().copied().fold(f64::INFINITY, f64::min),
+        assert!(!g.is_empty() && spec.sigma.sigma.len() == g.len() && self.decay.len() == g.len());
+        let g_min = g.iter().copied().fold(f64::INFINITY, f64::min);
+        let mut decays = StepDecays {
+            sigma: &spec.sigma.sigma,
+            elapsed: obs.t - t0,
+            values: &mut self.decay,
+            ready: false,
         };
         let scale = spec.bound_scale;
         // a negative scale would turn the floors into upper bounds (`TheoremCheck::observe`)
@@ -313,7 +319,9 @@ impl<const L: usize> LaneCheck<L> {
             results: &mut self.results,
             best,
             violated: &mut violated,
-            grid,
+            g,
+            g_min,
+            decays: &mut decays,
             tol,
             t,
             scale,
@@ -355,7 +363,7 @@ impl<const L: usize> LaneCheck<L> {
                 continue;
             }
             let mut lower = [0.0; GROUP];
-            t2.eval_group(g0, &[grid.g_min; GROUP], &[0.0; GROUP], &mut lower);
+            t2.eval_group(g0, &[g_min; GROUP], &[0.0; GROUP], &mut lower);
             for w in 0..GROUP {
                 lower[w] = f64::max(lower[w], self.floor2[g0 + w]);
             }
@@ -376,6 +384,10 @@ impl<const L: usize> LaneCheck<L> {
         let want = or(&count, &wanted);
         if any(&want) {
             let best = &mut *lanes.best;
+            let grid = Grid {
+                g,
+                decay: lanes.decays.values(),
+            };
             descend_lanes::<L, _>(&mut self.argmin2, best, grid, &t2, &want, &count);
             keep_floors(&mut self.floor2, best, &count);
             for i in 0..n {
@@ -488,7 +500,10 @@ struct CheckedLanes<'a, const L: usize> {
     results: &'a mut LaneOutcomes<L>,
     best: &'a mut [f64],
     violated: &'a mut [[Mask; L]; 4],
-    grid: Grid<'a>,
+    /// The sigma grid's g_k = 1 / (lambda - sigma_k), their smallest and the step's decays.
+    g: &'a [f64],
+    g_min: f64,
+    decays: &'a mut StepDecays<'a>,
     tol: &'a [f64; L],
     t: f64,
     scale: f64,
@@ -524,7 +539,7 @@ impl<const L: usize> CheckedLanes<'_, L> {
         for thr in thr.iter_mut() {
             *thr *= self.thresholds.factor;
         }
-        let (g, decay) = ([self.grid.g_min; GROUP], [0.0; GROUP]);
+        let (g, decay) = ([self.g_min; GROUP], [0.0; GROUP]);
         for g0 in (0..L).step_by(GROUP).filter(|_| self.lazy) {
             if below(&observed[g0..g0 + GROUP], &thr[g0..g0 + GROUP]) {
                 #[cfg(test)]
@@ -545,7 +560,11 @@ impl<const L: usize> CheckedLanes<'_, L> {
         if !any(&want) {
             return;
         }
-        descend_lanes::<L, _>(argmin, self.best, self.grid, bound, &want, &count);
+        let grid = Grid {
+            g: self.g,
+            decay: self.decays.values(),
+        };
+        descend_lanes::<L, _>(argmin, self.best, grid, bound, &want, &count);
         keep_floors(floor, self.best, &count);
         Thresholds::forget(thr, &count);
         scaled(last, self.scale, self.best, &want);
@@ -767,13 +786,36 @@ trait LaneBound {
     }
 }
 
+/// e^{-sigma_k (t - t0)} on the sigma grid at one step, evaluated when a descent first needs
+/// them: most steps descend nowhere (in a paper-sized run, 64 exponentials per chunk and step
+/// were 0.8 % of the run). The expression is the one the callers of `TheoremCheck::observe`
+/// use, so the bits are theirs.
+struct StepDecays<'a> {
+    sigma: &'a [f64],
+    /// t - t0
+    elapsed: f64,
+    values: &'a mut [f64],
+    ready: bool,
+}
+
+impl StepDecays<'_> {
+    #[inline(always)]
+    fn values(&mut self) -> &[f64] {
+        if !self.ready {
+            for (d, &sigma) in self.values.iter_mut().zip(self.sigma) {
+                *d = (-sigma * self.elapsed).exp();
+            }
+            self.ready = true;
+        }
+        self.values
+    }
+}
+
 /// The sigma grid at this step: g_k = 1 / (lambda - sigma_k), decay_k = e^{-sigma_k (t - t0)}.
 #[derive(Clone, Copy)]
 struct Grid<'a> {
     g: &'a [f64],
     decay: &'a [f64],
-    /// The smallest g (the floors' argument).
-    g_min: f64,
 }
 
 impl Grid<'_> {
@@ -1173,14 +1215,14 @@ mod tests {
                 closed_loop: &cl,
                 inputs: &inp,
             };
-            lanes.observe(&spec, &decay, &obs, u64::MAX);
+            lanes.observe(&spec, t0, &obs, u64::MAX);
             let some = if step % 10 == 0 {
                 0x4924_9249_2492_4924
             } else {
                 0
             };
             let before = COUNTED.with(|c| c.get());
-            unwanted.observe(&spec, &decay, &obs, some);
+            unwanted.observe(&spec, t0, &obs, some);
             counted += COUNTED.with(|c| c.get()) - before;
             for (lane, check) in scalar.iter_mut().enumerate() {
                 let Some(check) = check else { continue };
@@ -1292,10 +1334,9 @@ mod speed {
     fn observe_avx2<const L: usize>(
         lc: &mut LaneCheck<L>,
         spec: &CheckSpec,
-        decay: &[f64],
         obs: &LaneObservation,
     ) {
-        lc.observe(spec, decay, obs, 0);
+        lc.observe(spec, 0.0, obs, 0);
     }
 
     #[test]
@@ -1352,7 +1393,6 @@ mod speed {
         let start = std::time::Instant::now();
         for step in 0..steps {
             let t = 1e-4 * step as f64;
-            let decay: Vec<f64> = spec.sigma.sigma.iter().map(|s| (-s * t).exp()).collect();
             obs_v.fill(0.1 * (-50.0 * t).exp());
             sync.fill(0.1 * (-50.0 * t).exp());
             let obs = LaneObservation {
@@ -1364,7 +1404,7 @@ mod speed {
                 inputs: &inp,
             };
             // SAFETY: the test runs only where the processor has AVX2 (checked above)
-            unsafe { observe_avx2(&mut lc, &spec, &decay, &obs) };
+            unsafe { observe_avx2(&mut lc, &spec, &obs) };
         }
         let ns = start.elapsed().as_secs_f64() * 1e9 / (steps * L) as f64;
         println!(

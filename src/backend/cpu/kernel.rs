@@ -1105,7 +1105,9 @@ impl<'a, R: Real, const L: usize> Chunk<'a, R, L> {
     /// The norms of every lane's current state, as initial data of the theorems' bounds:
     /// `InitialNorms::new` of each lane's profiles (`initial_norms`), the same bits (the same
     /// f64 values, maxima in any order; the spreads as there), in one pass over the chunk's
-    /// state instead of copying out and folding each lane's (3N + 1)(M + 1) values.
+    /// state instead of copying out and folding each lane's (3N + 1)(M + 1) values. The state
+    /// is finite here (`non_finite_lane` comes first), so the maxima need not skip NaN
+    /// (`raise`, `lower`: one vector instruction instead of three).
     #[inline(always)]
     fn initial_norms_lanes(&self) -> Vec<InitialNorms> {
         let (n, m) = (self.sh.n, self.sh.m);
@@ -1120,7 +1122,7 @@ impl<'a, R: Real, const L: usize> Chunk<'a, R, L> {
             let mut uref = [0.0; L];
             for lane in 0..L {
                 uref[lane] = row[lane].f64();
-                uref_max[lane] = f64::max(uref_max[lane], uref[lane].abs());
+                uref_max[lane] = raise(uref_max[lane], uref[lane].abs());
             }
             let (mut u_hi, mut u_lo) = ([f64::NEG_INFINITY; L], [f64::INFINITY; L]);
             let (mut q_hi, mut q_lo) = ([f64::NEG_INFINITY; L], [f64::INFINITY; L]);
@@ -1130,19 +1132,19 @@ impl<'a, R: Real, const L: usize> Chunk<'a, R, L> {
                     let (u, v, qh) = (ur.f64(), (ur - wr).f64(), qh_row[i * L + lane].f64());
                     let qt = u - v - qh;
                     let k = i * L + lane;
-                    q_tilde[k] = f64::max(q_tilde[k], qt.abs());
-                    track[lane] = f64::max(track[lane], (u - uref[lane]).abs());
-                    u_max[lane] = f64::max(u_max[lane], u.abs());
-                    v_max[lane] = f64::max(v_max[lane], v.abs());
-                    qh_max[lane] = f64::max(qh_max[lane], qh.abs());
-                    (u_hi[lane], u_lo[lane]) = (u_hi[lane].max(u), u_lo[lane].min(u));
-                    (q_hi[lane], q_lo[lane]) = (q_hi[lane].max(qt), q_lo[lane].min(qt));
+                    q_tilde[k] = raise(q_tilde[k], qt.abs());
+                    track[lane] = raise(track[lane], (u - uref[lane]).abs());
+                    u_max[lane] = raise(u_max[lane], u.abs());
+                    v_max[lane] = raise(v_max[lane], v.abs());
+                    qh_max[lane] = raise(qh_max[lane], qh.abs());
+                    (u_hi[lane], u_lo[lane]) = (raise(u_hi[lane], u), lower(u_lo[lane], u));
+                    (q_hi[lane], q_lo[lane]) = (raise(q_hi[lane], qt), lower(q_lo[lane], qt));
                 }
             }
             let spread = |hi: f64, lo: f64| if hi >= lo { hi - lo } else { 0.0 };
             for lane in 0..L {
-                sync[lane] = f64::max(sync[lane], spread(u_hi[lane], u_lo[lane]));
-                q_tilde_sync[lane] = f64::max(q_tilde_sync[lane], spread(q_hi[lane], q_lo[lane]));
+                sync[lane] = raise(sync[lane], spread(u_hi[lane], u_lo[lane]));
+                q_tilde_sync[lane] = raise(q_tilde_sync[lane], spread(q_hi[lane], q_lo[lane]));
             }
         }
         (0..L)
@@ -1225,23 +1227,37 @@ pub(crate) fn run_chunk<R: Real, const L: usize>(
         })
         .collect();
 
-    // the theorem check: one state per instance (gains differ), shared scratch buffers
+    // the theorem check: one state per instance (gains may differ), shared scratch buffers; a
+    // lane with its predecessor's gains (bit for bit) copies its check instead of computing
+    // the constants and Theorem 3's pairs again (most batches share one gain vector)
     let spec = batch.theorems.as_ref();
-    let mut checks: Vec<Option<TheoremCheck>> = (0..count)
-        .map(|lane| {
-            let spec = spec?;
-            let gains = &batch.instances[first + lane].gains;
-            let constants = Constants::new(gains, sh.l, true).ok()?;
-            let data = BoundData {
-                lambda: sh.lambda,
-                l: sh.l,
-                constants,
-                initial: sh.initial_norms.clone(),
-            };
-            Some(TheoremCheck::new(data, sh.h, spec.sigma.sigma.len()))
-        })
-        .collect();
-    let mut decay = vec![0.0; spec.map_or(0, |s| s.sigma.sigma.len())];
+    let mut checks: Vec<Option<TheoremCheck>> = Vec::with_capacity(count);
+    for lane in 0..count {
+        let gains = &batch.instances[first + lane].gains;
+        let same = lane > 0 && {
+            let before = &batch.instances[first + lane - 1].gains;
+            before.len() == gains.len()
+                && before
+                    .iter()
+                    .zip(gains)
+                    .all(|(a, b)| a.to_bits() == b.to_bits())
+        };
+        let check = if same {
+            checks[lane - 1].clone()
+        } else {
+            spec.and_then(|spec| {
+                let constants = Constants::new(gains, sh.l, true).ok()?;
+                let data = BoundData {
+                    lambda: sh.lambda,
+                    l: sh.l,
+                    constants,
+                    initial: sh.initial_norms.clone(),
+                };
+                Some(TheoremCheck::new(data, sh.h, spec.sigma.sigma.len()))
+            })
+        };
+        checks.push(check);
+    }
     let start_step = spec.map_or(1, |s| {
         s.start_step
             .unwrap_or_else(|| CheckSpec::default_start_step(sh.h, sh.alpha, sh.t0_dt))
@@ -1288,9 +1304,6 @@ pub(crate) fn run_chunk<R: Real, const L: usize>(
             && step >= start_step
         {
             let t0 = start_step as f64 * sh.t0_dt;
-            for (d, &sigma) in decay.iter_mut().zip(&spec.sigma.sigma) {
-                *d = (-sigma * (t - t0)).exp();
-            }
             if step == start_step {
                 let initial = chunk.initial_norms_lanes();
                 for ((lane, check), initial) in checks.iter_mut().enumerate().zip(initial) {
@@ -1325,7 +1338,7 @@ pub(crate) fn run_chunk<R: Real, const L: usize>(
             } else {
                 0
             };
-            lc.observe(spec, &decay, &obs, wanted);
+            lc.observe(spec, t0, &obs, wanted);
         }
         if !traced.is_empty() && step % tr.every == 0 {
             for &(lane, k) in &traced {
