@@ -16,6 +16,7 @@ pub use crate::batch::Precision;
 /// instruction set gives the same bits.
 pub trait Real:
     Copy
+    + Into<f64>
     + Default
     + Debug
     + Send

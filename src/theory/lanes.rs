@@ -34,10 +34,10 @@ const GROUP: usize = 8;
 type Mask = u64;
 #[cfg(test)]
 thread_local!(static ITER: std::cell::Cell<u64> = const { std::cell::Cell::new(0) });
-/// Groups of lanes whose comparisons the skip thresholds decided (`Thresholds`).
+// Groups of lanes whose comparisons the skip thresholds decided (`Thresholds`).
 #[cfg(test)]
 thread_local!(static QUICK: std::cell::Cell<u64> = const { std::cell::Cell::new(0) });
-/// The lanes' comparisons made (`count`), per theorem bound (T2 once per lane).
+// The lanes' comparisons made (`count`), per theorem bound (T2 once per lane).
 #[cfg(test)]
 thread_local!(static COUNTED: std::cell::Cell<u64> = const { std::cell::Cell::new(0) });
 
@@ -74,14 +74,14 @@ impl LaneMeasures {
     }
 }
 
-/// What the kernel observed of L lanes at one time, in f64, columns as the kernel's.
-pub(crate) struct LaneObservation<'a> {
+/// What the kernel observed of L lanes at one time, in its precision (compared in f64),
+/// columns as the kernel's.
+pub(crate) struct LaneObservation<'a, O = f64> {
     pub t: f64,
-    pub est: &'a [f64],
-    pub track: &'a [f64],
-    pub sync: &'a [f64],
-    pub closed_loop: &'a [f64],
-    pub inputs: &'a LaneMeasures,
+    pub est: &'a [O],
+    pub track: &'a [O],
+    pub sync: &'a [O],
+    pub closed_loop: &'a [O],
 }
 
 /// The check state of L lanes.
@@ -141,6 +141,12 @@ pub(crate) struct LaneCheck<const L: usize> {
     scratch: Vec<f64>,
     /// e^{-sigma_k (t - t0)} of the step, where a descent needs them ([`StepDecays`]).
     decay: Vec<f64>,
+    /// Per bound (T1 per agent, T2, T3, T4 per agent): the groups of lanes the thresholds
+    /// left open at this step (bit k: lanes k GROUP..), found before the inputs are needed.
+    open: Vec<u8>,
+    /// The inputs and the tracking errors of the step in f64, where the comparisons need them.
+    inputs: LaneMeasures,
+    track: Vec<f64>,
 }
 
 impl<const L: usize> LaneCheck<L> {
@@ -203,6 +209,9 @@ impl<const L: usize> LaneCheck<L> {
             tol: zeros(1),
             scratch: zeros(1),
             decay: vec![0.0; spec.sigma.sigma.len()],
+            open: vec![0; 2 * n + 2],
+            inputs: LaneMeasures::zeros(n, L),
+            track: zeros(n),
         };
         let scale = spec.bound_scale;
         c.pairs = checks
@@ -247,23 +256,33 @@ impl<const L: usize> LaneCheck<L> {
     /// [`last`](Self::last) bounds are then this step's; the minimisers move only in the
     /// first. The bounds decay as e^{-sigma_k (t - t0)} (`TheoremCheck::observe`'s `decay`),
     /// `g = spec.sigma.inv_gap`.
+    ///
+    /// In two passes: the first decays the floors and the skip thresholds and finds the groups
+    /// of lanes the thresholds do not decide; only where there is one (or a wanted lane) does
+    /// the second ask for the inputs (`inputs` fills them, in f64) and convert observations.
+    /// Each bound's decisions depend only on its own state and the worst ratios, which only
+    /// grow (so a threshold stays valid), so the passes decide what one pass per bound did.
     #[inline(always)]
-    pub fn observe(&mut self, spec: &CheckSpec, t0: f64, obs: &LaneObservation, wanted: u64) {
+    pub fn observe<O: Copy + Into<f64>>(
+        &mut self,
+        spec: &CheckSpec,
+        t0: f64,
+        obs: &LaneObservation<O>,
+        inputs: impl FnOnce(&mut LaneMeasures),
+        wanted: u64,
+    ) {
         let n = self.n;
         let g = &spec.sigma.inv_gap[..];
         assert!(!g.is_empty() && spec.sigma.sigma.len() == g.len() && self.decay.len() == g.len());
-        let g_min = g.iter().copied().fold(f64::INFINITY, f64::min);
-        let mut decays = StepDecays {
-            sigma: &spec.sigma.sigma,
-            elapsed: obs.t - t0,
-            values: &mut self.decay,
-            ready: false,
-        };
+        assert!(
+            obs.est.len() == n * L
+                && obs.track.len() == n * L
+                && obs.closed_loop.len() == n * L
+                && obs.sync.len() == L
+        );
         let scale = spec.bound_scale;
         // a negative scale would turn the floors into upper bounds (`TheoremCheck::observe`)
         let lazy = scale >= 0.0;
-        let wanted: [Mask; L] = std::array::from_fn(|lane| wanted >> lane & 1);
-        let inp = obs.inputs;
         let t = obs.t;
         if self.t_first.is_nan() {
             self.t_first = t;
@@ -272,6 +291,52 @@ impl<const L: usize> LaneCheck<L> {
         self.t_last = t;
         let thresholds = Thresholds::decay(kappa, self.kappa_last);
         self.kappa_last = kappa;
+
+        // pass 1: per bound (T1 per agent, T2, T3, T4 per agent) the groups left open
+        let all_groups = ((1u16 << (L / GROUP)) - 1) as u8;
+        let quick = (kappa, thresholds, lazy);
+        let open = &mut self.open;
+        for i in 0..n {
+            let at = i * L..(i + 1) * L;
+            let (thr, floor) = (&mut self.thr1[at.clone()], &mut self.floor1[at.clone()]);
+            open[i] = open_groups::<O, L>(&obs.est[at], thr, floor, quick);
+        }
+        decay_lanes(&mut self.floor2, kappa);
+        for thr in &mut self.thr2 {
+            *thr *= thresholds.factor;
+        }
+        open[n] = if lazy { 0 } else { all_groups };
+        for (k, g0) in (0..L).step_by(GROUP).enumerate().filter(|_| lazy) {
+            let decided = (0..n).all(|i| {
+                let (track, thr) = (&obs.track[i * L + g0..], &self.thr2[i * L + g0..]);
+                below(&track[..GROUP], &thr[..GROUP])
+            });
+            if !decided {
+                open[n] |= 1 << k;
+            }
+        }
+        open[n + 1] = open_groups::<O, L>(obs.sync, &mut self.thr3, &mut self.floor3, quick);
+        for i in 0..n {
+            let at = i * L..(i + 1) * L;
+            let (thr, floor) = (&mut self.thr4[at.clone()], &mut self.floor4[at.clone()]);
+            open[n + 2 + i] = open_groups::<O, L>(&obs.closed_loop[at], thr, floor, quick);
+        }
+        if wanted == 0 && open.iter().all(|&o| o == 0) {
+            return;
+        }
+
+        // pass 2: the inputs, the tolerances and the open groups' comparisons
+        inputs(&mut self.inputs);
+        let inp = &self.inputs;
+        let g_min = g.iter().copied().fold(f64::INFINITY, f64::min);
+        let mut decays = StepDecays {
+            sigma: &spec.sigma.sigma,
+            elapsed: t - t0,
+            values: &mut self.decay,
+            ready: false,
+        };
+        let wanted: [Mask; L] = std::array::from_fn(|lane| wanted >> lane & 1);
+        let in_f64 = |v: &[O]| -> [f64; L] { std::array::from_fn(|lane| v[lane].into()) };
 
         // tol = 20 h^2 max(1, |r|, max ||f_i||, max ||d0_i||, max ||d1_i||, ||q_i||)
         match spec.tol {
@@ -326,8 +391,6 @@ impl<const L: usize> LaneCheck<L> {
             t,
             scale,
             lazy,
-            kappa,
-            thresholds,
             wanted: &wanted,
         };
         for i in 0..n {
@@ -340,7 +403,8 @@ impl<const L: usize> LaneCheck<L> {
                 0,
                 Some(i + 1),
                 &bound,
-                col::<L>(obs.est, i),
+                &in_f64(&obs.est[at.clone()]),
+                open[i],
                 &mut self.argmin1[at.clone()],
                 &mut self.floor1[at.clone()],
                 &mut self.thr1[at.clone()],
@@ -350,18 +414,14 @@ impl<const L: usize> LaneCheck<L> {
 
         // Theorem 2: (scale C~_i) times one factor per lane
         let mut count = [!lazy as Mask; L];
-        decay_lanes(&mut self.floor2, kappa);
-        for thr in &mut self.thr2 {
-            *thr *= thresholds.factor;
+        for (d, &x) in self.track.iter_mut().zip(obs.track) {
+            *d = x.into();
         }
-        for g0 in (0..L).step_by(GROUP).filter(|_| lazy) {
-            let quick = (0..n).all(|i| {
-                let (track, thr) = (&obs.track[i * L + g0..], &self.thr2[i * L + g0..]);
-                below(&track[..GROUP], &thr[..GROUP])
-            });
-            if quick {
-                continue;
-            }
+        for (_, g0) in (0..L)
+            .step_by(GROUP)
+            .enumerate()
+            .filter(|&(k, _)| lazy && open[n] >> k & 1 != 0)
+        {
             let mut lower = [0.0; GROUP];
             t2.eval_group(g0, &[g_min; GROUP], &[0.0; GROUP], &mut lower);
             for w in 0..GROUP {
@@ -373,9 +433,9 @@ impl<const L: usize> LaneCheck<L> {
                 for w in 0..GROUP {
                     lower_i[w] = sct[w] * lower[w];
                 }
-                let track = col::<L>(obs.track, i);
                 let thr = &mut self.thr2[i * L..(i + 1) * L];
                 let results = &lanes.results;
+                let track = col::<L>(&self.track, i);
                 results.may_count_group(1, g0, track, &lower_i, tol, &mut count, thr);
             }
         }
@@ -402,11 +462,18 @@ impl<const L: usize> LaneCheck<L> {
                         last[lane] = sct[lane] * best[lane];
                     }
                 }
-                let (track, bound) = (col::<L>(obs.track, i), col::<L>(&self.last_track, i));
+                let bound = col::<L>(&self.last_track, i);
                 let violated = &mut lanes.violated[1];
-                lanes
-                    .results
-                    .compare(1, track, bound, tol, t, Some(i + 1), violated, &count);
+                lanes.results.compare(
+                    1,
+                    col(&self.track, i),
+                    bound,
+                    tol,
+                    t,
+                    Some(i + 1),
+                    violated,
+                    &count,
+                );
             }
         }
 
@@ -423,9 +490,10 @@ impl<const L: usize> LaneCheck<L> {
             pair_b: &self.pair_b,
             pairs: self.pairs,
         };
-        let sync = col::<L>(obs.sync, 0);
+        let sync = in_f64(obs.sync);
         let (argmin, floor, last) = (&mut self.argmin3, &mut self.floor3, &mut self.last_sync);
-        lanes.check(2, None, &t3, sync, argmin, floor, &mut self.thr3, last);
+        let thr = &mut self.thr3;
+        lanes.check(2, None, &t3, &sync, open[n + 1], argmin, floor, thr, last);
 
         // Theorem 4 per agent
         let mut three_r = [0.0; L];
@@ -452,7 +520,8 @@ impl<const L: usize> LaneCheck<L> {
                 3,
                 Some(i + 1),
                 &bound,
-                col::<L>(obs.closed_loop, i),
+                &in_f64(&obs.closed_loop[at.clone()]),
+                open[n + 2 + i],
                 &mut self.argmin4[at.clone()],
                 &mut self.floor4[at.clone()],
                 &mut self.thr4[at.clone()],
@@ -509,15 +578,14 @@ struct CheckedLanes<'a, const L: usize> {
     scale: f64,
     /// The floors may skip comparisons (`TheoremCheck::observe`: not with a negative scale).
     lazy: bool,
-    /// The decayed floors' factor since the last step (`check::floor_decay`).
-    kappa: f64,
-    thresholds: Thresholds,
     wanted: &'a [Mask; L],
 }
 
 impl<const L: usize> CheckedLanes<'_, L> {
     /// One bound of theorem `th` (`agent`'s, or the lane's only one) against `observed` in
-    /// every lane: its floors find the lanes where the comparison could count; those descend
+    /// every lane: in the groups of `open` (bit k: lanes k GROUP.., those the skip thresholds
+    /// did not decide; floors and thresholds are decayed already) its floors find the lanes
+    /// where the comparison could count; those descend
     /// from their minimisers `argmin` (and move them, and store their decayed `floor`), and are
     /// compared; the lanes of `wanted` descend too, and every descending lane's `last` is this
     /// step's bound.
@@ -529,23 +597,22 @@ impl<const L: usize> CheckedLanes<'_, L> {
         agent: Option<usize>,
         bound: &B,
         observed: &[f64; L],
+        open: u8,
         argmin: &mut [u32],
         floor: &mut [f64],
         thr: &mut [f64],
         last: &mut [f64],
     ) {
         let mut count = [!self.lazy as Mask; L];
-        decay_lanes(floor, self.kappa);
-        for thr in thr.iter_mut() {
-            *thr *= self.thresholds.factor;
+        if open == 0 && !any(self.wanted) {
+            return;
         }
         let (g, decay) = ([self.g_min; GROUP], [0.0; GROUP]);
-        for g0 in (0..L).step_by(GROUP).filter(|_| self.lazy) {
-            if below(&observed[g0..g0 + GROUP], &thr[g0..g0 + GROUP]) {
-                #[cfg(test)]
-                QUICK.with(|c| c.set(c.get() + 1));
-                continue;
-            }
+        for (_, g0) in (0..L)
+            .step_by(GROUP)
+            .enumerate()
+            .filter(|&(k, _)| self.lazy && open >> k & 1 != 0)
+        {
             let mut lower = [0.0; GROUP];
             bound.eval_group(g0, &g, &decay, &mut lower);
             for w in 0..GROUP {
@@ -588,13 +655,41 @@ fn decay_lanes(floor: &mut [f64], kappa: f64) {
     }
 }
 
-/// Whether every observation is at most its threshold (NaN: no).
+/// Decays one bound's floors by `kappa` and its thresholds by their factor, and returns the
+/// groups of lanes (bit k: lanes k GROUP..) whose observations the thresholds do not decide:
+/// every group where the floors are not used (`lazy` false).
 #[inline(always)]
-fn below(observed: &[f64], thr: &[f64]) -> bool {
+fn open_groups<O: Copy + Into<f64>, const L: usize>(
+    observed: &[O],
+    thr: &mut [f64],
+    floor: &mut [f64],
+    (kappa, thresholds, lazy): (f64, Thresholds, bool),
+) -> u8 {
+    decay_lanes(floor, kappa);
+    for thr in thr.iter_mut() {
+        *thr *= thresholds.factor;
+    }
+    let mut open = 0u8;
+    for (k, g0) in (0..L).step_by(GROUP).enumerate() {
+        if !lazy {
+            open |= 1 << k;
+        } else if below(&observed[g0..g0 + GROUP], &thr[g0..g0 + GROUP]) {
+            #[cfg(test)]
+            QUICK.with(|c| c.set(c.get() + 1));
+        } else {
+            open |= 1 << k;
+        }
+    }
+    open
+}
+
+/// Whether every observation (in f64) is at most its threshold (NaN: no).
+#[inline(always)]
+fn below<O: Copy + Into<f64>>(observed: &[O], thr: &[f64]) -> bool {
     observed
         .iter()
         .zip(thr)
-        .fold(true, |all, (&o, &t)| all & (o <= t))
+        .fold(true, |all, (&o, &t)| all & (o.into() <= t))
 }
 
 /// A lane's skip threshold for one bound: an observation at most this cannot count, without
@@ -1132,6 +1227,8 @@ mod tests {
         // long steps in some cases: sigma_max (t - t0) passes 700, where the decayed floors
         // go off (`check::floor_decay`) and the decays underflow
         let long_steps = case % 6 == 5;
+        // observations in f32 (as the f32 kernel's) in some cases
+        let in_f32 = case % 3 == 2;
         let dt = if long_steps { 3.0 } else { 0.01 };
         let (mut counted, steps) = (0, 120);
         let mut inp = LaneMeasures::zeros(n, L);
@@ -1213,16 +1310,40 @@ mod tests {
                 track: &track,
                 sync: &sync,
                 closed_loop: &cl,
-                inputs: &inp,
             };
-            lanes.observe(&spec, t0, &obs, u64::MAX);
+            let inputs = |m: &mut LaneMeasures| m.clone_from(&inp);
+            if in_f32 {
+                // the kernel's f32 observations (compared in f64): the same as their values
+                for v in [&mut est, &mut track, &mut cl, &mut sync] {
+                    v.iter_mut().for_each(|x| *x = *x as f32 as f64);
+                }
+                let narrow = |v: &[f64]| -> Vec<f32> { v.iter().map(|&x| x as f32).collect() };
+                let (e, tr, s, c) = (narrow(&est), narrow(&track), narrow(&sync), narrow(&cl));
+                let obs = LaneObservation {
+                    t,
+                    est: &e,
+                    track: &tr,
+                    sync: &s,
+                    closed_loop: &c,
+                };
+                lanes.observe(&spec, t0, &obs, inputs, u64::MAX);
+            } else {
+                lanes.observe(&spec, t0, &obs, inputs, u64::MAX);
+            }
+            let obs = LaneObservation {
+                t,
+                est: &est,
+                track: &track,
+                sync: &sync,
+                closed_loop: &cl,
+            };
             let some = if step % 10 == 0 {
                 0x4924_9249_2492_4924
             } else {
                 0
             };
             let before = COUNTED.with(|c| c.get());
-            unwanted.observe(&spec, t0, &obs, some);
+            unwanted.observe(&spec, t0, &obs, inputs, some);
             counted += COUNTED.with(|c| c.get()) - before;
             for (lane, check) in scalar.iter_mut().enumerate() {
                 let Some(check) = check else { continue };
@@ -1281,9 +1402,9 @@ mod tests {
             );
         }
         if points == 64 {
-            // the descents moved (from the grid's middle, where they start)
-            assert!(lanes.argmin1.iter().chain(&lanes.argmin4).any(|&k| k != 32));
-            assert!(lanes.argmin2.iter().chain(&lanes.argmin3).any(|&k| k != 32));
+            // the descents moved (from the grid's first point, where they start)
+            assert!(lanes.argmin1.iter().chain(&lanes.argmin4).any(|&k| k != 0));
+            assert!(lanes.argmin2.iter().chain(&lanes.argmin3).any(|&k| k != 0));
         }
         let mut violations = 0;
         for (lane, check) in scalar.iter().enumerate() {
@@ -1335,8 +1456,9 @@ mod speed {
         lc: &mut LaneCheck<L>,
         spec: &CheckSpec,
         obs: &LaneObservation,
+        inp: &LaneMeasures,
     ) {
-        lc.observe(spec, 0.0, obs, 0);
+        lc.observe(spec, 0.0, obs, |m| m.clone_from(inp), 0);
     }
 
     #[test]
@@ -1401,10 +1523,9 @@ mod speed {
                 track: &obs_v,
                 sync: &sync,
                 closed_loop: &obs_v,
-                inputs: &inp,
             };
             // SAFETY: the test runs only where the processor has AVX2 (checked above)
-            unsafe { observe_avx2(&mut lc, &spec, &obs) };
+            unsafe { observe_avx2(&mut lc, &spec, &obs, &inp) };
         }
         let ns = start.elapsed().as_secs_f64() * 1e9 / (steps * L) as f64;
         println!(

@@ -1116,36 +1116,54 @@ impl<'a, R: Real, const L: usize> Chunk<'a, R, L> {
         let (mut track, mut u_max, mut v_max, mut qh_max) =
             ([0.0; L], [0.0; L], [0.0; L], [0.0; L]);
         let (mut uref_max, mut sync, mut q_tilde_sync) = ([0.0; L], [0.0; L], [0.0; L]);
-        for j in 0..=m {
-            let row = &self.dr[j * nf * L..(j + 1) * nf * L];
-            let qh_row = &self.qh[j * n * L..(j + 1) * n * L];
-            let mut uref = [0.0; L];
-            for lane in 0..L {
-                uref[lane] = row[lane].f64();
-                uref_max[lane] = raise(uref_max[lane], uref[lane].abs());
-            }
-            let (mut u_hi, mut u_lo) = ([f64::NEG_INFINITY; L], [f64::INFINITY; L]);
-            let (mut q_hi, mut q_lo) = ([f64::NEG_INFINITY; L], [f64::INFINITY; L]);
-            for i in 0..n {
-                for lane in 0..L {
-                    let (ur, wr) = (row[(1 + i) * L + lane], row[(1 + n + i) * L + lane]);
-                    let (u, v, qh) = (ur.f64(), (ur - wr).f64(), qh_row[i * L + lane].f64());
-                    let qt = u - v - qh;
-                    let k = i * L + lane;
-                    q_tilde[k] = raise(q_tilde[k], qt.abs());
-                    track[lane] = raise(track[lane], (u - uref[lane]).abs());
-                    u_max[lane] = raise(u_max[lane], u.abs());
-                    v_max[lane] = raise(v_max[lane], v.abs());
-                    qh_max[lane] = raise(qh_max[lane], qh.abs());
-                    (u_hi[lane], u_lo[lane]) = (raise(u_hi[lane], u), lower(u_lo[lane], u));
-                    (q_hi[lane], q_lo[lane]) = (raise(q_hi[lane], qt), lower(q_lo[lane], qt));
+        // blocks of V lanes (one 256-bit vector of f64) over the whole state, their maxima in
+        // registers: over whole rows of L lanes they went through memory at every agent and
+        // node (1.2 % of a 200-step run)
+        const V: usize = 4;
+        let spread = |hi: f64, lo: f64| if hi >= lo { hi - lo } else { 0.0 };
+        for b in (0..L).step_by(V) {
+            let (mut tr, mut um, mut vm, mut qm) = ([0.0; V], [0.0; V], [0.0; V], [0.0; V]);
+            let (mut rm, mut sy, mut qs) = ([0.0; V], [0.0; V], [0.0; V]);
+            for j in 0..=m {
+                let row = &self.dr[j * nf * L..(j + 1) * nf * L];
+                let qh_row = &self.qh[j * n * L..(j + 1) * n * L];
+                let pick = |v: &[R], at: usize| -> [R; V] {
+                    v[at * L + b..at * L + b + V].try_into().expect("one block")
+                };
+                let uref = pick(row, 0).map(R::f64);
+                for w in 0..V {
+                    rm[w] = raise(rm[w], uref[w].abs());
+                }
+                let (mut u_hi, mut u_lo) = ([f64::NEG_INFINITY; V], [f64::INFINITY; V]);
+                let (mut q_hi, mut q_lo) = ([f64::NEG_INFINITY; V], [f64::INFINITY; V]);
+                for i in 0..n {
+                    let (ur, wr, qr) = (pick(row, 1 + i), pick(row, 1 + n + i), pick(qh_row, i));
+                    let qt_max = &mut q_tilde[i * L + b..i * L + b + V];
+                    for w in 0..V {
+                        let (u, v, qh) = (ur[w].f64(), (ur[w] - wr[w]).f64(), qr[w].f64());
+                        let qt = u - v - qh;
+                        qt_max[w] = raise(qt_max[w], qt.abs());
+                        tr[w] = raise(tr[w], (u - uref[w]).abs());
+                        um[w] = raise(um[w], u.abs());
+                        vm[w] = raise(vm[w], v.abs());
+                        qm[w] = raise(qm[w], qh.abs());
+                        (u_hi[w], u_lo[w]) = (raise(u_hi[w], u), lower(u_lo[w], u));
+                        (q_hi[w], q_lo[w]) = (raise(q_hi[w], qt), lower(q_lo[w], qt));
+                    }
+                }
+                for w in 0..V {
+                    sy[w] = raise(sy[w], spread(u_hi[w], u_lo[w]));
+                    qs[w] = raise(qs[w], spread(q_hi[w], q_lo[w]));
                 }
             }
-            let spread = |hi: f64, lo: f64| if hi >= lo { hi - lo } else { 0.0 };
-            for lane in 0..L {
-                sync[lane] = raise(sync[lane], spread(u_hi[lane], u_lo[lane]));
-                q_tilde_sync[lane] = raise(q_tilde_sync[lane], spread(q_hi[lane], q_lo[lane]));
-            }
+            let lanes = b..b + V;
+            track[lanes.clone()].copy_from_slice(&tr);
+            u_max[lanes.clone()].copy_from_slice(&um);
+            v_max[lanes.clone()].copy_from_slice(&vm);
+            qh_max[lanes.clone()].copy_from_slice(&qm);
+            uref_max[lanes.clone()].copy_from_slice(&rm);
+            sync[lanes.clone()].copy_from_slice(&sy);
+            q_tilde_sync[lanes].copy_from_slice(&qs);
         }
         (0..L)
             .map(|lane| {
@@ -1273,10 +1291,6 @@ pub(crate) fn run_chunk<R: Real, const L: usize>(
     let mut lane_check = spec
         .filter(|_| checks.iter().any(|c| c.is_some()))
         .map(|spec| LaneCheck::<L>::new(n, sh.h, sh.l, spec, &checks));
-    let mut lane_measures = LaneMeasures::zeros(n, L);
-    let (mut est, mut track, mut closed_loop) =
-        (vec![0.0; n * L], vec![0.0; n * L], vec![0.0; n * L]);
-    let mut sync = vec![0.0; L];
 
     for step in 0..=steps {
         let t = step as f64 * sh.t0_dt;
@@ -1313,24 +1327,13 @@ pub(crate) fn run_chunk<R: Real, const L: usize>(
                     }
                 }
             }
-            chunk.inputs.measures_lanes::<L>(&mut lane_measures);
             let o = &chunk.obs;
-            let to_f64 = |dst: &mut [f64], src: &[R]| {
-                for (d, &x) in dst.iter_mut().zip(src) {
-                    *d = x.f64();
-                }
-            };
-            to_f64(&mut est, &o.est);
-            to_f64(&mut track, &o.track);
-            to_f64(&mut closed_loop, &o.closed_loop);
-            to_f64(&mut sync, &o.sync);
             let obs = LaneObservation {
                 t,
-                est: &est,
-                track: &track,
-                sync: &sync,
-                closed_loop: &closed_loop,
-                inputs: &lane_measures,
+                est: &o.est,
+                track: &o.track,
+                sync: &o.sync,
+                closed_loop: &o.closed_loop,
             };
             // the traced lanes' bounds of this step, if it is traced (`LaneCheck::last`)
             let wanted = if !traced.is_empty() && step % tr.every == 0 {
@@ -1338,7 +1341,8 @@ pub(crate) fn run_chunk<R: Real, const L: usize>(
             } else {
                 0
             };
-            lc.observe(spec, t0, &obs, wanted);
+            let inputs = &chunk.inputs;
+            lc.observe(spec, t0, &obs, |m| inputs.measures_lanes::<L>(m), wanted);
         }
         if !traced.is_empty() && step % tr.every == 0 {
             for &(lane, k) in &traced {
