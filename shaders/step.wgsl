@@ -33,7 +33,7 @@ struct Dims {
     tol_h2: f32,
     bound_scale: f32,
     inv_l: f32,
-    sigma_mid: u32,
+    sigma_start: u32,
     noise_key_lo: u32,
     noise_key_hi: u32,
     noise_hold: u32,
@@ -691,7 +691,7 @@ fn init_instance() {
         st_set(s, 0u);
     }
     for (var s = 0u; s < 2u * N + 2u; s++) {
-        st_set(U_ARGMIN + s, d.sigma_mid);
+        st_set(U_ARGMIN + s, d.sigma_start);
     }
     eval_signals(0u, 0u);
     f_max_on_grid();

@@ -243,7 +243,7 @@ fn dims_has_the_size_and_offsets_of_its_wgsl_twin() {
         ("tol_h2", std::mem::offset_of!(Dims, tol_h2)),
         ("bound_scale", std::mem::offset_of!(Dims, bound_scale)),
         ("inv_l", std::mem::offset_of!(Dims, inv_l)),
-        ("sigma_mid", std::mem::offset_of!(Dims, sigma_mid)),
+        ("sigma_start", std::mem::offset_of!(Dims, sigma_start)),
         ("noise_key_lo", std::mem::offset_of!(Dims, noise_key_lo)),
         ("noise_key_hi", std::mem::offset_of!(Dims, noise_key_hi)),
         ("noise_hold", std::mem::offset_of!(Dims, noise_hold)),

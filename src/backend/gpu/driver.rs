@@ -376,7 +376,8 @@ impl<'a> Plan<'a> {
             tol_h2: (CheckSpec::DEFAULT_TOL_H2 * sh.h * sh.h) as f32,
             bound_scale: self.spec.map_or(1.0, |s| s.bound_scale as f32),
             inv_l: (1.0 / sh.l) as f32,
-            sigma_mid: (self.sigma_points / 2) as u32,
+            // the grid's first point, as the CPU check (`TheoremCheck::new`)
+            sigma_start: 0,
             noise_key_lo: b.noise.seed as u32,
             noise_key_hi: (b.noise.seed >> 32) as u32,
             noise_hold: b.noise.hold_steps.max(1),

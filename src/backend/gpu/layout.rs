@@ -37,8 +37,8 @@ pub struct Dims {
     pub tol_h2: f32,
     pub bound_scale: f32,
     pub inv_l: f32,
-    /// Start of the local descent on the sigma grid.
-    pub sigma_mid: u32,
+    /// Start of the local descent on the sigma grid (its first point: the minimum at t0).
+    pub sigma_start: u32,
     /// The random term's key (seed), hold steps, 1 when some instance has one.
     pub noise_key_lo: u32,
     pub noise_key_hi: u32,
