@@ -496,7 +496,8 @@ fn gpu_results_do_not_depend_on_chunks_or_dispatch_length(kernel: GpuKernel) {
         },
     ] {
         let other = run_gpu(gpu, &batch, options);
-        assert!(options.max_chunk.is_none() || (other.lanes <= 64 && other.lanes < 150));
+        // with chunks of at most 64 lanes the 150 instances take several
+        assert!(options.max_chunk.is_none() || other.lanes <= 64);
         for (b, (x, y)) in base.metrics.iter().zip(&other.metrics).enumerate() {
             assert_eq!(numbers(x), numbers(y), "instance {b} with {options:?}");
             assert_eq!(x.theorems, y.theorems, "instance {b} with {options:?}");
