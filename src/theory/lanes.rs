@@ -18,6 +18,10 @@
 //! floors, a quick test per group of lanes ([`Thresholds`]) that answers only where the floors
 //! would answer "skip". `tests` compare the two bit for bit on random data, and both with the
 //! check that compares at every step.
+//!
+//! The quick tests run first, on the kernel's observations in its precision (each converted to
+//! f64 to compare, exact); the input sups in f64 and the rest of a step only where they leave a
+//! group open or a lane is traced (9 % of the chunk steps of a paper-sized run).
 
 use super::InitialNorms;
 use super::check::{Bounds, CheckSpec, FLOOR_MARGIN, TheoremCheck, TheoremOutcome, floor_decay};
