@@ -1170,7 +1170,13 @@ mod tests {
         let points = [1, 3, 64][(case % 3) as usize];
         let sigma = SigmaGrid::even(lambda, points).unwrap();
         let mut spec = CheckSpec::new(sigma, (case % 4 == 1).then_some(1e-3)).unwrap();
-        spec.bound_scale = if case % 5 == 2 { 0.3 } else { 1.0 };
+        // a shrunken bound in some cases, a negative one (no floors: every step compares) in
+        // others
+        spec.bound_scale = match case % 5 {
+            2 => 0.3,
+            4 => -0.5,
+            _ => 1.0,
+        };
         let h = 0.01 + 0.05 * u(case, 0, 2);
         let mut w = 10u32;
         let mut next = || {
