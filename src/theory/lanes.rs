@@ -305,10 +305,7 @@ impl<const L: usize> LaneCheck<L> {
             let (thr, floor) = (&mut self.thr1[at.clone()], &mut self.floor1[at.clone()]);
             open[i] = open_groups::<O, L>(&obs.est[at], thr, floor, quick);
         }
-        decay_lanes(&mut self.floor2, kappa);
-        for thr in &mut self.thr2 {
-            *thr *= thresholds.factor;
-        }
+        decay_bound(&mut self.thr2, &mut self.floor2, kappa, thresholds);
         open[n] = if lazy { 0 } else { all_groups };
         for (k, g0) in (0..L).step_by(GROUP).enumerate().filter(|_| lazy) {
             let decided = (0..n).all(|i| {
@@ -340,7 +337,6 @@ impl<const L: usize> LaneCheck<L> {
             ready: false,
         };
         let wanted: [Mask; L] = std::array::from_fn(|lane| wanted >> lane & 1);
-        let in_f64 = |v: &[O]| -> [f64; L] { std::array::from_fn(|lane| v[lane].into()) };
 
         // tol = 20 h^2 max(1, |r|, max ||f_i||, max ||d0_i||, max ||d1_i||, ||q_i||)
         match spec.tol {
@@ -407,7 +403,7 @@ impl<const L: usize> LaneCheck<L> {
                 0,
                 Some(i + 1),
                 &bound,
-                &in_f64(&obs.est[at.clone()]),
+                &obs.est[at.clone()],
                 open[i],
                 &mut self.argmin1[at.clone()],
                 &mut self.floor1[at.clone()],
@@ -418,8 +414,10 @@ impl<const L: usize> LaneCheck<L> {
 
         // Theorem 2: (scale C~_i) times one factor per lane
         let mut count = [!lazy as Mask; L];
-        for (d, &x) in self.track.iter_mut().zip(obs.track) {
-            *d = x.into();
+        if open[n] != 0 || any(&wanted) {
+            for (d, &x) in self.track.iter_mut().zip(obs.track) {
+                *d = x.into();
+            }
         }
         for (_, g0) in (0..L)
             .step_by(GROUP)
@@ -494,10 +492,19 @@ impl<const L: usize> LaneCheck<L> {
             pair_b: &self.pair_b,
             pairs: self.pairs,
         };
-        let sync = in_f64(obs.sync);
         let (argmin, floor, last) = (&mut self.argmin3, &mut self.floor3, &mut self.last_sync);
         let thr = &mut self.thr3;
-        lanes.check(2, None, &t3, &sync, open[n + 1], argmin, floor, thr, last);
+        lanes.check(
+            2,
+            None,
+            &t3,
+            obs.sync,
+            open[n + 1],
+            argmin,
+            floor,
+            thr,
+            last,
+        );
 
         // Theorem 4 per agent
         let mut three_r = [0.0; L];
@@ -524,7 +531,7 @@ impl<const L: usize> LaneCheck<L> {
                 3,
                 Some(i + 1),
                 &bound,
-                &in_f64(&obs.closed_loop[at.clone()]),
+                &obs.closed_loop[at.clone()],
                 open[n + 2 + i],
                 &mut self.argmin4[at.clone()],
                 &mut self.floor4[at.clone()],
@@ -595,12 +602,12 @@ impl<const L: usize> CheckedLanes<'_, L> {
     /// step's bound.
     #[allow(clippy::too_many_arguments)]
     #[inline(always)]
-    fn check<B: LaneBound>(
+    fn check<B: LaneBound, O: Copy + Into<f64>>(
         &mut self,
         th: usize,
         agent: Option<usize>,
         bound: &B,
-        observed: &[f64; L],
+        observed: &[O],
         open: u8,
         argmin: &mut [u32],
         floor: &mut [f64],
@@ -611,6 +618,7 @@ impl<const L: usize> CheckedLanes<'_, L> {
         if open == 0 && !any(self.wanted) {
             return;
         }
+        let observed: &[f64; L] = &std::array::from_fn(|lane| observed[lane].into());
         let (g, decay) = ([self.g_min; GROUP], [0.0; GROUP]);
         for (_, g0) in (0..L)
             .step_by(GROUP)
@@ -659,6 +667,15 @@ fn decay_lanes(floor: &mut [f64], kappa: f64) {
     }
 }
 
+/// Decays one bound's floors by `kappa` and its thresholds by their factor (every step).
+#[inline(always)]
+fn decay_bound(thr: &mut [f64], floor: &mut [f64], kappa: f64, thresholds: Thresholds) {
+    decay_lanes(floor, kappa);
+    for thr in thr.iter_mut() {
+        *thr *= thresholds.factor;
+    }
+}
+
 /// Decays one bound's floors by `kappa` and its thresholds by their factor, and returns the
 /// groups of lanes (bit k: lanes k GROUP..) whose observations the thresholds do not decide:
 /// every group where the floors are not used (`lazy` false).
@@ -669,10 +686,7 @@ fn open_groups<O: Copy + Into<f64>, const L: usize>(
     floor: &mut [f64],
     (kappa, thresholds, lazy): (f64, Thresholds, bool),
 ) -> u8 {
-    decay_lanes(floor, kappa);
-    for thr in thr.iter_mut() {
-        *thr *= thresholds.factor;
-    }
+    decay_bound(thr, floor, kappa, thresholds);
     let mut open = 0u8;
     for (k, g0) in (0..L).step_by(GROUP).enumerate() {
         if !lazy {
