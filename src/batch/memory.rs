@@ -199,9 +199,6 @@ pub struct Shape {
     pub profiles: bool,
     /// Values of tabulated inputs (rows x channels, resolved).
     pub tabulated: usize,
-    /// Whether some instance has an in-domain disturbance f (each CPU chunk then holds f_i on
-    /// the grid, N more fields).
-    pub source: bool,
 }
 
 /// What a batch of this shape allocates (within a few tens of per cent: every array the run
@@ -219,16 +216,11 @@ pub fn footprint(s: &Shape) -> Footprint {
     let in_flight = chunks.min(s.in_flight as u64);
     let fields = mul(&[3, n]).saturating_add(1);
     let mut f = Footprint::default();
-    // each chunk: the 3N + 1 fields on the grid for its lanes (and f_i on the grid, N more,
-    // where there is a source), plus per-agent scratch
-    let grid_fields = if s.source {
-        fields.saturating_add(n)
-    } else {
-        fields
-    };
+    // each chunk: the 3N + 1 fields on the grid for its lanes, plus per-agent scratch (f is
+    // formed node by node inside the sweep, never held on the grid)
     f.add(
         "chunk state",
-        mul(&[in_flight, grid_fields, nodes, lanes, r])
+        mul(&[in_flight, fields, nodes, lanes, r])
             .saturating_add(mul(&[in_flight, 64, n, lanes, r])),
     );
     if s.theorems {

@@ -203,18 +203,7 @@ impl Batch {
             samples,
             profiles: tr.fields,
             tabulated,
-            source: self.has_source(),
         })
-    }
-
-    /// Whether some instance has an in-domain disturbance f (the CPU chunks then hold f on the
-    /// grid): f terms with a nonzero amplitude A, a random f term, or tabulated f.
-    fn has_source(&self) -> bool {
-        let terms = self.scenario.signals.f.iter().any(|s| !s.terms.is_empty());
-        self.instances
-            .iter()
-            .any(|i| (terms && i.amplitudes.A != 0.0) || i.noise.f != 0.0)
-            || self.inputs.as_ref().is_some_and(|t| t.has_f())
     }
 
     /// Node-updates per step: B (3N + 1) M, one grid value of one field advanced by one step.

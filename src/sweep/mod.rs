@@ -371,8 +371,6 @@ impl Sweep {
                     samples: 0,
                     profiles: false,
                     tabulated: 0,
-                    // counted: the instances' amplitudes and noise decide per chunk
-                    source: true,
                 })
             }
         }

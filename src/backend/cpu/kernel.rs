@@ -2,9 +2,10 @@
 //! instances). Every field value is a pack `[R; L]`; the layout is node-major, then field, then
 //! lane, so each sweep advances all fields of all lanes of one node together: the recurrences
 //! along x are independent across fields and lanes, which hides their latency and vectorises.
-//! The passes that fold running maxima along x (the combination with the metrics, the source on
-//! the grid) go lane block by lane block instead (64 bytes of lanes, one agent at a time), so the
-//! maxima stay in registers along x (`combine_and_observe_blocks`, `source_table_blocks`).
+//! The combination with the metrics folds running maxima along x and goes lane block by lane
+//! block instead (64 bytes of lanes, one agent at a time), so the maxima stay in registers along
+//! x (`combine_and_observe_blocks`). The source f is formed node by node inside the forward
+//! sweep (`sources`), never stored on the grid.
 //!
 //! Fields of the Dirichlet-Robin group (F = 2N + 1 per node): 0 = u_ref, 1..=N = u_i,
 //! N+1..=2N = w_i. Deviation from DESIGN.md, same mathematics: instead of v_i the kernel carries
@@ -277,7 +278,9 @@ struct Chunk<'a, R: Real, const L: usize> {
     f_sin: Vec<R>,
     f_cos: Vec<R>,
     /// f_i on the whole grid at the current time (node-major as the state: index
-    /// `j * N * L + i * L + lane`; empty where no lane has a source).
+    /// `j * N * L + i * L + lane`; empty where no lane has a source), for the reference
+    /// `source_table` only: the steps form f node by node inside the sweep (`sources`).
+    #[cfg(test)]
     source: Vec<R>,
     /// max_j |f_i| in this step, per agent and lane.
     f_max: Vec<R>,
@@ -346,7 +349,7 @@ fn back_substitute<R: Real>(cur: &mut [R], next: &[R], p: R, s: R) {
 /// the no-source step's expression plus the source, so that a lane whose f is 0 gets the same
 /// bits in a chunk with f as in one without (the GPU twin is written the same way, where it
 /// also holds under any contraction into fused multiply-adds).
-#[inline(always)]
+#[cfg(test)]
 fn forward_with_source<R: Real>(
     cu: &mut [R],
     cw: &mut [R],
@@ -524,6 +527,7 @@ impl<'a, R: Real, const L: usize> Chunk<'a, R, L> {
             f_const: zeros(n),
             f_sin: zeros(nw),
             f_cos: zeros(nw),
+            #[cfg(test)]
             source: if has_f {
                 zeros((m + 1) * n)
             } else {
@@ -676,7 +680,7 @@ impl<'a, R: Real, const L: usize> Chunk<'a, R, L> {
     /// the sweep itself (per agent and node: copies of whole lane packs, three folds). The same
     /// operations on the same values: f_const + (fs sin + fc cos) per wave in order, then the
     /// tabulated value; maxima in another order, which is exact.
-    #[inline(always)]
+    #[cfg(test)]
     fn source_table(&mut self) {
         if size_of::<R>() == 4 && L % 16 == 0 {
             self.source_table_blocks::<16>()
@@ -685,7 +689,7 @@ impl<'a, R: Real, const L: usize> Chunk<'a, R, L> {
         }
     }
 
-    #[inline(always)]
+    #[cfg(test)]
     fn source_table_blocks<const V: usize>(&mut self) {
         assert!(L % V == 0, "lane blocks tile the chunk");
         let sh = self.sh;
@@ -764,7 +768,114 @@ impl<'a, R: Real, const L: usize> Chunk<'a, R, L> {
         self.f_max.fill(R::ZERO);
         self.f_spread.fill(R::ZERO);
         if self.has_f {
-            self.source_table();
+            self.sources::<false>();
+        }
+    }
+
+    /// f_i on the grid, node by node, with its running |f_i| in `f_max` and the spread
+    /// max_i f_i - min_i f_i in `f_spread`; with `SWEEP`, each node's f_i goes straight into
+    /// the forward sweep of u_i and w_i at that node (u_ref's sweep beside it), so f is never
+    /// stored: the table of f on the grid (`source_table`, N more fields per chunk) was written
+    /// and read back three times per step. Per node and agent, the lane block of f is formed in
+    /// registers from the small per-agent arrays (f_const, the waves' time factors, `f_max`).
+    /// Blocks: the whole chunk in f32 (one pass of scalar work per node and agent for 4 × 512
+    /// bits), 16 or 8 lanes in f64 (the whole chunk spilled). One thread, AVX-512: the f32
+    /// forward sweep 232–284 → 168–209 ns per instance-step, the f64 one unchanged
+    /// (`kernel_stages_speed`, docs/BENCHMARKS.md). The same operations on the same values as
+    /// the table and the sweep through it (tested bit for bit): f_const + (fs sin + fc cos) per
+    /// wave in order, then the tabulated value; `(cu + m pu) + dt f` for u and w.
+    #[inline(always)]
+    fn sources<const SWEEP: bool>(&mut self) {
+        if size_of::<R>() == 4 {
+            self.sources_blocks::<L, SWEEP>()
+        } else if L % 16 == 0 {
+            self.sources_blocks::<16, SWEEP>()
+        } else {
+            self.sources_blocks::<8, SWEEP>()
+        }
+    }
+
+    #[inline(always)]
+    fn sources_blocks<const V: usize, const SWEEP: bool>(&mut self) {
+        assert!(L % V == 0, "lane blocks tile the chunk");
+        let sh = self.sh;
+        let (n, m) = (sh.n, sh.m);
+        let (nl, row) = (n * L, (2 * n + 1) * L);
+        let f_node = sh
+            .inputs
+            .as_deref()
+            .and_then(|t| t.f_node.as_deref().map(|v| (v, t.nodes)));
+        let tab_row = self.tab_row;
+        let pack = |v: &[R], at: usize| -> [R; V] { v[at..at + V].try_into().expect("one block") };
+        let dt = sh.dt;
+        let (f_const, f_sin, f_cos) = (&self.f_const[..nl], &self.f_sin[..], &self.f_cos[..]);
+        let (f_max, f_spread) = (&mut self.f_max[..nl], &mut self.f_spread[..L]);
+        let dr = &mut self.dr[..(m + 1) * row];
+        for j in 0..=m {
+            let mj = sh.dr_m[j];
+            let (before, after) = dr.split_at_mut(j * row);
+            let cur = &mut after[..row];
+            let prev = if SWEEP && j > 0 {
+                let prev = &before[(j - 1) * row..][..row];
+                add_scaled(&mut cur[..L], &prev[..L], mj);
+                prev
+            } else {
+                &[][..]
+            };
+            for lb in (0..L).step_by(V) {
+                let (mut hi, mut lo) = ([R::ZERO; V], [R::ZERO; V]);
+                for i in 0..n {
+                    let k = i * L + lb;
+                    let mut f = pack(f_const, k);
+                    let (start, end) = sh.wave_range[i];
+                    for w in start..end {
+                        let wave = &sh.waves[w];
+                        let (s, c) = (wave.sin_kx[j], wave.cos_kx[j]);
+                        let (fs, fc) = (pack(f_sin, w * L + lb), pack(f_cos, w * L + lb));
+                        for v in 0..V {
+                            f[v] += fs[v] * s + fc[v] * c;
+                        }
+                    }
+                    if let Some((values, nodes)) = f_node {
+                        let x = R::of(values[(tab_row * n + i) * nodes + j]);
+                        for f in f.iter_mut() {
+                            *f += x;
+                        }
+                    }
+                    // on a copy: in place, the f64 loop was left scalar
+                    let fm: &mut [R; V] = (&mut f_max[k..][..V]).try_into().expect("one block");
+                    let mut acc = *fm;
+                    for v in 0..V {
+                        acc[v] = raise(acc[v], f[v].abs());
+                    }
+                    *fm = acc;
+                    if i == 0 {
+                        (hi, lo) = (f, f);
+                    } else {
+                        for v in 0..V {
+                            hi[v] = raise(hi[v], f[v]);
+                            lo[v] = lower(lo[v], f[v]);
+                        }
+                    }
+                    if SWEEP && j > 0 {
+                        let (at_u, at_w) = (L + k, L + nl + k);
+                        let (pu, pw) = (pack(prev, at_u), pack(prev, at_w));
+                        let (mut u, mut w) = (pack(cur, at_u), pack(cur, at_w));
+                        for v in 0..V {
+                            u[v] = (u[v] + mj * pu[v]) + dt * f[v];
+                            w[v] = (w[v] + mj * pw[v]) + dt * f[v];
+                        }
+                        cur[at_u..at_u + V].copy_from_slice(&u);
+                        cur[at_w..at_w + V].copy_from_slice(&w);
+                    }
+                }
+                let sp: &mut [R; V] = (&mut f_spread[lb..][..V]).try_into().expect("one block");
+                let mut acc = *sp;
+                for v in 0..V {
+                    acc[v] = raise(acc[v], hi[v] - lo[v]);
+                }
+                *sp = acc;
+            }
         }
     }
 
@@ -772,6 +883,29 @@ impl<'a, R: Real, const L: usize> Chunk<'a, R, L> {
     /// the Robin fluxes of these particular parts are zero.
     #[inline(always)]
     fn forward_dirichlet_robin(&mut self) {
+        let (n, m) = (self.sh.n, self.sh.m);
+        let row = (2 * n + 1) * L;
+        let nl = n * L;
+        self.dr[..L].copy_from_slice(&self.r);
+        self.dr[L..L + nl].copy_from_slice(&self.q);
+        self.dr[L + nl..row].copy_from_slice(&self.q);
+        self.f_max.fill(R::ZERO);
+        self.f_spread.fill(R::ZERO);
+        if self.has_f {
+            self.sources::<true>();
+            return;
+        }
+        for j in 1..=m {
+            let mj = self.sh.dr_m[j];
+            let (before, after) = self.dr.split_at_mut(j * row);
+            add_scaled(&mut after[..row], &before[(j - 1) * row..], mj);
+        }
+    }
+
+    /// `forward_dirichlet_robin` through the table of f on the grid (`source_table`, then the
+    /// sweep reads it): the reference the fused sweep (`sources`) is tested against.
+    #[cfg(test)]
+    fn forward_dirichlet_robin_table(&mut self) {
         let (n, m) = (self.sh.n, self.sh.m);
         let row = (2 * n + 1) * L;
         let nl = n * L;
@@ -1487,54 +1621,62 @@ mod tests {
         on::<f64, 32>(7, 40);
     }
 
+    /// Three agents with two waves, one and none (a constant only) in f, lanes with different
+    /// amplitudes and phases, and with `tabulated` f at nodes and uniform f on top.
+    fn sources_batch(lanes: usize, tabulated: bool) -> Batch {
+        use crate::signals::table::{Channel, InputTable};
+        use crate::signals::{Signal, Term};
+        let (n, m) = (3, 12);
+        let mut sc = Scenario::paper(n).unwrap();
+        sc.signals.f = vec![
+            Signal::new(vec![
+                Term::constant(-0.5),
+                Term::wave(1.0, 1.0, 10.0, 0.0),
+                Term::wave(0.3, 3.0, -4.0, 0.5),
+            ]),
+            Signal::new(vec![Term::constant(1.2), Term::sin(0.4, 7.0, 0.0)]),
+            Signal::new(vec![Term::wave(0.7, 2.0, 10.0, 1.0)]),
+        ];
+        let instances = (0..lanes)
+            .map(|b| crate::model::Instance {
+                gains: sc.gains.clone(),
+                amplitudes: Amplitudes {
+                    A: 0.5 + 0.1 * b as f64,
+                    ..Default::default()
+                },
+                phases: PhaseShifts {
+                    f: 0.3 * b as f64,
+                    ..Default::default()
+                },
+                noise: Default::default(),
+            })
+            .collect();
+        let grid = Grid::new(m, 1e-3, 0.01).unwrap();
+        let mut batch = Batch::new(sc, grid, instances, None, false).unwrap();
+        if tabulated {
+            let steps = batch.grid.steps + 1;
+            let column = |c: usize| (0..steps).map(|s| 0.01 * (s * c) as f64 - 0.2).collect();
+            let columns = vec![
+                (Channel::FNode(0, 3), column(1)),
+                (Channel::FNode(2, 0), column(2)),
+                (Channel::F(1), column(3)),
+            ];
+            batch = batch
+                .with_inputs(&InputTable::per_step(columns, "test").unwrap())
+                .unwrap();
+        }
+        batch
+    }
+
     /// The source table gives `source_at`'s bits at every node, and its running |f_i| and
     /// spread: agents with two waves, one, none (a constant only), tabulated f at nodes (and
     /// uniform f) on top; f32 and f64, narrow and wide chunks, lanes with different amplitudes
     /// and phases, at several times.
     #[test]
     fn source_table_as_node_by_node() {
-        use crate::signals::table::{Channel, InputTable};
-        use crate::signals::{Signal, Term};
         fn on<R: Real, const L: usize>(tabulated: bool) {
-            let (n, m) = (3, 12);
-            let mut sc = Scenario::paper(n).unwrap();
-            sc.signals.f = vec![
-                Signal::new(vec![
-                    Term::constant(-0.5),
-                    Term::wave(1.0, 1.0, 10.0, 0.0),
-                    Term::wave(0.3, 3.0, -4.0, 0.5),
-                ]),
-                Signal::new(vec![Term::constant(1.2), Term::sin(0.4, 7.0, 0.0)]),
-                Signal::new(vec![Term::wave(0.7, 2.0, 10.0, 1.0)]),
-            ];
-            let instances = (0..L)
-                .map(|b| crate::model::Instance {
-                    gains: sc.gains.clone(),
-                    amplitudes: Amplitudes {
-                        A: 0.5 + 0.1 * b as f64,
-                        ..Default::default()
-                    },
-                    phases: PhaseShifts {
-                        f: 0.3 * b as f64,
-                        ..Default::default()
-                    },
-                    noise: Default::default(),
-                })
-                .collect();
-            let grid = Grid::new(m, 1e-3, 0.01).unwrap();
-            let mut batch = Batch::new(sc, grid, instances, None, false).unwrap();
-            if tabulated {
-                let steps = batch.grid.steps + 1;
-                let column = |c: usize| (0..steps).map(|s| 0.01 * (s * c) as f64 - 0.2).collect();
-                let columns = vec![
-                    (Channel::FNode(0, 3), column(1)),
-                    (Channel::FNode(2, 0), column(2)),
-                    (Channel::F(1), column(3)),
-                ];
-                batch = batch
-                    .with_inputs(&InputTable::per_step(columns, "test").unwrap())
-                    .unwrap();
-            }
+            let batch = sources_batch(L, tabulated);
+            let (n, m) = (batch.scenario.gains.len(), batch.grid.m);
             let sh = Shared::<R>::new(&batch);
             let mut chunk = Chunk::<R, L>::new(&sh, &batch, 0, L);
             assert!(chunk.has_f);
@@ -1559,6 +1701,64 @@ mod tests {
                 );
                 assert!(f_spread.iter().all(|&x| x > R::ZERO));
                 assert!(f_max.windows(2).any(|w| w[0] != w[1]), "the lanes differ");
+            }
+        }
+        for tabulated in [false, true] {
+            on::<f32, 16>(tabulated);
+            on::<f32, 64>(tabulated);
+            on::<f64, 8>(tabulated);
+            on::<f64, 32>(tabulated);
+        }
+    }
+
+    /// The forward sweep that forms f node by node (`sources`) leaves the bits of the sweep
+    /// through the table of f (`forward_dirichlet_robin_table`) in the state, the running |f_i|
+    /// and the spread, step after step of whole steps (so the fields it reads differ by agent,
+    /// lane and node); and `f_max_on_grid` (t = 0) the table's maxima. Every agent's f and the
+    /// spread are nonzero, so a lost or misplaced term changes bits.
+    #[test]
+    fn fused_sources_as_the_table() {
+        fn on<R: Real, const L: usize>(tabulated: bool) {
+            let batch = sources_batch(L, tabulated);
+            let sh = Shared::<R>::new(&batch);
+            let bits = |v: &[R]| v.iter().map(|x| x.f64().to_bits()).collect::<Vec<_>>();
+            let (mut fused, mut table) = (
+                Chunk::<R, L>::new(&sh, &batch, 0, L),
+                Chunk::<R, L>::new(&sh, &batch, 0, L),
+            );
+            for c in [&mut fused, &mut table] {
+                c.eval_signals(0.0, 0);
+            }
+            fused.f_max_on_grid();
+            table.source_table();
+            assert_eq!(bits(&fused.f_max), bits(&table.f_max), "|f| at t = 0");
+            assert_eq!(
+                bits(&fused.f_spread),
+                bits(&table.f_spread),
+                "spread at t = 0"
+            );
+            for step in 1..=batch.grid.steps {
+                let t = step as f64 * sh.t0_dt;
+                for c in [&mut fused, &mut table] {
+                    c.eval_signals(t, step);
+                }
+                fused.forward_dirichlet_robin();
+                table.forward_dirichlet_robin_table();
+                assert_eq!(bits(&fused.dr), bits(&table.dr), "state, step {step}");
+                assert_eq!(bits(&fused.f_max), bits(&table.f_max), "|f|, step {step}");
+                assert_eq!(
+                    bits(&fused.f_spread),
+                    bits(&table.f_spread),
+                    "spread, step {step}"
+                );
+                assert!(fused.f_spread.iter().all(|&x| x > R::ZERO));
+                assert!(fused.f_max.iter().all(|&x| x > R::ZERO));
+                for c in [&mut fused, &mut table] {
+                    c.backward_dirichlet_robin();
+                    c.observer();
+                    c.controls();
+                    c.combine_and_observe(true);
+                }
             }
         }
         for tabulated in [false, true] {
@@ -1615,10 +1815,31 @@ mod speed {
     ];
 
     /// The step's stages timed one by one, ns per instance-step each, in the kernel's
-    /// instruction set (`backend::cpu`'s AVX2 path); `NODES` times the node-by-node
-    /// combination (the reference) instead of the lane blocks.
+    /// instruction set (`backend::cpu`'s AVX-512 path where the processor has it, else AVX2);
+    /// `NODES` times the node-by-node combination (the reference) instead of the lane blocks.
+    fn stages<R: Real, const L: usize, const NODES: bool>(batch: &Batch) -> [f64; 7] {
+        // SAFETY: each path runs only where the processor has its features
+        unsafe {
+            if std::arch::is_x86_feature_detected!("avx512f") {
+                stages_avx512::<R, L, NODES>(batch)
+            } else {
+                stages_avx2::<R, L, NODES>(batch)
+            }
+        }
+    }
+
+    #[target_feature(enable = "avx512f,avx512vl,avx2")]
+    fn stages_avx512<R: Real, const L: usize, const NODES: bool>(batch: &Batch) -> [f64; 7] {
+        stages_body::<R, L, NODES>(batch)
+    }
+
     #[target_feature(enable = "avx2")]
     fn stages_avx2<R: Real, const L: usize, const NODES: bool>(batch: &Batch) -> [f64; 7] {
+        stages_body::<R, L, NODES>(batch)
+    }
+
+    #[inline(always)]
+    fn stages_body<R: Real, const L: usize, const NODES: bool>(batch: &Batch) -> [f64; 7] {
         let sh = Shared::<R>::new(batch);
         let mut chunk = Chunk::<R, L>::new(&sh, batch, 0, L);
         chunk.eval_signals(0.0, 0);
@@ -1677,15 +1898,12 @@ mod speed {
         let grid = Grid::new(100, 1e-3, 0.4).unwrap();
         let batch = Batch::new(sc, grid, instances, None, false).unwrap();
         for _ in 0..3 {
-            // SAFETY: the processor has AVX2 (asserted above)
-            let runs = unsafe {
-                [
-                    stages_avx2::<f32, 64, false>(&batch),
-                    stages_avx2::<f32, 64, true>(&batch),
-                    stages_avx2::<f64, 32, false>(&batch),
-                    stages_avx2::<f64, 32, true>(&batch),
-                ]
-            };
+            let runs = [
+                stages::<f32, 64, false>(&batch),
+                stages::<f32, 64, true>(&batch),
+                stages::<f64, 32, false>(&batch),
+                stages::<f64, 32, true>(&batch),
+            ];
             println!(
                 "ns per instance-step: f32 (64 lanes) lane-block and node-walk combine, f64 (32 lanes) the same"
             );

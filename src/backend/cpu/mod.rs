@@ -31,8 +31,8 @@ pub const WIDE_LANES_F64: usize = 32;
 /// The largest state (Dirichlet-Robin and observer groups, 3N + 1 fields) of one wide chunk:
 /// beyond it the narrow chunks are faster, because the chunks in flight (one per thread) no
 /// longer share the cache. Measured on the 2-core AVX2 host (M = 100, A = 2, A0 = A1 = 3, check
-/// on, B·N = 20 480, node-updates/s, narrow against wide; the chunks also hold f on the grid,
-/// N more fields): N = 10 (0.8 MB wide) 2.10–2.19 vs 2.12–2.20·10⁹ in f32, 1.22–1.23 vs
+/// on, B·N = 20 480, node-updates/s, narrow against wide; the chunks then also held f on the
+/// grid, N more fields): N = 10 (0.8 MB wide) 2.10–2.19 vs 2.12–2.20·10⁹ in f32, 1.22–1.23 vs
 /// 1.20–1.21·10⁹ in f64; N = 20 (1.6 MB) 2.16–2.19 vs 1.97–2.01 and 1.21–1.22 vs 1.09–1.10;
 /// N = 50 (3.9 MB) 2.14 vs 1.50–1.55 and 1.12–1.21 vs 0.93–0.95. (Before the lane-block
 /// kernel the narrow chunks were slower up to N = 50, and the limit was 4 MiB.)
