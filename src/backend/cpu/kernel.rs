@@ -788,7 +788,7 @@ impl<'a, R: Real, const L: usize> Chunk<'a, R, L> {
     fn sources<const SWEEP: bool>(&mut self) {
         if size_of::<R>() == 4 {
             self.sources_blocks::<L, SWEEP>()
-        } else if L % 16 == 0 {
+        } else if L.is_multiple_of(16) {
             self.sources_blocks::<16, SWEEP>()
         } else {
             self.sources_blocks::<8, SWEEP>()
@@ -797,7 +797,7 @@ impl<'a, R: Real, const L: usize> Chunk<'a, R, L> {
 
     #[inline(always)]
     fn sources_blocks<const V: usize, const SWEEP: bool>(&mut self) {
-        assert!(L % V == 0, "lane blocks tile the chunk");
+        assert!(L.is_multiple_of(V), "lane blocks tile the chunk");
         let sh = self.sh;
         let (n, m) = (sh.n, sh.m);
         let (nl, row) = (n * L, (2 * n + 1) * L);
