@@ -1819,8 +1819,9 @@ mod speed {
     /// `NODES` times the node-by-node combination (the reference) instead of the lane blocks.
     fn stages<R: Real, const L: usize, const NODES: bool>(batch: &Batch) -> [f64; 7] {
         // SAFETY: each path runs only where the processor has its features
+        let avx2 = std::env::var("PDESYNC_STAGES_ISA").is_ok_and(|v| v == "avx2");
         unsafe {
-            if std::arch::is_x86_feature_detected!("avx512f") {
+            if std::arch::is_x86_feature_detected!("avx512f") && !avx2 {
                 stages_avx512::<R, L, NODES>(batch)
             } else {
                 stages_avx2::<R, L, NODES>(batch)
@@ -1874,6 +1875,7 @@ mod speed {
     }
 
     /// Not a test: `cargo test --release --lib kernel_stages_speed -- --ignored --nocapture`
+    /// (`PDESYNC_STAGES_ISA=avx2` times the AVX2 path on a processor with AVX-512)
     /// prints the cost of each stage of the step at the paper's size with A = 2, A0 = A1 = 3
     /// (wide chunks, one thread; for profiling: perf cannot tell the inlined stages apart).
     #[test]
