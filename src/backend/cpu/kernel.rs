@@ -675,9 +675,9 @@ impl<'a, R: Real, const L: usize> Chunk<'a, R, L> {
 
     /// f_i on the whole grid into `source`, with max_j |f_i| in `f_max` and max_j of the spread
     /// max_i f_i - min_i f_i in `f_spread`, lane block by lane block (64 bytes): for one agent
-    /// and block the walk along x keeps the time factors and the running |f_i| in registers,
-    /// where forming f_i node by node inside the forward sweep (`source_at`) cost as much as
-    /// the sweep itself (per agent and node: copies of whole lane packs, three folds). The same
+    /// and block the walk along x keeps the time factors and the running |f_i| in registers.
+    /// The steps used it until the sweep formed f itself (`sources`); it stays as the reference
+    /// that `sources` is tested against (and is tested against `source_at`). The same
     /// operations on the same values: f_const + (fs sin + fc cos) per wave in order, then the
     /// tabulated value; maxima in another order, which is exact.
     #[cfg(test)]
@@ -779,9 +779,9 @@ impl<'a, R: Real, const L: usize> Chunk<'a, R, L> {
     /// and read back three times per step. Per node and agent, the lane block of f is formed in
     /// registers from the small per-agent arrays (f_const, the waves' time factors, `f_max`).
     /// Blocks: the whole chunk in f32 (one pass of scalar work per node and agent for 4 × 512
-    /// bits), 16 or 8 lanes in f64 (the whole chunk spilled). One thread, AVX-512: the f32
-    /// forward sweep 232–284 → 168–209 ns per instance-step, the f64 one unchanged
-    /// (`kernel_stages_speed`, docs/BENCHMARKS.md). The same operations on the same values as
+    /// bits), 16 or 8 lanes in f64 (the whole chunk spilled). One thread, AVX-512, interleaved:
+    /// the f32 forward sweep 280–313 → 166–240 ns per instance-step, the f64 one 557–753 →
+    /// 400–403 (`kernel_stages_speed`, docs/BENCHMARKS.md). The same operations on the same values as
     /// the table and the sweep through it (tested bit for bit): f_const + (fs sin + fc cos) per
     /// wave in order, then the tabulated value; `(cu + m pu) + dt f` for u and w.
     #[inline(always)]
