@@ -879,18 +879,25 @@ impl<'a, R: Real, const L: usize> Chunk<'a, R, L> {
         }
     }
 
+    /// The Dirichlet values of the particular parts in row 0 (r for u_ref, q_i for u_i and w_i)
+    /// and this step's source maxima reset, before a forward sweep.
+    #[inline(always)]
+    fn start_forward(&mut self) {
+        let nl = self.sh.n * L;
+        self.dr[..L].copy_from_slice(&self.r);
+        self.dr[L..L + nl].copy_from_slice(&self.q);
+        self.dr[L + nl..L + 2 * nl].copy_from_slice(&self.q);
+        self.f_max.fill(R::ZERO);
+        self.f_spread.fill(R::ZERO);
+    }
+
     /// Steps 1-2: forward sweep of u_ref (Dirichlet r), u_i and w_i (Dirichlet q_i, source f_i);
     /// the Robin fluxes of these particular parts are zero.
     #[inline(always)]
     fn forward_dirichlet_robin(&mut self) {
         let (n, m) = (self.sh.n, self.sh.m);
         let row = (2 * n + 1) * L;
-        let nl = n * L;
-        self.dr[..L].copy_from_slice(&self.r);
-        self.dr[L..L + nl].copy_from_slice(&self.q);
-        self.dr[L + nl..row].copy_from_slice(&self.q);
-        self.f_max.fill(R::ZERO);
-        self.f_spread.fill(R::ZERO);
+        self.start_forward();
         if self.has_f {
             self.sources::<true>();
             return;
@@ -909,11 +916,7 @@ impl<'a, R: Real, const L: usize> Chunk<'a, R, L> {
         let (n, m) = (self.sh.n, self.sh.m);
         let row = (2 * n + 1) * L;
         let nl = n * L;
-        self.dr[..L].copy_from_slice(&self.r);
-        self.dr[L..L + nl].copy_from_slice(&self.q);
-        self.dr[L + nl..row].copy_from_slice(&self.q);
-        self.f_max.fill(R::ZERO);
-        self.f_spread.fill(R::ZERO);
+        self.start_forward();
         if self.has_f {
             self.source_table();
         }
