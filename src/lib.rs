@@ -10,6 +10,7 @@
 //! (the command line, behind the default cargo feature `cli`; `default-features = false` gives
 //! the library without clap and indicatif).
 
+mod aligned;
 pub mod backend;
 pub mod batch;
 pub mod bench;

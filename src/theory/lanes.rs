@@ -25,6 +25,7 @@
 
 use super::InitialNorms;
 use super::check::{Bounds, CheckSpec, FLOOR_MARGIN, TheoremCheck, TheoremOutcome, floor_decay};
+use crate::aligned::{Aligned, filled};
 
 /// Lanes advanced together by one descent: a descent iterates until no lane of its group
 /// moved, so narrower groups waste fewer evaluations on lanes that have settled; 8 f64 lanes are
@@ -49,21 +50,21 @@ thread_local!(static COUNTED: std::cell::Cell<u64> = const { std::cell::Cell::ne
 #[derive(Clone, Debug)]
 pub(crate) struct LaneMeasures {
     /// ||f_i||, ||q_i|| per agent and lane (`i * L + lane`).
-    pub f: Vec<f64>,
-    pub q: Vec<f64>,
+    pub f: Aligned<f64>,
+    pub q: Aligned<f64>,
     /// Per lane.
-    pub r: Vec<f64>,
-    pub f_max: Vec<f64>,
-    pub d0_max: Vec<f64>,
-    pub d1_max: Vec<f64>,
-    pub f_spread: Vec<f64>,
-    pub d0_spread: Vec<f64>,
-    pub d1_spread: Vec<f64>,
+    pub r: Aligned<f64>,
+    pub f_max: Aligned<f64>,
+    pub d0_max: Aligned<f64>,
+    pub d1_max: Aligned<f64>,
+    pub f_spread: Aligned<f64>,
+    pub d0_spread: Aligned<f64>,
+    pub d1_spread: Aligned<f64>,
 }
 
 impl LaneMeasures {
     pub fn zeros(n: usize, lanes: usize) -> LaneMeasures {
-        let z = |k: usize| vec![0.0; k];
+        let z = |k: usize| filled(k, 0.0);
         LaneMeasures {
             f: z(n * lanes),
             q: z(n * lanes),
@@ -95,39 +96,39 @@ pub(crate) struct LaneCheck<const L: usize> {
     tol_per_input: f64,
     l: f64,
     /// C~_i scaled by the spec's bound scale (Theorem 2's bound is (scale C~_i) factor).
-    scaled_c_tilde: Vec<f64>,
+    scaled_c_tilde: Aligned<f64>,
     /// 1 + 2 C~_i and 4 + 2 C~_i (Theorem 4).
-    t4_c1: Vec<f64>,
-    t4_c2: Vec<f64>,
+    t4_c1: Aligned<f64>,
+    t4_c2: Aligned<f64>,
     /// Theorem 3's non-dominated pairs (C~_j, H~_ij C~_i) of each lane, padded to the chunk's
     /// largest count with (0, 0), which adds 0 (or NaN, which `f64::max` skips, where a factor
     /// is infinite) to a maximum that starts at 0: pair p of lane `lane` at `p * L + lane`.
-    pair_a: Vec<f64>,
-    pair_b: Vec<f64>,
+    pair_a: Aligned<f64>,
+    pair_b: Aligned<f64>,
     pairs: usize,
     // the initial-data terms, set at t0 (`set_initial`)
-    q_tilde: Vec<f64>,
+    q_tilde: Aligned<f64>,
     /// max ||ũ0|| + max ||q~0|| (Theorem 2), max ||ũ0^{ij}|| + max ||q~0^{ij}|| (Theorem 3)
-    t2_initial: Vec<f64>,
-    t3_initial: Vec<f64>,
+    t2_initial: Aligned<f64>,
+    t3_initial: Aligned<f64>,
     /// 2 max ||u0|| + ||uref0||, max ||v0|| + max ||qh0|| (Theorem 4)
-    t4_x: Vec<f64>,
-    t4_y: Vec<f64>,
+    t4_x: Aligned<f64>,
+    t4_y: Aligned<f64>,
     /// Current minimisers on the sigma grid: Theorem 1 and 4 per agent, 2 and 3 per lane.
-    argmin1: Vec<u32>,
-    argmin2: Vec<u32>,
-    argmin3: Vec<u32>,
-    argmin4: Vec<u32>,
+    argmin1: Aligned<u32>,
+    argmin2: Aligned<u32>,
+    argmin3: Aligned<u32>,
+    argmin4: Aligned<u32>,
     /// The decayed floors (`check::floor_decay`), as the minimisers.
-    floor1: Vec<f64>,
-    floor2: Vec<f64>,
-    floor3: Vec<f64>,
-    floor4: Vec<f64>,
+    floor1: Aligned<f64>,
+    floor2: Aligned<f64>,
+    floor3: Aligned<f64>,
+    floor4: Aligned<f64>,
     /// The skip thresholds ([`Thresholds`]): T1, T2 and T4 per agent, T3 per lane.
-    thr1: Vec<f64>,
-    thr2: Vec<f64>,
-    thr3: Vec<f64>,
-    thr4: Vec<f64>,
+    thr1: Aligned<f64>,
+    thr2: Aligned<f64>,
+    thr3: Aligned<f64>,
+    thr4: Aligned<f64>,
     /// The last step's floor decay factor (NaN before the first step).
     kappa_last: f64,
     /// The first and the last observed time (NaN before the first).
@@ -135,22 +136,22 @@ pub(crate) struct LaneCheck<const L: usize> {
     t_last: f64,
     results: LaneOutcomes<L>,
     /// The bounds of the last observed step, per agent and lane or per lane.
-    last_est: Vec<f64>,
-    last_track: Vec<f64>,
-    last_sync: Vec<f64>,
-    last_closed_loop: Vec<f64>,
-    last_tol: Vec<f64>,
+    last_est: Aligned<f64>,
+    last_track: Aligned<f64>,
+    last_sync: Aligned<f64>,
+    last_closed_loop: Aligned<f64>,
+    last_tol: Aligned<f64>,
     // per-step scratch
-    tol: Vec<f64>,
-    scratch: Vec<f64>,
+    tol: Aligned<f64>,
+    scratch: Aligned<f64>,
     /// e^{-sigma_k (t - t0)} of the step, where a descent needs them ([`StepDecays`]).
-    decay: Vec<f64>,
+    decay: Aligned<f64>,
     /// Per bound (T1 per agent, T2, T3, T4 per agent): the groups of lanes the thresholds
     /// left open at this step (bit k: lanes k GROUP..), found before the inputs are needed.
     open: Vec<u8>,
     /// The inputs and the tracking errors of the step in f64, where the comparisons need them.
     inputs: LaneMeasures,
-    track: Vec<f64>,
+    track: Aligned<f64>,
 }
 
 impl<const L: usize> LaneCheck<L> {
@@ -167,7 +168,7 @@ impl<const L: usize> LaneCheck<L> {
             checks.len() <= L && L <= 64,
             "at most one check per lane, 64 lanes"
         );
-        let zeros = |k: usize| vec![0.0; k * L];
+        let zeros = |k: usize| filled(k * L, 0.0);
         let mut c = LaneCheck {
             n,
             tol_per_input: CheckSpec::DEFAULT_TOL_H2 * (h * h),
@@ -175,8 +176,8 @@ impl<const L: usize> LaneCheck<L> {
             scaled_c_tilde: zeros(n),
             t4_c1: zeros(n),
             t4_c2: zeros(n),
-            pair_a: Vec::new(),
-            pair_b: Vec::new(),
+            pair_a: zeros(0),
+            pair_b: zeros(0),
             pairs: 0,
             q_tilde: zeros(n),
             t2_initial: zeros(1),
@@ -184,25 +185,25 @@ impl<const L: usize> LaneCheck<L> {
             t4_x: zeros(1),
             t4_y: zeros(1),
             // at the grid's first point, as `TheoremCheck::new`
-            argmin1: vec![0; n * L],
-            argmin2: vec![0; L],
-            argmin3: vec![0; L],
-            argmin4: vec![0; n * L],
+            argmin1: filled(n * L, 0),
+            argmin2: filled(L, 0),
+            argmin3: filled(L, 0),
+            argmin4: filled(n * L, 0),
             floor1: zeros(n),
             floor2: zeros(1),
             floor3: zeros(1),
             floor4: zeros(n),
-            thr1: vec![f64::NAN; n * L],
-            thr2: vec![f64::NAN; n * L],
-            thr3: vec![f64::NAN; L],
-            thr4: vec![f64::NAN; n * L],
+            thr1: filled(n * L, f64::NAN),
+            thr2: filled(n * L, f64::NAN),
+            thr3: filled(L, f64::NAN),
+            thr4: filled(n * L, f64::NAN),
             kappa_last: f64::NAN,
             t_first: f64::NAN,
             t_last: f64::NAN,
             results: LaneOutcomes {
                 worst: std::array::from_fn(|_| zeros(1)),
                 worst_tol: std::array::from_fn(|_| zeros(1)),
-                violations: std::array::from_fn(|_| vec![0; L]),
+                violations: std::array::from_fn(|_| filled(L, 0)),
                 outcomes: vec![Default::default(); L],
             },
             last_est: zeros(n),
@@ -212,7 +213,7 @@ impl<const L: usize> LaneCheck<L> {
             last_tol: zeros(1),
             tol: zeros(1),
             scratch: zeros(1),
-            decay: vec![0.0; spec.sigma.sigma.len()],
+            decay: filled(spec.sigma.sigma.len(), 0.0),
             open: vec![0; 2 * n + 2],
             inputs: LaneMeasures::zeros(n, L),
             track: zeros(n),
@@ -798,9 +799,9 @@ fn or<const L: usize>(a: &[Mask; L], b: &[Mask; L]) -> [Mask; L] {
 struct LaneOutcomes<const L: usize> {
     /// worst_ratio and worst_ratio_with_tol of every theorem per lane (the comparisons' operands;
     /// the outcomes hold them too, updated together).
-    worst: [Vec<f64>; 4],
-    worst_tol: [Vec<f64>; 4],
-    violations: [Vec<u64>; 4],
+    worst: [Aligned<f64>; 4],
+    worst_tol: [Aligned<f64>; 4],
+    violations: [Aligned<u64>; 4],
     outcomes: Vec<[TheoremOutcome; 4]>,
 }
 
@@ -1427,8 +1428,20 @@ mod tests {
         }
         if points == 64 {
             // the descents moved (from the grid's first point, where they start)
-            assert!(lanes.argmin1.iter().chain(&lanes.argmin4).any(|&k| k != 0));
-            assert!(lanes.argmin2.iter().chain(&lanes.argmin3).any(|&k| k != 0));
+            assert!(
+                lanes
+                    .argmin1
+                    .iter()
+                    .chain(lanes.argmin4.iter())
+                    .any(|&k| k != 0)
+            );
+            assert!(
+                lanes
+                    .argmin2
+                    .iter()
+                    .chain(lanes.argmin3.iter())
+                    .any(|&k| k != 0)
+            );
         }
         let mut violations = 0;
         for (lane, check) in scalar.iter().enumerate() {

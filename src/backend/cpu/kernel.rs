@@ -18,6 +18,7 @@
 use super::super::Real;
 use super::super::shared::Shared;
 use super::lane_signals::{LaneSignal, LaneWave};
+use crate::aligned::{self, Aligned};
 use crate::batch::Batch;
 use crate::error::{Error, Result};
 use crate::metrics::{FieldSample, Inputs, InstanceMetrics, Snapshot, Sups, Trace};
@@ -84,37 +85,45 @@ impl<const L: usize> LaneSignals<L> {
     }
 }
 
+/// The kernel's arrays, aligned to cache lines (`crate::aligned`).
+type Lanes<R> = Aligned<R>;
+
+/// `len` zeros, aligned.
+fn aligned_zeros<R: Real>(len: usize) -> Lanes<R> {
+    aligned::filled(len, R::ZERO)
+}
+
 /// Running maxima of one observation pass; per agent and lane (index i * L + lane) or per lane.
 struct Observed<R> {
-    track: Vec<R>,
-    norm_u: Vec<R>,
-    norm_v: Vec<R>,
-    norm_qh: Vec<R>,
-    norm_uref: Vec<R>,
-    sync: Vec<R>,
-    est: Vec<R>,
-    closed_loop: Vec<R>,
-    j: Vec<R>,
+    track: Lanes<R>,
+    norm_u: Lanes<R>,
+    norm_v: Lanes<R>,
+    norm_qh: Lanes<R>,
+    norm_uref: Lanes<R>,
+    sync: Lanes<R>,
+    est: Lanes<R>,
+    closed_loop: Lanes<R>,
+    j: Lanes<R>,
 }
 
 /// Running sups of the observables, per agent and lane or per lane, kept in the kernel's
 /// precision (a max is exact in any precision) and converted once at the end.
 struct LaneSups<R> {
-    track: Vec<R>,
-    est: Vec<R>,
-    closed_loop: Vec<R>,
-    sync: Vec<R>,
-    j: Vec<R>,
+    track: Lanes<R>,
+    est: Lanes<R>,
+    closed_loop: Lanes<R>,
+    sync: Lanes<R>,
+    j: Lanes<R>,
 }
 
 impl<R: Real> LaneSups<R> {
     fn new(n: usize, lanes: usize) -> Self {
         LaneSups {
-            track: vec![R::ZERO; n * lanes],
-            est: vec![R::ZERO; n * lanes],
-            closed_loop: vec![R::ZERO; n * lanes],
-            sync: vec![R::ZERO; lanes],
-            j: vec![R::ZERO; lanes],
+            track: aligned_zeros(n * lanes),
+            est: aligned_zeros(n * lanes),
+            closed_loop: aligned_zeros(n * lanes),
+            sync: aligned_zeros(lanes),
+            j: aligned_zeros(lanes),
         }
     }
 
@@ -150,15 +159,15 @@ fn lane_values<R: Real>(v: &[R], lane: usize, lanes: usize) -> Vec<f64> {
 
 /// Running sups of the inputs |r|, |q_i|, max_j |f_i|, |d0_i|, |d1_i|.
 struct LaneInputs<R> {
-    r: Vec<R>,
-    q: Vec<R>,
-    f: Vec<R>,
-    d0: Vec<R>,
-    d1: Vec<R>,
+    r: Lanes<R>,
+    q: Lanes<R>,
+    f: Lanes<R>,
+    d0: Lanes<R>,
+    d1: Lanes<R>,
     /// max_{i,j} of |f_i - f_j| (over nodes), |d0_i - d0_j|, |d1_i - d1_j|, per lane
-    f_spread: Vec<R>,
-    d0_spread: Vec<R>,
-    d1_spread: Vec<R>,
+    f_spread: Lanes<R>,
+    d0_spread: Lanes<R>,
+    d1_spread: Lanes<R>,
 }
 
 impl<R: Real> LaneInputs<R> {
@@ -178,10 +187,10 @@ impl<R: Real> LaneInputs<R> {
     #[inline(always)]
     fn measures_lanes<const L: usize>(&self, out: &mut LaneMeasures) {
         let n = self.f.len() / L;
-        for (o, &x) in out.f.iter_mut().zip(&self.f) {
+        for (o, &x) in out.f.iter_mut().zip(self.f.iter()) {
             *o = x.f64();
         }
-        for (o, &x) in out.q.iter_mut().zip(&self.q) {
+        for (o, &x) in out.q.iter_mut().zip(self.q.iter()) {
             *o = x.f64();
         }
         let (mut f_max, mut d0_max, mut d1_max) = ([0.0; L], [0.0; L], [0.0; L]);
@@ -251,7 +260,7 @@ struct LaneNoise<R, const L: usize> {
     /// The hold interval whose values `values` holds.
     interval: Option<u32>,
     /// a e of d0, d1, f (3 blocks of N L, lane-fastest), drawn once per hold interval.
-    values: Vec<R>,
+    values: Lanes<R>,
 }
 
 /// The state and scratch of L instances. Every array is flat and lane-fastest: a per-agent
@@ -262,38 +271,38 @@ struct Chunk<'a, R: Real, const L: usize> {
     sh: &'a Shared<R>,
     count: usize,
     /// Dirichlet-Robin group: F = 2N + 1 fields per node (u_ref, u_1..u_N, w_1..w_N).
-    dr: Vec<R>,
+    dr: Lanes<R>,
     /// Observer group: N fields per node.
-    qh: Vec<R>,
-    gains: Vec<R>,
+    qh: Lanes<R>,
+    gains: Lanes<R>,
     lane_signals: LaneSignals<L>,
     /// The bounded random disturbance term, when some lane has one.
     noise: Option<LaneNoise<R, L>>,
     // signals at the current time (f: x-independent part and wave coefficients)
-    r: Vec<R>,
-    q: Vec<R>,
-    d0: Vec<R>,
-    d1: Vec<R>,
-    f_const: Vec<R>,
-    f_sin: Vec<R>,
-    f_cos: Vec<R>,
+    r: Lanes<R>,
+    q: Lanes<R>,
+    d0: Lanes<R>,
+    d1: Lanes<R>,
+    f_const: Lanes<R>,
+    f_sin: Lanes<R>,
+    f_cos: Lanes<R>,
     /// f_i on the whole grid at the current time (node-major as the state: index
     /// `j * N * L + i * L + lane`; empty where no lane has a source), for the reference
     /// `source_table` only: the steps form f node by node inside the sweep (`sources`).
     #[cfg(test)]
-    source: Vec<R>,
+    source: Lanes<R>,
     /// max_j |f_i| in this step, per agent and lane.
-    f_max: Vec<R>,
+    f_max: Lanes<R>,
     /// max over nodes of max_i f_i - min_i f_i in this step, per lane.
-    f_spread: Vec<R>,
+    f_spread: Lanes<R>,
     has_f: bool,
     /// The row of the tabulated inputs the current step uses.
     tab_row: usize,
     // controls and the boundary cycle
-    u0: Vec<R>,
-    u1: Vec<R>,
-    z: Vec<R>,
-    cyc_b: Vec<R>,
+    u0: Lanes<R>,
+    u1: Lanes<R>,
+    z: Lanes<R>,
+    cyc_b: Lanes<R>,
     obs: Observed<R>,
     sup: LaneSups<R>,
     settled: LaneSups<R>,
@@ -475,7 +484,7 @@ impl<'a, R: Real, const L: usize> Chunk<'a, R, L> {
     fn new(sh: &'a Shared<R>, batch: &'a Batch, first: usize, count: usize) -> Self {
         let (n, m) = (sh.n, sh.m);
         let nf = 2 * n + 1;
-        let zeros = |k: usize| vec![R::ZERO; k * L];
+        let zeros = |k: usize| aligned_zeros::<R>(k * L);
         let mut dr = zeros((m + 1) * nf);
         let mut qh = zeros((m + 1) * n);
         let fill = |v: &mut [R], at: usize, x: f64| v[at * L..(at + 1) * L].fill(R::of(x));
@@ -509,7 +518,7 @@ impl<'a, R: Real, const L: usize> Chunk<'a, R, L> {
             d1: std::array::from_fn(|lane| lanes[lane].noise.d1),
             f: std::array::from_fn(|lane| lanes[lane].noise.f),
             interval: None,
-            values: vec![R::ZERO; 3 * n * L],
+            values: aligned_zeros(3 * n * L),
         });
         let lane_signals = LaneSignals::new(sh, batch, &lanes);
         Chunk {
@@ -528,11 +537,7 @@ impl<'a, R: Real, const L: usize> Chunk<'a, R, L> {
             f_sin: zeros(nw),
             f_cos: zeros(nw),
             #[cfg(test)]
-            source: if has_f {
-                zeros((m + 1) * n)
-            } else {
-                Vec::new()
-            },
+            source: if has_f { zeros((m + 1) * n) } else { zeros(0) },
             f_max: zeros(n),
             has_f,
             tab_row: 0,
@@ -1775,6 +1780,39 @@ mod tests {
     /// `initial_norms_lanes` gives each lane's `InitialNorms::new` of its profiles bit for bit,
     /// at t = 0 (the paper's incompatible data) and after steps with different amplitudes per
     /// lane (different spreads, tracking errors and q~ per lane).
+    #[test]
+    fn every_state_array_starts_on_a_cache_line() {
+        fn on<R: Real, const L: usize>() {
+            let sc = Scenario::paper(5).unwrap();
+            let instances = differing_instances(&sc, L);
+            let grid = Grid::new(40, 1e-3, 0.05).unwrap();
+            let batch = Batch::new(sc, grid, instances, None, false).unwrap();
+            let sh = Shared::<R>::new(&batch);
+            // an odd allocation first, as the theorem check's come before the chunk's
+            let _before = vec![0u8; 4099];
+            let c = Chunk::<R, L>::new(&sh, &batch, 0, L);
+            let o = &c.obs;
+            for (name, v) in [
+                ("dr", &c.dr),
+                ("qh", &c.qh),
+                ("u0", &c.u0),
+                ("u1", &c.u1),
+                ("q", &c.q),
+                ("f_const", &c.f_const),
+                ("f_max", &c.f_max),
+                ("norm_u", &o.norm_u),
+                ("track", &o.track),
+                ("sync", &o.sync),
+            ] {
+                assert_eq!(v.as_ptr() as usize % 64, 0, "{name}");
+            }
+        }
+        on::<f64, 8>();
+        on::<f64, 32>();
+        on::<f32, 16>();
+        on::<f32, 64>();
+    }
+
     #[test]
     fn initial_norms_of_all_lanes_equal_each_lanes() {
         fn on<R: Real, const L: usize>(steps: usize) {
