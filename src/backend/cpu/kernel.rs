@@ -1045,10 +1045,19 @@ impl<'a, R: Real, const L: usize> Chunk<'a, R, L> {
     /// Step 6 and the metrics in one pass: u_i = uhat_i + U0_i phi + U1_i psi (phi_0 = 1 and
     /// psi_0 = 0 give u_i(0) = q_i + U0_i), then the max norms over j = 0..M.
     /// Without controls it only observes (used at t = 0).
-    /// Lane blocks of 64 bytes (`combine_and_observe_blocks`); every chunk width is a multiple.
+    /// Lane blocks (`combine_and_observe_blocks`) of 256 bytes in f32 (a wide chunk's 64 lanes)
+    /// and 128 bytes in f64 (16 lanes), else of the whole narrow chunk: each walk along x then
+    /// has 4 (f32) or 2 (f64) 512-bit vectors per running norm, independent operations to
+    /// overlap, where one vector per norm left the walk waiting on each maximum in turn.
+    /// Measured (`kernel_stages_speed`, one thread, 64 f32 or 32 f64 lanes, aligned arrays,
+    /// ns per instance-step; docs/BENCHMARKS.md): AVX-512 f32 239–312 (16 lanes) → 156–166
+    /// (64), f64 464–511 (8) → 313–361 (16; 32 lanes: 318–334); the AVX2 path f32 210–260 for
+    /// 16 and 215–238 for 64 lanes, f64 408–531 (8) → 410–414 (16).
     #[inline(always)]
     fn combine_and_observe(&mut self, apply_controls: bool) {
-        if size_of::<R>() == 4 && L % 16 == 0 {
+        if size_of::<R>() == 4 && L.is_multiple_of(64) {
+            self.combine_and_observe_blocks::<64>(apply_controls)
+        } else if L.is_multiple_of(16) {
             self.combine_and_observe_blocks::<16>(apply_controls)
         } else {
             self.combine_and_observe_blocks::<8>(apply_controls)
@@ -1088,7 +1097,7 @@ impl<'a, R: Real, const L: usize> Chunk<'a, R, L> {
         errors_and_closed_loop::<R, L>(o, &self.q, &self.qh[..nl]);
     }
 
-    /// `combine_and_observe` lane block by lane block: for V lanes (64 bytes) and one agent the
+    /// `combine_and_observe` lane block by lane block: for V lanes and one agent the
     /// walk along x keeps the control coefficients and the four running norms in registers and
     /// touches u_i, w_i, qh_i and u_ref once per node (the node-major walk loads and stores every
     /// accumulator at every node). The same operations on the same values; a max is exact in
