@@ -449,7 +449,33 @@ impl TheoremCheck {
     /// Ends the check: `settled` are the sups over [t_settle, T] (est, track, sync, J_i) and
     /// `inp` the input sups over [0, T].
     pub fn finish(
-        self,
+        mut self,
+        spec: &CheckSpec,
+        settled_est: &[f64],
+        settled_track: &[f64],
+        settled_sync: f64,
+        settled_closed_loop: &[f64],
+        inp: &InputMeasures,
+    ) -> TheoremReport {
+        let outcomes = std::mem::take(&mut self.outcomes);
+        self.report(
+            outcomes,
+            spec,
+            settled_est,
+            settled_track,
+            settled_sync,
+            settled_closed_loop,
+            inp,
+        )
+    }
+
+    /// The report of a run whose per-step comparisons gave `outcomes` (made elsewhere, as the
+    /// CPU kernel's lanes do: one check then serves every instance with its gains), with the
+    /// asymptotic comparisons of `finish`.
+    #[allow(clippy::too_many_arguments)]
+    pub fn report(
+        &self,
+        outcomes: [TheoremOutcome; 4],
         spec: &CheckSpec,
         settled_est: &[f64],
         settled_track: &[f64],
@@ -498,7 +524,7 @@ impl TheoremCheck {
                 .collect(),
         );
         TheoremReport {
-            outcomes: self.outcomes,
+            outcomes,
             asymptotic: [t1, t2, t3, t4],
             tol: spec.tol,
         }

@@ -162,7 +162,7 @@ impl<const L: usize> LaneCheck<L> {
         h: f64,
         l: f64,
         spec: &CheckSpec,
-        checks: &[Option<TheoremCheck>],
+        checks: &[Option<&TheoremCheck>],
     ) -> Self {
         assert!(
             checks.len() <= L && L <= 64,
@@ -1160,6 +1160,11 @@ mod tests {
     use crate::theory::check::Observation;
     use crate::theory::{BoundData, Constants, InputMeasures, SigmaGrid};
 
+    /// The checks as `LaneCheck::new` takes them.
+    fn refs(v: &[Option<TheoremCheck>]) -> Vec<Option<&TheoremCheck>> {
+        v.iter().map(Option::as_ref).collect()
+    }
+
     /// Uniform in [0, 1), one stream per (case, what, index).
     fn u(case: u64, what: u32, index: u32) -> f64 {
         crate::rng::uniform(0x1A7E, case, what, index)
@@ -1214,7 +1219,7 @@ mod tests {
                 Some(TheoremCheck::new(data, h, points))
             })
             .collect();
-        let mut lanes = LaneCheck::<L>::new(n, h, l, &spec, &scalar);
+        let mut lanes = LaneCheck::<L>::new(n, h, l, &spec, &refs(&scalar));
         for (lane, check) in scalar.iter_mut().enumerate() {
             let mut ini = InitialNorms {
                 q_tilde: (0..n).map(|_| next()).collect(),
@@ -1236,7 +1241,7 @@ mod tests {
             }
         }
         let mut eager = scalar.clone();
-        let mut unwanted = LaneCheck::<L>::new(n, h, l, &spec, &scalar);
+        let mut unwanted = LaneCheck::<L>::new(n, h, l, &spec, &refs(&scalar));
         for (lane, check) in scalar.iter().enumerate() {
             if let Some(c) = check {
                 unwanted.set_initial(lane, &c.data().initial);
@@ -1520,6 +1525,7 @@ mod speed {
                 Some(TheoremCheck::new(data, 0.01, 64))
             })
             .collect();
+        let checks: Vec<Option<&TheoremCheck>> = checks.iter().map(Option::as_ref).collect();
         let mut lc = LaneCheck::<L>::new(n, 0.01, 1.0, &spec, &checks);
         for lane in 0..L {
             let ini = InitialNorms {

@@ -1396,11 +1396,12 @@ pub(crate) fn run_chunk<R: Real, const L: usize>(
         })
         .collect();
 
-    // the theorem check: one state per instance (gains may differ), shared scratch buffers; a
-    // lane with its predecessor's gains (bit for bit) copies its check instead of computing
-    // the constants and Theorem 3's pairs again (most batches share one gain vector)
+    // the theorem check: its constants and Theorem 3's pairs per gain vector, shared by the
+    // lanes with those gains (a lane with its predecessor's gains, bit for bit, uses its check:
+    // most batches share one gain vector); the per-step state of every lane is `LaneCheck`'s
     let spec = batch.theorems.as_ref();
-    let mut checks: Vec<Option<TheoremCheck>> = Vec::with_capacity(count);
+    let mut distinct: Vec<TheoremCheck> = Vec::new();
+    let mut check_of: Vec<Option<usize>> = Vec::with_capacity(count);
     for lane in 0..count {
         let gains = &batch.instances[first + lane].gains;
         let same = lane > 0 && {
@@ -1412,7 +1413,7 @@ pub(crate) fn run_chunk<R: Real, const L: usize>(
                     .all(|(a, b)| a.to_bits() == b.to_bits())
         };
         let check = if same {
-            checks[lane - 1].clone()
+            check_of[lane - 1]
         } else {
             spec.and_then(|spec| {
                 let constants = Constants::new(gains, sh.l, true).ok()?;
@@ -1422,11 +1423,14 @@ pub(crate) fn run_chunk<R: Real, const L: usize>(
                     constants,
                     initial: sh.initial_norms.clone(),
                 };
-                Some(TheoremCheck::new(data, sh.h, spec.sigma.sigma.len()))
+                distinct.push(TheoremCheck::new(data, sh.h, spec.sigma.sigma.len()));
+                Some(distinct.len() - 1)
             })
         };
-        checks.push(check);
+        check_of.push(check);
     }
+    let checks: Vec<Option<&TheoremCheck>> =
+        check_of.iter().map(|k| k.map(|k| &distinct[k])).collect();
     let start_step = spec.map_or(1, |s| {
         s.start_step
             .unwrap_or_else(|| CheckSpec::default_start_step(sh.h, sh.alpha, sh.t0_dt))
@@ -1471,10 +1475,9 @@ pub(crate) fn run_chunk<R: Real, const L: usize>(
             let t0 = start_step as f64 * sh.t0_dt;
             if step == start_step {
                 let initial = chunk.initial_norms_lanes();
-                for ((lane, check), initial) in checks.iter_mut().enumerate().zip(initial) {
-                    if let Some(check) = check {
+                for ((lane, check), initial) in checks.iter().enumerate().zip(initial) {
+                    if check.is_some() {
                         lc.set_initial(lane, &initial);
-                        check.set_initial(initial);
                     }
                 }
             }
@@ -1518,12 +1521,13 @@ pub(crate) fn run_chunk<R: Real, const L: usize>(
         .map(|lane| {
             chunk.snapshot(lane, steps as f64 * sh.t0_dt);
             let settled = chunk.settled.lane(lane, L);
-            let theorems = checks[lane].take().map(|mut check| {
-                if let Some(lc) = &lane_check {
-                    check.outcomes = lc.outcomes(lane);
-                }
+            let theorems = checks[lane].map(|check| {
+                let outcomes = lane_check
+                    .as_ref()
+                    .map_or_else(|| check.outcomes.clone(), |lc| lc.outcomes(lane));
                 chunk.inputs.measures(lane, L, &mut measures);
-                check.finish(
+                check.report(
+                    outcomes,
                     spec.expect("a check exists only with a spec"),
                     &settled.est,
                     &settled.track,
