@@ -1051,7 +1051,7 @@ impl<'a, R: Real, const L: usize> Chunk<'a, R, L> {
     /// overlap, where one vector per norm left the walk waiting on each maximum in turn.
     /// Measured (`kernel_stages_speed`, one thread, 64 f32 or 32 f64 lanes, aligned arrays,
     /// ns per instance-step; docs/BENCHMARKS.md): AVX-512 f32 239–312 (16 lanes) → 156–166
-    /// (64), f64 464–511 (8) → 313–361 (16; 32 lanes: 318–334); the AVX2 path f32 210–260 for
+    /// (64), f64 464–511 (8) → 313–361 (16; 32 lanes: 318–334); the AVX2 path f32 209–260 for
     /// 16 and 215–238 for 64 lanes, f64 408–531 (8) → 410–414 (16).
     #[inline(always)]
     fn combine_and_observe(&mut self, apply_controls: bool) {
