@@ -149,6 +149,11 @@ pub(crate) struct LaneCheck<const L: usize> {
     /// Per bound (T1 per agent, T2, T3, T4 per agent): the groups of lanes the thresholds
     /// left open at this step (bit k: lanes k GROUP..), found before the inputs are needed.
     open: Vec<u8>,
+    /// 1 in the lanes without a check (a chunk's padding lanes, instances outside the
+    /// theorems): nothing reads their outcomes, so they never keep a group open. (Their
+    /// thresholds, never set, reopened their groups at every step: in the last, partial chunk
+    /// of a batch, or a single run's chunk, the second pass ran at every step.)
+    idle: Aligned<Mask>,
     /// The inputs and the tracking errors of the step in f64, where the comparisons need them.
     inputs: LaneMeasures,
     track: Aligned<f64>,
@@ -215,6 +220,7 @@ impl<const L: usize> LaneCheck<L> {
             scratch: zeros(1),
             decay: filled(spec.sigma.sigma.len(), 0.0),
             open: vec![0; 2 * n + 2],
+            idle: filled(L, 1),
             inputs: LaneMeasures::zeros(n, L),
             track: zeros(n),
         };
@@ -229,6 +235,7 @@ impl<const L: usize> LaneCheck<L> {
         c.pair_b = zeros(c.pairs);
         for (lane, check) in checks.iter().enumerate() {
             let Some(check) = check else { continue };
+            c.idle[lane] = 0;
             let ct = &check.data().constants.c_tilde;
             for i in 0..n {
                 let k = i * L + lane;
@@ -301,27 +308,28 @@ impl<const L: usize> LaneCheck<L> {
         let all_groups = ((1u16 << (L / GROUP)) - 1) as u8;
         let quick = (kappa, thresholds, lazy);
         let open = &mut self.open;
+        let idle = &self.idle[..];
         for i in 0..n {
             let at = i * L..(i + 1) * L;
             let (thr, floor) = (&mut self.thr1[at.clone()], &mut self.floor1[at.clone()]);
-            open[i] = open_groups::<O, L>(&obs.est[at], thr, floor, quick);
+            open[i] = open_groups::<O, L>(&obs.est[at], thr, floor, quick, idle);
         }
         decay_bound(&mut self.thr2, &mut self.floor2, kappa, thresholds);
         open[n] = if lazy { 0 } else { all_groups };
         for (k, g0) in (0..L).step_by(GROUP).enumerate().filter(|_| lazy) {
             let decided = (0..n).all(|i| {
                 let (track, thr) = (&obs.track[i * L + g0..], &self.thr2[i * L + g0..]);
-                below(&track[..GROUP], &thr[..GROUP])
+                below(&track[..GROUP], &thr[..GROUP], &idle[g0..g0 + GROUP])
             });
             if !decided {
                 open[n] |= 1 << k;
             }
         }
-        open[n + 1] = open_groups::<O, L>(obs.sync, &mut self.thr3, &mut self.floor3, quick);
+        open[n + 1] = open_groups::<O, L>(obs.sync, &mut self.thr3, &mut self.floor3, quick, idle);
         for i in 0..n {
             let at = i * L..(i + 1) * L;
             let (thr, floor) = (&mut self.thr4[at.clone()], &mut self.floor4[at.clone()]);
-            open[n + 2 + i] = open_groups::<O, L>(&obs.closed_loop[at], thr, floor, quick);
+            open[n + 2 + i] = open_groups::<O, L>(&obs.closed_loop[at], thr, floor, quick, idle);
         }
         if wanted == 0 && open.iter().all(|&o| o == 0) {
             return;
@@ -686,13 +694,18 @@ fn open_groups<O: Copy + Into<f64>, const L: usize>(
     thr: &mut [f64],
     floor: &mut [f64],
     (kappa, thresholds, lazy): (f64, Thresholds, bool),
+    idle: &[Mask],
 ) -> u8 {
     decay_bound(thr, floor, kappa, thresholds);
     let mut open = 0u8;
     for (k, g0) in (0..L).step_by(GROUP).enumerate() {
         if !lazy {
             open |= 1 << k;
-        } else if below(&observed[g0..g0 + GROUP], &thr[g0..g0 + GROUP]) {
+        } else if below(
+            &observed[g0..g0 + GROUP],
+            &thr[g0..g0 + GROUP],
+            &idle[g0..g0 + GROUP],
+        ) {
             #[cfg(test)]
             QUICK.with(|c| c.set(c.get() + 1));
         } else {
@@ -702,13 +715,17 @@ fn open_groups<O: Copy + Into<f64>, const L: usize>(
     open
 }
 
-/// Whether every observation (in f64) is at most its threshold (NaN: no).
+/// Whether every observation (in f64) is at most its threshold (NaN: no), in the lanes that
+/// are not `idle`.
 #[inline(always)]
-fn below<O: Copy + Into<f64>>(observed: &[O], thr: &[f64]) -> bool {
+fn below<O: Copy + Into<f64>>(observed: &[O], thr: &[f64], idle: &[Mask]) -> bool {
     observed
         .iter()
         .zip(thr)
-        .fold(true, |all, (&o, &t)| all & (o.into() <= t))
+        .zip(idle)
+        .fold(true, |all, ((&o, &t), &idle)| {
+            all & ((o.into() <= t) | (idle != 0))
+        })
 }
 
 /// A lane's skip threshold for one bound: an observation at most this cannot count, without
@@ -1163,6 +1180,77 @@ mod tests {
     /// The checks as `LaneCheck::new` takes them.
     fn refs(v: &[Option<TheoremCheck>]) -> Vec<Option<&TheoremCheck>> {
         v.iter().map(Option::as_ref).collect()
+    }
+
+    #[test]
+    fn lanes_without_a_check_keep_no_group_open() {
+        // a partial chunk: the first GROUP lanes have instances, the next GROUP are padding
+        const L: usize = 2 * GROUP;
+        let n = 3;
+        let sigma = SigmaGrid::even(2.0, 16).unwrap();
+        let spec = CheckSpec::new(sigma, None).unwrap();
+        let checks: Vec<Option<TheoremCheck>> = (0..L)
+            .map(|lane| {
+                (lane < GROUP).then(|| {
+                    let gains: Vec<f64> = (0..n).map(|i| 0.2 + 0.1 * i as f64).collect();
+                    let data = BoundData {
+                        lambda: 2.0,
+                        l: 1.0,
+                        constants: Constants::new(&gains, 1.0, false).unwrap(),
+                        initial: InitialNorms::default(),
+                    };
+                    TheoremCheck::new(data, 0.01, 16)
+                })
+            })
+            .collect();
+        let mut lc = LaneCheck::<L>::new(n, 0.01, 1.0, &spec, &refs(&checks));
+        let ini = InitialNorms {
+            q_tilde: vec![0.5; n],
+            track_max: 1.0,
+            q_tilde_max: 0.5,
+            sync_max: 1.0,
+            q_tilde_sync_max: 0.3,
+            u_max: 2.0,
+            uref: 1.0,
+            v_max: 1.0,
+            qh_max: 1.0,
+        };
+        for lane in 0..GROUP {
+            lc.set_initial(lane, &ini);
+        }
+        let mut inp = LaneMeasures::zeros(n, L);
+        for v in [&mut inp.f, &mut inp.q] {
+            v.fill(1.0);
+        }
+        inp.r.fill(1.0);
+        inp.f_max.fill(1.0);
+        inp.d0_max.fill(1.0);
+        // decaying faster than the bounds, as in a run (`speed::lanes_speed`); the padding
+        // lanes repeat the last instance's observations, as the kernel's do
+        let (mut obs_v, mut sync) = (vec![0.0; n * L], vec![0.0; L]);
+        let mut open_steps = [0usize; 2];
+        for step in 0..50 {
+            let t = 1e-3 * step as f64;
+            obs_v.fill(0.1 * (-50.0 * t).exp());
+            sync.fill(0.1 * (-50.0 * t).exp());
+            let obs = LaneObservation {
+                t,
+                est: &obs_v,
+                track: &obs_v,
+                sync: &sync,
+                closed_loop: &obs_v,
+            };
+            lc.observe(&spec, 0.0, &obs, |m| m.clone_from(&inp), 0);
+            for (g, count) in open_steps.iter_mut().enumerate() {
+                *count += usize::from(lc.open.iter().any(|&o| o >> g & 1 != 0));
+            }
+        }
+        // the instances' group is compared at the first steps and then decided by the
+        // thresholds; the padding group never needs its comparisons
+        assert!(open_steps[0] >= 1 && open_steps[0] < 10, "{open_steps:?}");
+        assert_eq!(open_steps[1], 0, "{open_steps:?}");
+        assert!(lc.idle[..GROUP].iter().all(|&i| i == 0));
+        assert!(lc.idle[GROUP..].iter().all(|&i| i == 1));
     }
 
     /// Uniform in [0, 1), one stream per (case, what, index).
