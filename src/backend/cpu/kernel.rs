@@ -1790,9 +1790,7 @@ mod tests {
         }
     }
 
-    /// `initial_norms_lanes` gives each lane's `InitialNorms::new` of its profiles bit for bit,
-    /// at t = 0 (the paper's incompatible data) and after steps with different amplitudes per
-    /// lane (different spreads, tracking errors and q~ per lane).
+    /// The chunk's arrays start on cache lines (`crate::aligned`), whatever was allocated before.
     #[test]
     fn every_state_array_starts_on_a_cache_line() {
         fn on<R: Real, const L: usize>() {
@@ -1826,6 +1824,9 @@ mod tests {
         on::<f32, 64>();
     }
 
+    /// `initial_norms_lanes` gives each lane's `InitialNorms::new` of its profiles bit for bit,
+    /// at t = 0 (the paper's incompatible data) and after steps with different amplitudes per
+    /// lane (different spreads, tracking errors and q~ per lane).
     #[test]
     fn initial_norms_of_all_lanes_equal_each_lanes() {
         fn on<R: Real, const L: usize>(steps: usize) {
