@@ -1177,6 +1177,33 @@ mod tests {
     use crate::theory::check::Observation;
     use crate::theory::{BoundData, Constants, InputMeasures, SigmaGrid};
 
+    /// The check of one instance with `gains` (l = 1, lambda = 2, h = 0.01) on a grid of
+    /// `points` sigmas, its initial data to follow (`set_initial`).
+    pub(super) fn check_of(gains: &[f64], points: usize) -> TheoremCheck {
+        let data = BoundData {
+            lambda: 2.0,
+            l: 1.0,
+            constants: Constants::new(gains, 1.0, false).unwrap(),
+            initial: InitialNorms::default(),
+        };
+        TheoremCheck::new(data, 0.01, points)
+    }
+
+    /// Initial norms of the order of a paper run's.
+    pub(super) fn some_initial(n: usize) -> InitialNorms {
+        InitialNorms {
+            q_tilde: vec![0.5; n],
+            track_max: 1.0,
+            q_tilde_max: 0.5,
+            sync_max: 1.0,
+            q_tilde_sync_max: 0.3,
+            u_max: 2.0,
+            uref: 1.0,
+            v_max: 1.0,
+            qh_max: 1.0,
+        }
+    }
+
     /// The checks as `LaneCheck::new` takes them.
     fn refs(v: &[Option<TheoremCheck>]) -> Vec<Option<&TheoremCheck>> {
         v.iter().map(Option::as_ref).collect()
@@ -1189,32 +1216,12 @@ mod tests {
         let n = 3;
         let sigma = SigmaGrid::even(2.0, 16).unwrap();
         let spec = CheckSpec::new(sigma, None).unwrap();
+        let gains: Vec<f64> = (0..n).map(|i| 0.2 + 0.1 * i as f64).collect();
         let checks: Vec<Option<TheoremCheck>> = (0..L)
-            .map(|lane| {
-                (lane < GROUP).then(|| {
-                    let gains: Vec<f64> = (0..n).map(|i| 0.2 + 0.1 * i as f64).collect();
-                    let data = BoundData {
-                        lambda: 2.0,
-                        l: 1.0,
-                        constants: Constants::new(&gains, 1.0, false).unwrap(),
-                        initial: InitialNorms::default(),
-                    };
-                    TheoremCheck::new(data, 0.01, 16)
-                })
-            })
+            .map(|lane| (lane < GROUP).then(|| check_of(&gains, 16)))
             .collect();
         let mut lc = LaneCheck::<L>::new(n, 0.01, 1.0, &spec, &refs(&checks));
-        let ini = InitialNorms {
-            q_tilde: vec![0.5; n],
-            track_max: 1.0,
-            q_tilde_max: 0.5,
-            sync_max: 1.0,
-            q_tilde_sync_max: 0.3,
-            u_max: 2.0,
-            uref: 1.0,
-            v_max: 1.0,
-            qh_max: 1.0,
-        };
+        let ini = some_initial(n);
         for lane in 0..GROUP {
             lc.set_initial(lane, &ini);
         }
@@ -1576,7 +1583,7 @@ mod tests {
 #[cfg(all(test, target_arch = "x86_64"))]
 mod speed {
     use super::*;
-    use crate::theory::{BoundData, Constants, SigmaGrid};
+    use crate::theory::SigmaGrid;
 
     /// Not a test: `cargo test --release --lib lanes_speed -- --ignored --nocapture` prints the
     /// time per lane and step of `LaneCheck::observe` at the paper's size (for profiling).
@@ -1604,30 +1611,13 @@ mod speed {
                 let gains: Vec<f64> = (0..n)
                     .map(|i| 0.1 + 0.15 * i as f64 + 0.001 * lane as f64)
                     .collect();
-                let data = BoundData {
-                    lambda: 2.0,
-                    l: 1.0,
-                    constants: Constants::new(&gains, 1.0, false).unwrap(),
-                    initial: InitialNorms::default(),
-                };
-                Some(TheoremCheck::new(data, 0.01, 64))
+                Some(super::tests::check_of(&gains, 64))
             })
             .collect();
         let checks: Vec<Option<&TheoremCheck>> = checks.iter().map(Option::as_ref).collect();
         let mut lc = LaneCheck::<L>::new(n, 0.01, 1.0, &spec, &checks);
         for lane in 0..L {
-            let ini = InitialNorms {
-                q_tilde: vec![0.5; n],
-                track_max: 1.0,
-                q_tilde_max: 0.5,
-                sync_max: 1.0,
-                q_tilde_sync_max: 0.3,
-                u_max: 2.0,
-                uref: 1.0,
-                v_max: 1.0,
-                qh_max: 1.0,
-            };
-            lc.set_initial(lane, &ini);
+            lc.set_initial(lane, &super::tests::some_initial(n));
         }
         let mut inp = LaneMeasures::zeros(n, L);
         inp.f.fill(2.0);
