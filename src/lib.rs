@@ -2,7 +2,8 @@
 //! (N agents with Dirichlet boundary disturbances, disturbance observers and a shared reference,
 //! coupled over a directed cycle), to study its robust synchronisation statistically.
 //!
-//! Layout, every dependency pointing down: [`rng`] (Philox), [`signals`] (inputs as data),
+//! Layout, every dependency pointing down: [`rng`] (Philox), `aligned` (cache-line aligned
+//! arrays for the CPU kernel and the lane check), [`signals`] (inputs as data),
 //! [`model`] (the system and scenarios), [`discretisation`] (the scheme), [`theory`] (the
 //! theorems' constants, bounds and check), [`metrics`] (what is measured), [`batch`] (what every
 //! backend consumes and returns), [`backend`] (CPU and GPU), [`reports`] (files written),
