@@ -783,18 +783,19 @@ impl<'a, R: Real, const L: usize> Chunk<'a, R, L> {
     /// stored: the table of f on the grid (`source_table`, N more fields per chunk) was written
     /// and read back three times per step. Per node and agent, the lane block of f is formed in
     /// registers from the small per-agent arrays (f_const, the waves' time factors, `f_max`).
-    /// Blocks: the whole chunk in f32 (one pass of scalar work per node and agent for 4 × 512
-    /// bits), 16 or 8 lanes in f64 (the whole chunk spilled). One thread, AVX-512, interleaved:
-    /// the f32 forward sweep 280–313 → 166–240 ns per instance-step, the f64 one 557–753 →
-    /// 400–403 (`kernel_stages_speed`, docs/BENCHMARKS.md). The same operations on the same values as
+    /// Blocks: the whole chunk (one pass of scalar work per node and agent for 4 × 512 bits: 64
+    /// lanes in f32, 32 in f64), else 8 lanes in f64. One thread, AVX-512, interleaved: the f32
+    /// forward sweep 280–313 → 166–240 ns per instance-step, the f64 one 557–753 → 400–403 with
+    /// blocks of 16 lanes, and 741–840 (16) → 593–655 (32) in a later, busier window; on AVX2
+    /// 32 lanes in f64 were no slower than 16 (`kernel_stages_speed`, docs/BENCHMARKS.md). The same operations on the same values as
     /// the table and the sweep through it (tested bit for bit): f_const + (fs sin + fc cos) per
     /// wave in order, then the tabulated value; `(cu + m pu) + dt f` for u and w.
     #[inline(always)]
     fn sources<const SWEEP: bool>(&mut self) {
         if size_of::<R>() == 4 {
             self.sources_blocks::<L, SWEEP>()
-        } else if L.is_multiple_of(16) {
-            self.sources_blocks::<16, SWEEP>()
+        } else if L.is_multiple_of(32) {
+            self.sources_blocks::<32, SWEEP>()
         } else {
             self.sources_blocks::<8, SWEEP>()
         }
