@@ -787,30 +787,48 @@ impl<'a, R: Real, const L: usize> Chunk<'a, R, L> {
     /// lanes in f32, 32 in f64), else 8 lanes in f64. One thread, AVX-512, interleaved: the f32
     /// forward sweep 280–313 → 166–240 ns per instance-step, the f64 one 557–753 → 400–403 with
     /// blocks of 16 lanes, and 741–840 (16) → 593–655 (32) in a later, busier window; on AVX2
-    /// 32 lanes in f64 were no slower than 16 (`kernel_stages_speed`, docs/BENCHMARKS.md). The same operations on the same values as
-    /// the table and the sweep through it (tested bit for bit): f_const + (fs sin + fc cos) per
-    /// wave in order, then the tabulated value; `(cu + m pu) + dt f` for u and w.
+    /// 32 lanes in f64 were no slower than 16 (`kernel_stages_speed`, docs/BENCHMARKS.md). The
+    /// same operations on the same values as the table and the sweep through it (tested bit for
+    /// bit): f_const + (fs sin + fc cos) per wave in order, then the tabulated value;
+    /// `(cu + m pu) + dt f` for u and w.
     #[inline(always)]
     fn sources<const SWEEP: bool>(&mut self) {
-        if size_of::<R>() == 4 {
-            self.sources_blocks::<L, SWEEP>()
-        } else if L.is_multiple_of(32) {
-            self.sources_blocks::<32, SWEEP>()
+        let tabulated = self
+            .sh
+            .inputs
+            .as_deref()
+            .is_some_and(|t| t.f_node.is_some());
+        if tabulated {
+            self.sources_tab::<SWEEP, true>()
         } else {
-            self.sources_blocks::<8, SWEEP>()
+            self.sources_tab::<SWEEP, false>()
+        }
+    }
+
+    /// `sources` with `TAB` = whether f has a tabulated part on the grid, fixed at compile
+    /// time: with a branch on it inside the block, LLVM kept the f64 block of f in memory
+    /// (stored whole, then reloaded in pieces: one reload took 9.5 % of an f64 run's samples).
+    #[inline(always)]
+    fn sources_tab<const SWEEP: bool, const TAB: bool>(&mut self) {
+        if size_of::<R>() == 4 {
+            self.sources_blocks::<L, SWEEP, TAB>()
+        } else if L.is_multiple_of(32) {
+            self.sources_blocks::<32, SWEEP, TAB>()
+        } else {
+            self.sources_blocks::<8, SWEEP, TAB>()
         }
     }
 
     #[inline(always)]
-    fn sources_blocks<const V: usize, const SWEEP: bool>(&mut self) {
+    fn sources_blocks<const V: usize, const SWEEP: bool, const TAB: bool>(&mut self) {
         assert!(L.is_multiple_of(V), "lane blocks tile the chunk");
         let sh = self.sh;
         let (n, m) = (sh.n, sh.m);
         let (nl, row) = (n * L, (2 * n + 1) * L);
-        let f_node = sh
-            .inputs
-            .as_deref()
-            .and_then(|t| t.f_node.as_deref().map(|v| (v, t.nodes)));
+        let (f_node, nodes) = match sh.inputs.as_deref() {
+            Some(t) if TAB => (t.f_node.as_deref().expect("a tabulated f"), t.nodes),
+            _ => (&[][..], 0),
+        };
         let tab_row = self.tab_row;
         let pack = |v: &[R], at: usize| -> [R; V] { v[at..at + V].try_into().expect("one block") };
         let dt = sh.dt;
@@ -842,8 +860,8 @@ impl<'a, R: Real, const L: usize> Chunk<'a, R, L> {
                             f[v] += fs[v] * s + fc[v] * c;
                         }
                     }
-                    if let Some((values, nodes)) = f_node {
-                        let x = R::of(values[(tab_row * n + i) * nodes + j]);
+                    if TAB {
+                        let x = R::of(f_node[(tab_row * n + i) * nodes + j]);
                         for f in f.iter_mut() {
                             *f += x;
                         }
