@@ -28,19 +28,88 @@ pub const LANES_F64: usize = 8;
 pub const WIDE_LANES_F32: usize = 64;
 pub const WIDE_LANES_F64: usize = 32;
 
-/// The largest state (Dirichlet-Robin and observer groups, 3N + 1 fields) of one wide chunk:
-/// beyond it the narrow chunks are faster, because the chunks in flight (one per thread) no
-/// longer share the cache. Measured on the 2-core AVX2 host (M = 100, A = 2, A0 = A1 = 3, check
-/// on, B·N = 20 480, node-updates/s, narrow against wide; the chunks then also held f on the
-/// grid, N more fields): N = 10 (0.8 MB wide) 2.10–2.19 vs 2.12–2.20·10⁹ in f32, 1.22–1.23 vs
-/// 1.20–1.21·10⁹ in f64; N = 20 (1.6 MB) 2.16–2.19 vs 1.97–2.01 and 1.21–1.22 vs 1.09–1.10;
-/// N = 50 (3.9 MB) 2.14 vs 1.50–1.55 and 1.12–1.21 vs 0.93–0.95. (Before the lane-block
-/// kernel the narrow chunks were slower up to N = 50, and the limit was 4 MiB.)
+/// The largest state (Dirichlet-Robin and observer groups, 3N + 1 fields) of one wide chunk
+/// where the L2 cache per core is unknown or smaller: beyond it the narrow chunks are faster,
+/// because the chunks in flight (one per thread) no longer share the cache. Measured on the
+/// 2-core AVX2 host (M = 100, A = 2, A0 = A1 = 3, check on, B·N = 20 480, node-updates/s, narrow
+/// against wide; the chunks then also held f on the grid, N more fields): N = 10 (0.8 MB wide)
+/// 2.10–2.19 vs 2.12–2.20·10⁹ in f32, 1.22–1.23 vs 1.20–1.21·10⁹ in f64; N = 20 (1.6 MB)
+/// 2.16–2.19 vs 1.97–2.01 and 1.21–1.22 vs 1.09–1.10; N = 50 (3.9 MB) 2.14 vs 1.50–1.55 and
+/// 1.12–1.21 vs 0.93–0.95. (Before the lane-block kernel the narrow chunks were slower up to
+/// N = 50, and the limit was 4 MiB.)
 pub const WIDE_CHUNK_MAX_BYTES: usize = 1 << 20;
+
+/// The largest wide-chunk state on this machine: a thread's share of an L2 cache (its size over
+/// the logical CPUs that share it) where that is larger than [`WIDE_CHUNK_MAX_BYTES`] (Linux:
+/// sysfs; elsewhere the constant). Measured on a 2-core
+/// AVX-512 Xeon with 2 MiB of L2 per core (two threads, wide against narrow, 10⁹ node-updates/s,
+/// best of 3 rounds): N = 20 (1.6 MB wide) f32 4.85 vs 3.58, f64 1.85 vs 1.75; M = 400 (1.6 MB)
+/// 4.03 vs 2.90 and 1.85 vs 1.54; M = 800 (3.3 MB) 3.09 vs 2.89 and 1.45 vs 1.38; N = 50
+/// (3.9 MB) 2.18 vs 2.49 and 1.22 vs 1.35. So wide up to about the L2 size there, against about
+/// half of it on the AVX2 host. The chunk width never changes an instance's bits.
+pub fn wide_chunk_max_bytes() -> usize {
+    static BYTES: std::sync::OnceLock<usize> = std::sync::OnceLock::new();
+    *BYTES.get_or_init(|| {
+        l2_per_core().map_or(WIDE_CHUNK_MAX_BYTES, |l2| l2.max(WIDE_CHUNK_MAX_BYTES))
+    })
+}
+
+/// cpu0's share of its level-2 data or unified cache (the size over the logical CPUs that
+/// share it: SMT siblings each run a chunk), from Linux sysfs.
+fn l2_per_core() -> Option<usize> {
+    let dir = std::fs::read_dir("/sys/devices/system/cpu/cpu0/cache").ok()?;
+    dir.flatten().find_map(|entry| {
+        let read = |name: &str| std::fs::read_to_string(entry.path().join(name)).ok();
+        let level = read("level")?;
+        let kind = read("type")?;
+        if level.trim() != "2" || kind.trim() == "Instruction" {
+            return None;
+        }
+        let size = parse_cache_size(&read("size")?)?;
+        let sharers = read("shared_cpu_list")
+            .and_then(|l| count_cpus(&l))
+            .unwrap_or(1);
+        Some(size / sharers.max(1))
+    })
+}
+
+/// The number of CPUs in a sysfs CPU list ("0", "0-1", "0,64", "0-3,8-11").
+fn count_cpus(list: &str) -> Option<usize> {
+    list.trim().split(',').try_fold(0usize, |n, part| {
+        let count = match part.split_once('-') {
+            Some((a, b)) => {
+                let (a, b) = (
+                    a.trim().parse::<usize>().ok()?,
+                    b.trim().parse::<usize>().ok()?,
+                );
+                b.checked_sub(a)? + 1
+            }
+            None => part.trim().parse::<usize>().map(|_| 1).ok()?,
+        };
+        n.checked_add(count)
+    })
+}
+
+/// A sysfs cache size ("2048K", "1M", "512") in bytes.
+fn parse_cache_size(text: &str) -> Option<usize> {
+    let t = text.trim();
+    let (digits, unit) = match t.char_indices().find(|(_, c)| !c.is_ascii_digit()) {
+        Some((at, _)) => t.split_at(at),
+        None => (t, ""),
+    };
+    let scale = match unit {
+        "" => 1,
+        "K" => 1 << 10,
+        "M" => 1 << 20,
+        "G" => 1 << 30,
+        _ => return None,
+    };
+    digits.parse::<usize>().ok()?.checked_mul(scale)
+}
 
 /// The lanes a batch of `instances` runs with on `threads` worker threads, for instances of
 /// `fields` fields (3N + 1) on `nodes` grid nodes (M + 1): wide chunks when every thread gets at
-/// least one and a wide chunk's state fits [`WIDE_CHUNK_MAX_BYTES`], else one vector per chunk
+/// least one and a wide chunk's state fits [`wide_chunk_max_bytes`], else one vector per chunk
 /// (a single run does not pay for 31 duplicate lanes).
 pub fn lanes_for(
     precision: Precision,
@@ -49,12 +118,31 @@ pub fn lanes_for(
     fields: usize,
     nodes: usize,
 ) -> usize {
+    lanes_within(
+        precision,
+        instances,
+        threads,
+        fields,
+        nodes,
+        wide_chunk_max_bytes(),
+    )
+}
+
+/// [`lanes_for`] with the wide chunks' state limited to `max_bytes`.
+fn lanes_within(
+    precision: Precision,
+    instances: usize,
+    threads: usize,
+    fields: usize,
+    nodes: usize,
+    max_bytes: usize,
+) -> usize {
     let (narrow, wide, bytes) = match precision {
         Precision::F32 => (LANES_F32, WIDE_LANES_F32, 4),
         Precision::F64 => (LANES_F64, WIDE_LANES_F64, 8),
     };
     let wide_state = fields.saturating_mul(nodes).saturating_mul(wide * bytes);
-    if instances >= wide * threads.max(1) && wide_state <= WIDE_CHUNK_MAX_BYTES {
+    if instances >= wide * threads.max(1) && wide_state <= max_bytes {
         wide
     } else {
         narrow
@@ -246,18 +334,47 @@ mod tests {
             (Precision::F32, LANES_F32, WIDE_LANES_F32),
             (Precision::F64, LANES_F64, WIDE_LANES_F64),
         ] {
-            assert_eq!(lanes_for(p, 4096, 2, paper.0, paper.1), wide);
-            assert_eq!(lanes_for(p, 2 * wide, 2, paper.0, paper.1), wide);
-            assert_eq!(lanes_for(p, 2 * wide - 1, 2, paper.0, paper.1), narrow);
-            // N = 10 (0.8 MB) still wide, N = 20 (1.6 MB), 50 and 100 narrow, in both precisions
-            assert_eq!(lanes_for(p, 4096, 2, 31, 101), wide);
-            assert_eq!(lanes_for(p, 4096, 2, 61, 101), narrow);
-            assert_eq!(lanes_for(p, 4096, 2, 151, 101), narrow);
-            assert_eq!(lanes_for(p, 4096, 2, 301, 101), narrow);
-            assert_eq!(lanes_for(p, 4096, 2, 601, 101), narrow);
-            // the same state on a finer grid
-            assert_eq!(lanes_for(p, 4096, 2, 16, 1601), narrow);
-            assert_eq!(lanes_for(p, 4096, 2, usize::MAX, usize::MAX), narrow);
+            let lanes = |b, fields, nodes, max| lanes_within(p, b, 2, fields, nodes, max);
+            for max in [WIDE_CHUNK_MAX_BYTES, 2 << 20] {
+                assert_eq!(lanes(4096, paper.0, paper.1, max), wide);
+                assert_eq!(lanes(2 * wide, paper.0, paper.1, max), wide);
+                assert_eq!(lanes(2 * wide - 1, paper.0, paper.1, max), narrow);
+                // N = 10 (0.8 MB) wide; N = 50 (3.9 MB) and 100 narrow
+                assert_eq!(lanes(4096, 31, 101, max), wide);
+                assert_eq!(lanes(4096, 151, 101, max), narrow);
+                assert_eq!(lanes(4096, 301, 101, max), narrow);
+                assert_eq!(lanes(4096, 601, 101, max), narrow);
+                assert_eq!(lanes(4096, usize::MAX, usize::MAX, max), narrow);
+            }
+            // N = 20 (1.6 MB), or N = 5 on M = 400: narrow within 1 MiB, wide within 2 MiB
+            assert_eq!(lanes(4096, 61, 101, WIDE_CHUNK_MAX_BYTES), narrow);
+            assert_eq!(lanes(4096, 61, 101, 2 << 20), wide);
+            assert_eq!(lanes(4096, 16, 401, WIDE_CHUNK_MAX_BYTES), narrow);
+            assert_eq!(lanes(4096, 16, 401, 2 << 20), wide);
+            // M = 800 (3.3 MB) narrow in both
+            assert_eq!(lanes(4096, 16, 801, 2 << 20), narrow);
+            // what the machine gives is one of the two
+            assert!(wide_chunk_max_bytes() >= WIDE_CHUNK_MAX_BYTES);
+            let n = lanes_for(p, 4096, 2, 61, 101);
+            assert!(n == wide || n == narrow);
         }
+    }
+
+    #[test]
+    fn cache_sizes_and_cpu_lists_as_sysfs_writes_them() {
+        assert_eq!(parse_cache_size("2048K\n"), Some(2 << 20));
+        assert_eq!(parse_cache_size("1M"), Some(1 << 20));
+        assert_eq!(parse_cache_size("512"), Some(512));
+        assert_eq!(parse_cache_size(" 48K "), Some(48 << 10));
+        assert_eq!(parse_cache_size("K"), None);
+        assert_eq!(parse_cache_size("12Q"), None);
+        assert_eq!(parse_cache_size(""), None);
+        assert_eq!(parse_cache_size("99999999999999999999G"), None);
+        assert_eq!(count_cpus("0\n"), Some(1));
+        assert_eq!(count_cpus("0-1"), Some(2));
+        assert_eq!(count_cpus("0,64"), Some(2));
+        assert_eq!(count_cpus("0-3,8-11"), Some(8));
+        assert_eq!(count_cpus("3-1"), None);
+        assert_eq!(count_cpus("a"), None);
     }
 }
