@@ -16,7 +16,7 @@
 //! previous step's minimiser: a few evaluations per step instead of the whole grid. And most
 //! steps need no bound at all: where a cheap lower bound of it (its floors) already shows that
 //! the comparison cannot count — no violation, no new worst ratio — it is skipped
-//! ([`TheoremOutcome::may_count`], [`floor_decay`]; 98 % of the comparisons at the paper's
+//! (`TheoremOutcome::may_count`, `floor_decay`; 98 % of the comparisons at the paper's
 //! size).
 //!
 //! A violation is counted when observed > bound + tol. The scheme's consistency error at x = 0
@@ -130,7 +130,7 @@ impl TheoremOutcome {
     /// bound is built from >= 0 operands by +, * and max, each monotone in every operand also
     /// as rounded, and it increases with g and with the decay; so this floor is at most the
     /// bound's computed value at every grid point, exactly (a NaN floor, from an infinite
-    /// constant times the zero decay, answers true). And the decayed floor ([`floor_decay`]),
+    /// constant times the zero decay, answers true). And the decayed floor (`floor_decay`),
     /// tight while the initial-data terms dominate, where the floor at g_min is loose.
     /// Where the bound itself is infinite or NaN no comparison can count, so any lower bound
     /// is right there.
@@ -177,7 +177,7 @@ pub struct TheoremCheck {
     argmin: Vec<usize>,
     /// Theorem 3's pair coefficients (C~_j, H~_ij C~_i) that are not dominated by another pair.
     pairs: Vec<(f64, f64)>,
-    /// Per family as `argmin`: the decayed floors ([`floor_decay`]).
+    /// Per family as `argmin`: the decayed floors (`floor_decay`).
     floor: Vec<f64>,
     /// The first and the last observed time (NaN before the first).
     t_first: f64,
@@ -247,9 +247,9 @@ impl TheoremCheck {
 
     /// Folds one step in. `decay[k] = exp(-sigma_k t)` for the grid's sigma values.
     ///
-    /// A comparison is made only where it could count ([`TheoremOutcome::may_count`] with a
+    /// A comparison is made only where it could count (`TheoremOutcome::may_count` with a
     /// lower bound of the bound: the larger of its floor at g_min and its decayed floor,
-    /// [`floor_decay`]); only there the descent's minimiser moves. Skipping the others changes
+    /// `floor_decay`); only there the descent's minimiser moves. Skipping the others changes
     /// no outcome (they could not count), so every bound is the grid minimum found by descent
     /// from its minimiser at the last step whose comparison counted: the same value as a
     /// descent from the previous step's minimiser unless rounding leaves the bound two local
