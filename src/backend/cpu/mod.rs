@@ -41,12 +41,13 @@ pub const WIDE_CHUNK_MAX_BYTES: usize = 1 << 20;
 
 /// The largest wide-chunk state on this machine: a thread's share of an L2 cache (its size over
 /// the logical CPUs that share it) where that is larger than [`WIDE_CHUNK_MAX_BYTES`] (Linux:
-/// sysfs; elsewhere the constant). Measured on a 2-core
-/// AVX-512 Xeon with 2 MiB of L2 per core (two threads, wide against narrow, 10⁹ node-updates/s,
-/// best of 3 rounds): N = 20 (1.6 MB wide) f32 4.85 vs 3.58, f64 1.85 vs 1.75; M = 400 (1.6 MB)
-/// 4.03 vs 2.90 and 1.85 vs 1.54; M = 800 (3.3 MB) 3.09 vs 2.89 and 1.45 vs 1.38; N = 50
-/// (3.9 MB) 2.18 vs 2.49 and 1.22 vs 1.35. So wide up to about the L2 size there, against about
-/// half of it on the AVX2 host. The chunk width never changes an instance's bits.
+/// sysfs; elsewhere the constant). Measured on a 2-core AVX-512 Xeon with 2 MiB of L2 per core
+/// (two threads, wide against narrow, 10⁹ node-updates/s, best of 3 rounds): N = 20 (1.6 MB
+/// wide) f32 4.85 vs 3.58, f64 1.85 vs 1.75; M = 400 (1.6 MB) 4.03 vs 2.90 and 1.85 vs 1.54;
+/// N = 25 (1.97 MB) 2.87 vs 2.24 and 1.43 vs 1.29; M = 800 (3.3 MB) 3.09 vs 2.89 and 1.45 vs
+/// 1.38; N = 50 (3.9 MB) 2.18 vs 2.49 and 1.22 vs 1.35 (docs/BENCHMARKS.md). So wide up to
+/// about the L2 size there, against about half of it on the AVX2 host. The chunk width never
+/// changes an instance's bits.
 pub fn wide_chunk_max_bytes() -> usize {
     static BYTES: std::sync::OnceLock<usize> = std::sync::OnceLock::new();
     *BYTES.get_or_init(|| {
