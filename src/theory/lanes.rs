@@ -1189,6 +1189,25 @@ mod tests {
         TheoremCheck::new(data, 0.01, points)
     }
 
+    /// Observations decaying faster than the bounds (0.1 e^{-50 t}, the same for every agent and
+    /// lane), written into `v` (per agent and lane) and `sync` (per lane).
+    pub(super) fn decaying<'a>(
+        t: f64,
+        v: &'a mut [f64],
+        sync: &'a mut [f64],
+    ) -> LaneObservation<'a> {
+        v.fill(0.1 * (-50.0 * t).exp());
+        sync.fill(0.1 * (-50.0 * t).exp());
+        let (v, sync): (&[f64], &[f64]) = (v, sync);
+        LaneObservation {
+            t,
+            est: v,
+            track: v,
+            sync,
+            closed_loop: v,
+        }
+    }
+
     /// Initial norms of the order of a paper run's.
     pub(super) fn some_initial(n: usize) -> InitialNorms {
         InitialNorms {
@@ -1237,16 +1256,7 @@ mod tests {
         let (mut obs_v, mut sync) = (vec![0.0; n * L], vec![0.0; L]);
         let mut open_steps = [0usize; 2];
         for step in 0..50 {
-            let t = 1e-3 * step as f64;
-            obs_v.fill(0.1 * (-50.0 * t).exp());
-            sync.fill(0.1 * (-50.0 * t).exp());
-            let obs = LaneObservation {
-                t,
-                est: &obs_v,
-                track: &obs_v,
-                sync: &sync,
-                closed_loop: &obs_v,
-            };
+            let obs = decaying(1e-3 * step as f64, &mut obs_v, &mut sync);
             lc.observe(&spec, 0.0, &obs, |m| m.clone_from(&inp), 0);
             for (g, count) in open_steps.iter_mut().enumerate() {
                 *count += usize::from(lc.open.iter().any(|&o| o >> g & 1 != 0));
@@ -1635,16 +1645,7 @@ mod speed {
         let steps = 20000;
         let start = std::time::Instant::now();
         for step in 0..steps {
-            let t = 1e-4 * step as f64;
-            obs_v.fill(0.1 * (-50.0 * t).exp());
-            sync.fill(0.1 * (-50.0 * t).exp());
-            let obs = LaneObservation {
-                t,
-                est: &obs_v,
-                track: &obs_v,
-                sync: &sync,
-                closed_loop: &obs_v,
-            };
+            let obs = super::tests::decaying(1e-4 * step as f64, &mut obs_v, &mut sync);
             // SAFETY: the test runs only where the processor has AVX2 (checked above)
             unsafe { observe_avx2(&mut lc, &spec, &obs, &inp) };
         }
