@@ -41,10 +41,19 @@ pub trait Real:
     fn max(self, other: Self) -> Self;
     /// The smaller of two numbers (IEEE minNum).
     fn min(self, other: Self) -> Self;
+    /// `acc = max(acc, |x|)` lane by lane in one AVX-512DQ `vrangep[sd]` per 512-bit vector
+    /// (the larger magnitude, sign bit cleared), for accumulators that are never negative:
+    /// then the same bits as `acc.max(x.abs())` for finite x.
+    /// Panics unless V is a whole number of vectors.
+    ///
+    /// # Safety
+    /// The processor must have AVX-512DQ.
+    #[cfg(target_arch = "x86_64")]
+    unsafe fn raise_abs_dq<const V: usize>(acc: &mut [Self; V], x: &[Self; V]);
 }
 
 macro_rules! impl_real {
-    ($t:ty, $p:expr) => {
+    ($t:ty, $p:expr, $per:expr, $load:ident, $store:ident, $range:ident) => {
         impl Real for $t {
             const PRECISION: Precision = $p;
             const ZERO: Self = 0.0;
@@ -72,11 +81,39 @@ macro_rules! impl_real {
             fn min(self, other: Self) -> Self {
                 <$t>::min(self, other)
             }
+            #[cfg(target_arch = "x86_64")]
+            #[inline(always)]
+            unsafe fn raise_abs_dq<const V: usize>(acc: &mut [Self; V], x: &[Self; V]) {
+                use std::arch::x86_64::{$load, $range, $store};
+                assert!(V % $per == 0, "whole vectors");
+                for (a, x) in acc.chunks_exact_mut($per).zip(x.chunks_exact($per)) {
+                    // SAFETY: the caller's processor has AVX-512DQ (and so AVX-512F); the
+                    // pointers address $per values each. imm8 0b1011: max-abs, sign cleared.
+                    unsafe {
+                        let r = $range::<0b1011>($load(a.as_ptr()), $load(x.as_ptr()));
+                        $store(a.as_mut_ptr(), r);
+                    }
+                }
+            }
         }
     };
 }
-impl_real!(f32, Precision::F32);
-impl_real!(f64, Precision::F64);
+impl_real!(
+    f32,
+    Precision::F32,
+    16,
+    _mm512_loadu_ps,
+    _mm512_storeu_ps,
+    _mm512_range_ps
+);
+impl_real!(
+    f64,
+    Precision::F64,
+    8,
+    _mm512_loadu_pd,
+    _mm512_storeu_pd,
+    _mm512_range_pd
+);
 
 /// The backend a command asks for.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]

@@ -336,6 +336,24 @@ fn lower<R: Real>(acc: R, x: R) -> R {
     if x < acc { x } else { acc }
 }
 
+/// `acc = max(acc, |x|)` lane by lane, for accumulators that are never negative (`raise` of
+/// the absolute value). With `DQ` (the AVX-512 path) one AVX-512DQ instruction per vector does
+/// both (`Real::raise_abs_dq`), where abs and max were two: the same bits for finite x. Blocks
+/// of less than a vector (f32 blocks of 8, never run on that path) take the two.
+#[inline(always)]
+fn raise_abs<R: Real, const V: usize, const DQ: bool>(acc: &mut [R; V], x: [R; V]) {
+    #[cfg(target_arch = "x86_64")]
+    if DQ && (V * size_of::<R>()).is_multiple_of(64) {
+        // SAFETY: DQ is set on the AVX-512 path only (`backend::cpu::isa`), which runs where
+        // the processor has AVX-512DQ; the tests set it only where the processor has it
+        unsafe { R::raise_abs_dq(acc, &x) };
+        return;
+    }
+    for v in 0..V {
+        acc[v] = raise(acc[v], x[v].abs());
+    }
+}
+
 /// `cur += a * prev`, element by element.
 #[inline(always)]
 fn add_scaled<R: Real>(cur: &mut [R], prev: &[R], a: R) {
@@ -773,7 +791,7 @@ impl<'a, R: Real, const L: usize> Chunk<'a, R, L> {
         self.f_max.fill(R::ZERO);
         self.f_spread.fill(R::ZERO);
         if self.has_f {
-            self.sources::<false>();
+            self.sources::<false, false>();
         }
     }
 
@@ -792,16 +810,16 @@ impl<'a, R: Real, const L: usize> Chunk<'a, R, L> {
     /// bit): f_const + (fs sin + fc cos) per wave in order, then the tabulated value;
     /// `(cu + m pu) + dt f` for u and w.
     #[inline(always)]
-    fn sources<const SWEEP: bool>(&mut self) {
+    fn sources<const SWEEP: bool, const DQ: bool>(&mut self) {
         let tabulated = self
             .sh
             .inputs
             .as_deref()
             .is_some_and(|t| t.f_node.is_some());
         if tabulated {
-            self.sources_tab::<SWEEP, true>()
+            self.sources_tab::<SWEEP, true, DQ>()
         } else {
-            self.sources_tab::<SWEEP, false>()
+            self.sources_tab::<SWEEP, false, DQ>()
         }
     }
 
@@ -809,18 +827,20 @@ impl<'a, R: Real, const L: usize> Chunk<'a, R, L> {
     /// time: with a branch on it inside the block, LLVM kept the f64 block of f in memory
     /// (stored whole, then reloaded in pieces: one reload took 9.5 % of an f64 run's samples).
     #[inline(always)]
-    fn sources_tab<const SWEEP: bool, const TAB: bool>(&mut self) {
+    fn sources_tab<const SWEEP: bool, const TAB: bool, const DQ: bool>(&mut self) {
         if size_of::<R>() == 4 {
-            self.sources_blocks::<L, SWEEP, TAB>()
+            self.sources_blocks::<L, SWEEP, TAB, DQ>()
         } else if L.is_multiple_of(32) {
-            self.sources_blocks::<32, SWEEP, TAB>()
+            self.sources_blocks::<32, SWEEP, TAB, DQ>()
         } else {
-            self.sources_blocks::<8, SWEEP, TAB>()
+            self.sources_blocks::<8, SWEEP, TAB, DQ>()
         }
     }
 
     #[inline(always)]
-    fn sources_blocks<const V: usize, const SWEEP: bool, const TAB: bool>(&mut self) {
+    fn sources_blocks<const V: usize, const SWEEP: bool, const TAB: bool, const DQ: bool>(
+        &mut self,
+    ) {
         assert!(L.is_multiple_of(V), "lane blocks tile the chunk");
         let sh = self.sh;
         let (n, m) = (sh.n, sh.m);
@@ -869,9 +889,7 @@ impl<'a, R: Real, const L: usize> Chunk<'a, R, L> {
                     // on a copy: in place, the f64 loop was left scalar
                     let fm: &mut [R; V] = (&mut f_max[k..][..V]).try_into().expect("one block");
                     let mut acc = *fm;
-                    for v in 0..V {
-                        acc[v] = raise(acc[v], f[v].abs());
-                    }
+                    raise_abs::<R, V, DQ>(&mut acc, f);
                     *fm = acc;
                     if i == 0 {
                         (hi, lo) = (f, f);
@@ -918,12 +936,12 @@ impl<'a, R: Real, const L: usize> Chunk<'a, R, L> {
     /// Steps 1-2: forward sweep of u_ref (Dirichlet r), u_i and w_i (Dirichlet q_i, source f_i);
     /// the Robin fluxes of these particular parts are zero.
     #[inline(always)]
-    fn forward_dirichlet_robin(&mut self) {
+    fn forward_dirichlet_robin<const DQ: bool>(&mut self) {
         let (n, m) = (self.sh.n, self.sh.m);
         let row = (2 * n + 1) * L;
         self.start_forward();
         if self.has_f {
-            self.sources::<true>();
+            self.sources::<true, DQ>();
             return;
         }
         for j in 1..=m {
@@ -1073,13 +1091,13 @@ impl<'a, R: Real, const L: usize> Chunk<'a, R, L> {
     /// (64), f64 464–511 (8) → 313–361 (16; 32 lanes: 318–334); the AVX2 path f32 209–260 for
     /// 16 and 215–238 for 64 lanes, f64 408–531 (8) → 410–414 (16).
     #[inline(always)]
-    fn combine_and_observe(&mut self, apply_controls: bool) {
+    fn combine_and_observe<const DQ: bool>(&mut self, apply_controls: bool) {
         if size_of::<R>() == 4 && L.is_multiple_of(64) {
-            self.combine_and_observe_blocks::<64>(apply_controls)
+            self.combine_and_observe_blocks::<64, DQ>(apply_controls)
         } else if L.is_multiple_of(16) {
-            self.combine_and_observe_blocks::<16>(apply_controls)
+            self.combine_and_observe_blocks::<16, DQ>(apply_controls)
         } else {
-            self.combine_and_observe_blocks::<8>(apply_controls)
+            self.combine_and_observe_blocks::<8, DQ>(apply_controls)
         }
     }
 
@@ -1122,7 +1140,7 @@ impl<'a, R: Real, const L: usize> Chunk<'a, R, L> {
     /// accumulator at every node). The same operations on the same values; a max is exact in
     /// any order, so the bits are those of the node-major walk.
     #[inline(always)]
-    fn combine_and_observe_blocks<const V: usize>(&mut self, apply_controls: bool) {
+    fn combine_and_observe_blocks<const V: usize, const DQ: bool>(&mut self, apply_controls: bool) {
         assert!(L % V == 0, "lane blocks tile the chunk");
         let (n, m) = (self.sh.n, self.sh.m);
         let row = (2 * n + 1) * L;
@@ -1156,12 +1174,14 @@ impl<'a, R: Real, const L: usize> Chunk<'a, R, L> {
                             u[v] += u0[v] * phi + u1[v] * psi;
                         }
                     }
+                    let (mut v_i, mut e_i) = ([R::ZERO; V], [R::ZERO; V]);
                     for v in 0..V {
-                        nu[v] = raise(nu[v], u[v].abs());
-                        nv[v] = raise(nv[v], (u[v] - w[v]).abs());
-                        nq[v] = raise(nq[v], q[v].abs());
-                        tr[v] = raise(tr[v], (u[v] - uref[v]).abs());
+                        (v_i[v], e_i[v]) = (u[v] - w[v], u[v] - uref[v]);
                     }
+                    raise_abs::<R, V, DQ>(&mut nu, u);
+                    raise_abs::<R, V, DQ>(&mut nv, v_i);
+                    raise_abs::<R, V, DQ>(&mut nq, q);
+                    raise_abs::<R, V, DQ>(&mut tr, e_i);
                     *slot = u;
                 }
                 o.norm_u[k..k + V].copy_from_slice(&nu);
@@ -1213,13 +1233,13 @@ impl<'a, R: Real, const L: usize> Chunk<'a, R, L> {
 
     /// One step n -> n+1 at t' = t_{n+1}.
     #[inline(always)]
-    fn step(&mut self, t: f64, step: usize) {
+    fn step<const DQ: bool>(&mut self, t: f64, step: usize) {
         self.eval_signals(t, step);
-        self.forward_dirichlet_robin();
+        self.forward_dirichlet_robin::<DQ>();
         self.backward_dirichlet_robin();
         self.observer();
         self.controls();
-        self.combine_and_observe(true);
+        self.combine_and_observe::<DQ>(true);
     }
 
     /// The first lane whose boundary values or controls are not finite. Any non-finite value
@@ -1386,9 +1406,10 @@ impl<'a, R: Real, const L: usize> Chunk<'a, R, L> {
     }
 }
 
-/// Runs instances `first..first + count` (count <= L) over the whole horizon.
+/// Runs instances `first..first + count` (count <= L) over the whole horizon; `DQ`: the
+/// processor has AVX-512DQ and the caller is compiled for it (see `raise_abs`).
 #[inline(always)]
-pub(crate) fn run_chunk<R: Real, const L: usize>(
+pub(crate) fn run_chunk<R: Real, const L: usize, const DQ: bool>(
     sh: &Shared<R>,
     batch: &Batch,
     first: usize,
@@ -1471,9 +1492,9 @@ pub(crate) fn run_chunk<R: Real, const L: usize>(
         if step == 0 {
             chunk.eval_signals(0.0, 0);
             chunk.f_max_on_grid();
-            chunk.combine_and_observe(false);
+            chunk.combine_and_observe::<DQ>(false);
         } else {
-            chunk.step(t, step);
+            chunk.step::<DQ>(t, step);
             if let Some(lane) = chunk.non_finite_lane() {
                 return Err(Error::NonFinite {
                     instance: first + lane,
@@ -1574,6 +1595,17 @@ mod tests {
     use crate::model::Scenario;
     use crate::model::{Amplitudes, PhaseShifts};
 
+    /// `$on::<R, L, DQ>(args)` with the generic abs-max (DQ off), then with AVX-512DQ's
+    /// (`raise_abs`) where the processor has it.
+    macro_rules! both_abs_max {
+        ($on:ident::<$r:ty, $l:literal>($($a:expr),*)) => {{
+            $on::<$r, $l, false>($($a),*);
+            if crate::backend::cpu::isa() == "avx512" {
+                $on::<$r, $l, true>($($a),*);
+            }
+        }};
+    }
+
     /// `count` paper instances that differ lane by lane: gains, amplitudes and phases.
     fn differing_instances(sc: &Scenario, count: usize) -> Vec<crate::model::Instance> {
         (0..count)
@@ -1607,7 +1639,7 @@ mod tests {
     /// controls, N = 2, 5 and 7, grids of 7 and 40 intervals).
     #[test]
     fn lane_blocks_combine_and_observe_as_the_node_walk() {
-        fn on<R: Real, const L: usize>(n: usize, m: usize) {
+        fn on<R: Real, const L: usize, const DQ: bool>(n: usize, m: usize) {
             let sc = Scenario::paper(n).unwrap();
             let instances = differing_instances(&sc, L);
             let grid = Grid::new(m, 1e-3, 0.05).unwrap();
@@ -1618,7 +1650,7 @@ mod tests {
             for step in 1..=9 {
                 let t = step as f64 * sh.t0_dt;
                 chunk.eval_signals(t, step);
-                chunk.forward_dirichlet_robin();
+                chunk.forward_dirichlet_robin::<DQ>();
                 chunk.backward_dirichlet_robin();
                 chunk.observer();
                 chunk.controls();
@@ -1627,7 +1659,7 @@ mod tests {
                     chunk.combine_and_observe_nodes(apply);
                     let (dr, o) = (chunk.dr.clone(), observed(&chunk.obs));
                     chunk.dr = before;
-                    chunk.combine_and_observe(apply);
+                    chunk.combine_and_observe::<DQ>(apply);
                     assert!(bits(&dr) == bits(&chunk.dr), "state, step {step}");
                     assert!(o == observed(&chunk.obs), "observations, step {step}");
                     assert!(o[0].iter().any(|&x| x != o[0][0]), "the lanes differ");
@@ -1655,10 +1687,10 @@ mod tests {
             .map(|v| bits(v))
             .to_vec()
         }
-        on::<f32, 16>(5, 40);
-        on::<f32, 64>(2, 7);
-        on::<f64, 8>(5, 40);
-        on::<f64, 32>(7, 40);
+        both_abs_max!(on::<f32, 16>(5, 40));
+        both_abs_max!(on::<f32, 64>(2, 7));
+        both_abs_max!(on::<f64, 8>(5, 40));
+        both_abs_max!(on::<f64, 32>(7, 40));
     }
 
     /// Three agents with two waves, one and none (a constant only) in f, lanes with different
@@ -1758,7 +1790,7 @@ mod tests {
     /// spread are nonzero, so a lost or misplaced term changes bits.
     #[test]
     fn fused_sources_as_the_table() {
-        fn on<R: Real, const L: usize>(tabulated: bool) {
+        fn on<R: Real, const L: usize, const DQ: bool>(tabulated: bool) {
             let batch = sources_batch(L, tabulated);
             let sh = Shared::<R>::new(&batch);
             let bits = |v: &[R]| v.iter().map(|x| x.f64().to_bits()).collect::<Vec<_>>();
@@ -1782,7 +1814,7 @@ mod tests {
                 for c in [&mut fused, &mut table] {
                     c.eval_signals(t, step);
                 }
-                fused.forward_dirichlet_robin();
+                fused.forward_dirichlet_robin::<DQ>();
                 table.forward_dirichlet_robin_table();
                 assert_eq!(bits(&fused.dr), bits(&table.dr), "state, step {step}");
                 assert_eq!(bits(&fused.f_max), bits(&table.f_max), "|f|, step {step}");
@@ -1797,15 +1829,15 @@ mod tests {
                     c.backward_dirichlet_robin();
                     c.observer();
                     c.controls();
-                    c.combine_and_observe(true);
+                    c.combine_and_observe::<DQ>(true);
                 }
             }
         }
         for tabulated in [false, true] {
-            on::<f32, 16>(tabulated);
-            on::<f32, 64>(tabulated);
-            on::<f64, 8>(tabulated);
-            on::<f64, 32>(tabulated);
+            both_abs_max!(on::<f32, 16>(tabulated));
+            both_abs_max!(on::<f32, 64>(tabulated));
+            both_abs_max!(on::<f64, 8>(tabulated));
+            both_abs_max!(on::<f64, 32>(tabulated));
         }
     }
 
@@ -1857,7 +1889,7 @@ mod tests {
             let mut chunk = Chunk::<R, L>::new(&sh, &batch, 0, L);
             chunk.eval_signals(0.0, 0);
             for step in 1..=steps {
-                chunk.step(step as f64 * sh.t0_dt, step);
+                chunk.step::<false>(step as f64 * sh.t0_dt, step);
             }
             let all = chunk.initial_norms_lanes();
             for (lane, got) in all.iter().enumerate() {
@@ -1895,7 +1927,7 @@ mod speed {
         // SAFETY: each path runs only where the processor has its features
         let avx2 = std::env::var("PDESYNC_STAGES_ISA").is_ok_and(|v| v == "avx2");
         unsafe {
-            if std::arch::is_x86_feature_detected!("avx512f") && !avx2 {
+            if crate::backend::cpu::isa() == "avx512" && !avx2 {
                 stages_avx512::<R, L, NODES>(batch)
             } else {
                 stages_avx2::<R, L, NODES>(batch)
@@ -1903,18 +1935,20 @@ mod speed {
         }
     }
 
-    #[target_feature(enable = "avx512f,avx512vl,avx2")]
+    #[target_feature(enable = "avx512f,avx512vl,avx512dq,avx2")]
     fn stages_avx512<R: Real, const L: usize, const NODES: bool>(batch: &Batch) -> [f64; 7] {
-        stages_body::<R, L, NODES>(batch)
+        stages_body::<R, L, NODES, true>(batch)
     }
 
     #[target_feature(enable = "avx2")]
     fn stages_avx2<R: Real, const L: usize, const NODES: bool>(batch: &Batch) -> [f64; 7] {
-        stages_body::<R, L, NODES>(batch)
+        stages_body::<R, L, NODES, false>(batch)
     }
 
     #[inline(always)]
-    fn stages_body<R: Real, const L: usize, const NODES: bool>(batch: &Batch) -> [f64; 7] {
+    fn stages_body<R: Real, const L: usize, const NODES: bool, const DQ: bool>(
+        batch: &Batch,
+    ) -> [f64; 7] {
         let sh = Shared::<R>::new(batch);
         let mut chunk = Chunk::<R, L>::new(&sh, batch, 0, L);
         chunk.eval_signals(0.0, 0);
@@ -1928,7 +1962,7 @@ mod speed {
             };
             chunk.eval_signals(step as f64 * sh.t0_dt, step);
             tick(0);
-            chunk.forward_dirichlet_robin();
+            chunk.forward_dirichlet_robin::<DQ>();
             tick(1);
             chunk.backward_dirichlet_robin();
             tick(2);
@@ -1939,7 +1973,7 @@ mod speed {
             if NODES {
                 chunk.combine_and_observe_nodes(true);
             } else {
-                chunk.combine_and_observe(true);
+                chunk.combine_and_observe::<DQ>(true);
             }
             tick(5);
             chunk.absorb(true);

@@ -150,11 +150,15 @@ fn lanes_within(
     }
 }
 
-/// The instruction set the kernel will use on this processor.
+/// The instruction set the kernel will use on this processor: "avx512" (AVX-512 F, VL and
+/// DQ: every AVX-512 processor but the Xeon Phi), else "avx2", else "baseline".
 pub fn isa() -> &'static str {
     #[cfg(target_arch = "x86_64")]
     {
-        if std::arch::is_x86_feature_detected!("avx512f") {
+        if std::arch::is_x86_feature_detected!("avx512f")
+            && std::arch::is_x86_feature_detected!("avx512vl")
+            && std::arch::is_x86_feature_detected!("avx512dq")
+        {
             return "avx512";
         }
         if std::arch::is_x86_feature_detected!("avx2") {
@@ -165,14 +169,14 @@ pub fn isa() -> &'static str {
 }
 
 #[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx512f,avx512vl,avx2")]
+#[target_feature(enable = "avx512f,avx512vl,avx512dq,avx2")]
 fn chunk_avx512<R: Real, const L: usize>(
     sh: &Shared<R>,
     batch: &Batch,
     first: usize,
     count: usize,
 ) -> Result<ChunkOutput> {
-    run_chunk::<R, L>(sh, batch, first, count)
+    run_chunk::<R, L, true>(sh, batch, first, count)
 }
 
 #[cfg(target_arch = "x86_64")]
@@ -183,7 +187,7 @@ fn chunk_avx2<R: Real, const L: usize>(
     first: usize,
     count: usize,
 ) -> Result<ChunkOutput> {
-    run_chunk::<R, L>(sh, batch, first, count)
+    run_chunk::<R, L, false>(sh, batch, first, count)
 }
 
 fn chunk_baseline<R: Real, const L: usize>(
@@ -192,7 +196,7 @@ fn chunk_baseline<R: Real, const L: usize>(
     first: usize,
     count: usize,
 ) -> Result<ChunkOutput> {
-    run_chunk::<R, L>(sh, batch, first, count)
+    run_chunk::<R, L, false>(sh, batch, first, count)
 }
 
 fn dispatch<R: Real, const L: usize>(
