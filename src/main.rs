@@ -1,4 +1,11 @@
 //! The `pdesync` binary: everything happens in [`pdesync::cli`]; main only sets the exit code.
+
+/// mimalloc for the binary (a library user keeps their own allocator). A run's results are
+/// many small vectors per instance (sups, snapshots, the theorem reports), allocated on the
+/// worker threads and freed on the main one; with glibc's allocator that was about 4 % of a
+/// one-thread f32 run's samples (docs/BENCHMARKS.md).
+#[global_allocator]
+static ALLOCATOR: mimalloc::MiMalloc = mimalloc::MiMalloc;
 fn main() -> std::process::ExitCode {
     quiet_wayland_probe();
     let code = pdesync::cli::main_with_args(std::env::args_os());
