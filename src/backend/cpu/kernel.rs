@@ -1297,19 +1297,20 @@ impl<'a, R: Real, const L: usize> Chunk<'a, R, L> {
     /// f64 values, maxima in any order; the spreads as there), in one pass over the chunk's
     /// state instead of copying out and folding each lane's (3N + 1)(M + 1) values. The state
     /// is finite here (`non_finite_lane` comes first), so the maxima need not skip NaN
-    /// (`raise`, `lower`: one vector instruction instead of three).
+    /// (`raise`, `lower`: one vector instruction instead of three). Blocks of V lanes, one
+    /// vector of f64 each: 4 on the AVX2 path, 8 on the AVX-512 one.
     #[inline(always)]
-    fn initial_norms_lanes(&self) -> Vec<InitialNorms> {
+    fn initial_norms_lanes<const V: usize>(&self) -> Vec<InitialNorms> {
         let (n, m) = (self.sh.n, self.sh.m);
         let nf = 2 * n + 1;
         let mut q_tilde = vec![0.0; n * L];
         let (mut track, mut u_max, mut v_max, mut qh_max) =
             ([0.0; L], [0.0; L], [0.0; L], [0.0; L]);
         let (mut uref_max, mut sync, mut q_tilde_sync) = ([0.0; L], [0.0; L], [0.0; L]);
-        // blocks of V lanes (one 256-bit vector of f64) over the whole state, their maxima in
+        // blocks of V lanes (one vector of f64) over the whole state, their maxima in
         // registers: over whole rows of L lanes they went through memory at every agent and
         // node (1.2 % of a 200-step run)
-        const V: usize = 4;
+        assert!(L % V == 0, "lane blocks tile the chunk");
         let spread = |hi: f64, lo: f64| if hi >= lo { hi - lo } else { 0.0 };
         for b in (0..L).step_by(V) {
             let (mut tr, mut um, mut vm, mut qm) = ([0.0; V], [0.0; V], [0.0; V], [0.0; V]);
@@ -1514,7 +1515,12 @@ pub(crate) fn run_chunk<R: Real, const L: usize, const DQ: bool>(
         {
             let t0 = start_step as f64 * sh.t0_dt;
             if step == start_step {
-                let initial = chunk.initial_norms_lanes();
+                // one 512-bit vector of f64 per block on the AVX-512 path (DQ), 256 elsewhere
+                let initial = if DQ {
+                    chunk.initial_norms_lanes::<8>()
+                } else {
+                    chunk.initial_norms_lanes::<4>()
+                };
                 for ((lane, check), initial) in checks.iter().enumerate().zip(initial) {
                     if check.is_some() {
                         lc.set_initial(lane, &initial);
@@ -1891,7 +1897,11 @@ mod tests {
             for step in 1..=steps {
                 chunk.step::<false>(step as f64 * sh.t0_dt, step);
             }
-            let all = chunk.initial_norms_lanes();
+            let all = chunk.initial_norms_lanes::<4>();
+            assert!(
+                all == chunk.initial_norms_lanes::<8>(),
+                "blocks of 4 and 8 lanes"
+            );
             for (lane, got) in all.iter().enumerate() {
                 assert_eq!(*got, chunk.initial_norms(lane), "lane {lane} step {steps}");
             }
