@@ -6,6 +6,7 @@
 /// one-thread f32 run's samples (docs/BENCHMARKS.md).
 #[global_allocator]
 static ALLOCATOR: mimalloc::MiMalloc = mimalloc::MiMalloc;
+
 fn main() -> std::process::ExitCode {
     quiet_wayland_probe();
     let code = pdesync::cli::main_with_args(std::env::args_os());

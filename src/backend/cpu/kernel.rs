@@ -1310,7 +1310,7 @@ impl<'a, R: Real, const L: usize> Chunk<'a, R, L> {
         // blocks of V lanes (one vector of f64) over the whole state, their maxima in
         // registers: over whole rows of L lanes they went through memory at every agent and
         // node (1.2 % of a 200-step run)
-        assert!(L % V == 0, "lane blocks tile the chunk");
+        assert!(L.is_multiple_of(V), "lane blocks tile the chunk");
         let spread = |hi: f64, lo: f64| if hi >= lo { hi - lo } else { 0.0 };
         for b in (0..L).step_by(V) {
             let (mut tr, mut um, mut vm, mut qm) = ([0.0; V], [0.0; V], [0.0; V], [0.0; V]);
@@ -1515,7 +1515,7 @@ pub(crate) fn run_chunk<R: Real, const L: usize, const DQ: bool>(
         {
             let t0 = start_step as f64 * sh.t0_dt;
             if step == start_step {
-                // one 512-bit vector of f64 per block on the AVX-512 path (DQ), 256 elsewhere
+                // one vector of f64 per block: 512 bits on the AVX-512 path (DQ), 256 elsewhere
                 let initial = if DQ {
                     chunk.initial_norms_lanes::<8>()
                 } else {
