@@ -45,6 +45,7 @@ fn assert_refused(args: &[&str], expect_in_message: &str) {
 fn bad_input_is_refused_with_one_line_and_exit_code_2() {
     let cases: &[(&[&str], &str)] = &[
         (&["--agents", "1"], "at least 2 agents"),
+        (&["--threads", "0"], "--threads must be at least 1"),
         (&["--gains", "0.1,0.2"], "expected 5 gains"),
         (&["--gains", "0.1,0.2,0.3,0.4,1.5"], "outside (0, l)"),
         (&["--gains", "0.1,0.2,0,0.4,0.5"], "outside (0, l)"),
@@ -577,4 +578,46 @@ fn a_dry_run_prints_the_memory_of_a_chunk() {
         line.contains("chunk state") && line.contains("available"),
         "{line}"
     );
+}
+
+#[test]
+fn threads_is_a_flag_of_every_command_and_is_recorded() {
+    // before the subcommand or after it; the run's manifest says what it ran on
+    for args in [
+        &["--threads", "1", "run"][..],
+        &["run", "--threads", "1"][..],
+    ] {
+        let dir = scratch_dir("threads");
+        let out_s = dir.to_str().unwrap().to_string();
+        let mut all = args.to_vec();
+        all.extend_from_slice(&["--t-end", "0.05", "--grid", "10", "--quiet", "--no-plot"]);
+        all.extend_from_slice(&["--backend", "cpu", "--out", &out_s]);
+        let out = pdesync(&all);
+        assert!(
+            out.status.success(),
+            "{args:?}: {}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        let manifest: serde_json::Value =
+            serde_json::from_slice(&std::fs::read(dir.join("manifest.json")).unwrap()).unwrap();
+        assert_eq!(manifest["cpu"]["threads"], 1, "{args:?}");
+        let _ = std::fs::remove_dir_all(&dir);
+    }
+    let out = pdesync(&[
+        "bench",
+        "--threads",
+        "1",
+        "--batch",
+        "64",
+        "--t-end",
+        "0.01",
+        "--json",
+    ]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let bench: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(bench["threads"], 1);
 }

@@ -25,9 +25,6 @@ pub struct BenchArgs {
     /// Timed repetitions (after one untimed warm-up on a tenth of the batch); the best counts.
     #[arg(long, default_value_t = 3)]
     pub repeat: usize,
-    /// Worker threads (default: all cores, or RAYON_NUM_THREADS).
-    #[arg(long)]
-    pub threads: Option<usize>,
     /// Print the result as one JSON object.
     #[arg(long)]
     pub json: bool,
@@ -63,20 +60,10 @@ pub fn bench(a: &BenchArgs) -> Result<()> {
     }
     let batch = a.system.batch(a.t_end, None, a.batch)?;
     let warm = a.system.batch(a.t_end, None, (a.batch / 10).max(1))?;
-    let mut pool = rayon::ThreadPoolBuilder::new();
-    if let Some(t) = a.threads {
-        if t == 0 {
-            return Err(Error::input("--threads must be at least 1"));
-        }
-        pool = pool.num_threads(t);
-    }
-    let pool = pool
-        .build()
-        .map_err(|e| Error::input(format!("cannot start worker threads: {e}")))?;
+    // on rayon's global pool (`--threads`, a global flag)
     let engine = a.backend.engine(a.precision, a.json)?;
     let backend = engine.name();
-    let m = pool
-        .install(|| crate::bench::measure(&engine, &batch, Some(&warm), a.precision, a.repeat))?;
+    let m = crate::bench::measure(&engine, &batch, Some(&warm), a.precision, a.repeat)?;
     let (wall, walls) = (m.wall_s, m.wall_s_all.clone());
     let last = m;
     let steps = batch.grid.steps as f64;
@@ -100,8 +87,7 @@ pub fn bench(a: &BenchArgs) -> Result<()> {
         None => json!(null),
         Some((compiles, compile_s)) => {
             let long = a.system.batch(2.0 * a.t_end, None, a.batch)?;
-            let m2 = pool
-                .install(|| crate::bench::measure(&engine, &long, None, a.precision, a.repeat))?;
+            let m2 = crate::bench::measure(&engine, &long, None, a.precision, a.repeat)?;
             let extra = m2.node_updates - node_updates;
             let two_horizons = extra / (m2.wall_s - wall).max(1e-12);
             let run = engine.gpu_kernel_run();
@@ -235,19 +221,13 @@ fn scaling(a: &BenchArgs) -> Result<()> {
     if let Some(dir) = &a.out {
         crate::reports::prepare_dir(dir)?;
     }
-    let mut pool = rayon::ThreadPoolBuilder::new();
-    if let Some(t) = a.threads {
-        pool = pool.num_threads(t.max(1));
-    }
-    let pool = pool
-        .build()
-        .map_err(|e| Error::input(format!("cannot start worker threads: {e}")))?;
     let engine = crate::backend::Engine::Cpu;
+    let threads = rayon::current_num_threads();
     if !a.json {
         println!(
             "pdesync bench --scaling: cpu on {} ({} threads), {:.0e} node-updates per point, best of {}",
             cpu_name(),
-            pool.current_num_threads(),
+            threads,
             spec.work,
             spec.repeat
         );
@@ -273,10 +253,10 @@ fn scaling(a: &BenchArgs) -> Result<()> {
             );
         }
     };
-    let points = pool.install(|| crate::bench::scaling(&spec, &engine, &show))?;
+    let points = crate::bench::scaling(&spec, &engine, &show)?;
     let out = json!({
         "cpu": cpu_name(),
-        "threads": pool.current_num_threads(),
+        "threads": threads,
         "isa": crate::backend::cpu::isa(),
         "spec": spec,
         "points": points,

@@ -29,6 +29,10 @@ use clap::{Args, Parser, Subcommand};
 pub struct Cli {
     #[command(subcommand)]
     pub command: Command,
+    /// Worker threads for the CPU work of any command (default: every core this process may
+    /// use, which honours Slurm's and the container's CPU sets, or RAYON_NUM_THREADS).
+    #[arg(long, global = true)]
+    pub threads: Option<usize>,
 }
 
 #[derive(Subcommand, Debug)]
@@ -293,6 +297,10 @@ pub fn main_with_args(args: impl IntoIterator<Item = std::ffi::OsString>) -> i32
             }
         }
     };
+    if let Err(e) = worker_threads(cli.threads) {
+        eprintln!("error: {e}");
+        return 2;
+    }
     let outcome = match cli.command {
         Command::Run(a) => run::run(&a),
         Command::Bench(a) => bench::bench(&a),
@@ -311,4 +319,16 @@ pub fn main_with_args(args: impl IntoIterator<Item = std::ffi::OsString>) -> i32
             2
         }
     }
+}
+
+/// `--threads N`: rayon's global pool with N workers, before any command starts one.
+fn worker_threads(threads: Option<usize>) -> Result<()> {
+    let Some(t) = threads else { return Ok(()) };
+    if t == 0 {
+        return Err(Error::input("--threads must be at least 1"));
+    }
+    rayon::ThreadPoolBuilder::new()
+        .num_threads(t)
+        .build_global()
+        .map_err(|e| Error::input(format!("cannot start {t} worker threads: {e}")))
 }
