@@ -60,7 +60,7 @@ pub fn bench(a: &BenchArgs) -> Result<()> {
     }
     let batch = a.system.batch(a.t_end, None, a.batch)?;
     let warm = a.system.batch(a.t_end, None, (a.batch / 10).max(1))?;
-    // on rayon's global pool (`--threads`, a global flag)
+    // on the pool of `--threads` (a flag of every command), else rayon's global one
     let engine = a.backend.engine(a.precision, a.json)?;
     let backend = engine.name();
     let m = crate::bench::measure(&engine, &batch, Some(&warm), a.precision, a.repeat)?;

@@ -297,11 +297,15 @@ pub fn main_with_args(args: impl IntoIterator<Item = std::ffi::OsString>) -> i32
             }
         }
     };
-    if let Err(e) = worker_threads(cli.threads) {
-        eprintln!("error: {e}");
-        return 2;
-    }
-    let outcome = match cli.command {
+    let pool = match worker_pool(cli.threads) {
+        Ok(pool) => pool,
+        Err(e) => {
+            eprintln!("error: {e}");
+            return 2;
+        }
+    };
+    let command = cli.command;
+    let run = move || match command {
         Command::Run(a) => run::run(&a),
         Command::Bench(a) => bench::bench(&a),
         Command::Adapters(a) => adapters::adapters(&a),
@@ -312,6 +316,10 @@ pub fn main_with_args(args: impl IntoIterator<Item = std::ffi::OsString>) -> i32
         Command::Plot(a) => plot::plot(&a),
         Command::Merge(a) => sweep::merge(&a),
     };
+    let outcome = match &pool {
+        Some(pool) => pool.install(run),
+        None => run(),
+    };
     match outcome {
         Ok(()) => 0,
         Err(e) => {
@@ -321,14 +329,16 @@ pub fn main_with_args(args: impl IntoIterator<Item = std::ffi::OsString>) -> i32
     }
 }
 
-/// `--threads N`: rayon's global pool with N workers, before any command starts one.
-fn worker_threads(threads: Option<usize>) -> Result<()> {
-    let Some(t) = threads else { return Ok(()) };
+/// `--threads N`: a rayon pool of N workers that the command runs in (a pool of its own, not
+/// the global one, so that `main_with_args` can run again in the same process).
+fn worker_pool(threads: Option<usize>) -> Result<Option<rayon::ThreadPool>> {
+    let Some(t) = threads else { return Ok(None) };
     if t == 0 {
         return Err(Error::input("--threads must be at least 1"));
     }
     rayon::ThreadPoolBuilder::new()
         .num_threads(t)
-        .build_global()
+        .build()
+        .map(Some)
         .map_err(|e| Error::input(format!("cannot start {t} worker threads: {e}")))
 }
