@@ -286,6 +286,53 @@ fn bench_json_has_the_documented_keys() {
     assert!((v["node_updates_per_s"].as_f64().unwrap() / expect - 1.0).abs() < 1e-9);
 }
 
+/// `bench --random-phases --random-amplitudes` says so in its JSON (with the seed), runs,
+/// and is refused with one line beside `--scaling` (whose points keep their instances alike).
+#[test]
+fn bench_varies_phases_and_amplitudes_on_request() {
+    let run = |extra: &[&str]| {
+        let mut args = vec![
+            "bench",
+            "--batch",
+            "40",
+            "--t-end",
+            "0.01",
+            "--grid",
+            "20",
+            "--repeat",
+            "1",
+            "--json",
+            "--A",
+            "2",
+            "--backend",
+            "cpu",
+        ];
+        args.extend_from_slice(extra);
+        pdesync(&args)
+    };
+    let out = run(&["--random-phases", "--random-amplitudes", "--seed", "7"]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(v["random_phases"], true);
+    assert_eq!(v["random_amplitudes"], true);
+    assert_eq!(v["seed"], 7);
+    let out = run(&[]);
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(
+        (v["random_phases"].clone(), v["random_amplitudes"].clone()),
+        (false.into(), false.into())
+    );
+    let out = pdesync(&["bench", "--scaling", "--random-phases"]);
+    assert_eq!(out.status.code(), Some(2));
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(err.lines().count(), 1, "{err}");
+    assert!(err.contains("--random-phases"), "{err}");
+}
+
 /// True when wgpu finds an adapter (always in CI, where `.ci/run` installs llvmpipe and sets
 /// PDESYNC_REQUIRE_GPU=1, which makes its absence a failure).
 fn adapter_present() -> bool {

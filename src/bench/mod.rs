@@ -15,6 +15,52 @@ use crate::error::{Error, Result};
 use crate::model::{Amplitudes, Instance, PhaseShifts, Scenario};
 use serde::Serialize;
 
+/// How `pdesync bench` varies its batch's instances, so that a throughput cannot come from
+/// instances happening to share their signals: a uniform phase in [0, 2π) per signal family
+/// and instance (as a sweep's `random_phases`), and each amplitude uniform in [0, its value]
+/// per instance. Draws are counter-based (`crate::rng::uniform`, keyed by `seed`, instance b
+/// of the batch as the counter), so a batch is the same on every run and machine.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize)]
+pub struct Variation {
+    pub random_phases: bool,
+    pub random_amplitudes: bool,
+    pub seed: u64,
+}
+
+/// The draws' streams (their own: apart from the noise's counters and a sweep's).
+const STREAM_VARIED_PHASE: u32 = 0xBE00_0000; // + family 0..5
+const STREAM_VARIED_AMPLITUDE: u32 = 0xBE01_0000; // + family 0..5
+
+impl Variation {
+    /// Varies `instances` in place (families r, q, f, d0, d1 in the amplitudes' order D0, D1,
+    /// A, A0, A1). Amplitudes stay in [0, their value], so a valid batch stays valid.
+    pub fn apply(&self, instances: &mut [Instance]) {
+        use std::f64::consts::TAU;
+        for (b, inst) in instances.iter_mut().enumerate() {
+            let u = |stream: u32| crate::rng::uniform(self.seed, b as u64, stream, 0);
+            if self.random_phases {
+                let ph = |f: u32| TAU * u(STREAM_VARIED_PHASE + f);
+                inst.phases = PhaseShifts {
+                    r: ph(0),
+                    q: ph(1),
+                    f: ph(2),
+                    d0: ph(3),
+                    d1: ph(4),
+                };
+            }
+            if self.random_amplitudes {
+                let a = &mut inst.amplitudes;
+                for (f, x) in [&mut a.D0, &mut a.D1, &mut a.A, &mut a.A0, &mut a.A1]
+                    .into_iter()
+                    .enumerate()
+                {
+                    *x *= u(STREAM_VARIED_AMPLITUDE + f as u32);
+                }
+            }
+        }
+    }
+}
+
 /// The best of `repeat` timed runs of `batch`, after one untimed run of `warm`.
 #[derive(Clone, Debug, Serialize)]
 pub struct Measurement {
@@ -260,6 +306,91 @@ fn scaling_batch(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// Phases uniform in [0, 2π) and amplitudes in [0, their value], different per instance
+    /// and family, the same on every call; nothing changes when neither is asked for, and a
+    /// varied batch stays valid (it builds and runs).
+    #[test]
+    fn variation_draws_per_instance_and_family_within_the_ranges() {
+        use std::f64::consts::TAU;
+        let sc = Scenario::paper(3).unwrap();
+        let base = Instance {
+            gains: sc.gains.clone(),
+            amplitudes: Amplitudes {
+                D0: 1.0,
+                D1: 2.0,
+                A: 3.0,
+                A0: 4.0,
+                A1: 5.0,
+            },
+            phases: PhaseShifts::default(),
+            noise: Default::default(),
+        };
+        let alike = vec![base.clone(); 200];
+        let vary = |phases, amplitudes, seed| {
+            let mut v = alike.clone();
+            Variation {
+                random_phases: phases,
+                random_amplitudes: amplitudes,
+                seed,
+            }
+            .apply(&mut v);
+            v
+        };
+        assert_eq!(vary(false, false, 1), alike);
+        let v = vary(true, true, 1);
+        assert_eq!(v, vary(true, true, 1), "deterministic");
+        assert_ne!(v, vary(true, true, 2), "the seed matters");
+        let amps = |i: &Instance| {
+            let a = i.amplitudes;
+            [a.D0, a.D1, a.A, a.A0, a.A1]
+        };
+        let phases = |i: &Instance| {
+            let p = i.phases;
+            [p.r, p.q, p.f, p.d0, p.d1]
+        };
+        for i in &v {
+            for (x, top) in amps(i).into_iter().zip(amps(&base)) {
+                assert!((0.0..=top).contains(&x), "{x} of {top}");
+            }
+            assert!(
+                phases(i).iter().all(|p| (0.0..TAU).contains(p)),
+                "{:?}",
+                i.phases
+            );
+            let p = phases(i);
+            for a in 0..5 {
+                assert!((a + 1..5).all(|b| p[a] != p[b]), "families alike: {p:?}");
+            }
+            assert_eq!(i.gains, base.gains);
+        }
+        assert!(
+            v.windows(2)
+                .all(|w| w[0].phases != w[1].phases && w[0].amplitudes != w[1].amplitudes)
+        );
+        // spread over the ranges: every family's mean near the middle (200 draws: the
+        // standard error of a uniform mean is 0.29/sqrt(200) = 0.02 of the range)
+        for f in 0..5 {
+            let mean_a = v.iter().map(|i| amps(i)[f] / amps(&base)[f]).sum::<f64>() / 200.0;
+            let mean_p = v.iter().map(|i| phases(i)[f] / TAU).sum::<f64>() / 200.0;
+            assert!(
+                (mean_a - 0.5).abs() < 0.1 && (mean_p - 0.5).abs() < 0.1,
+                "{f}"
+            );
+        }
+        // only what is asked for changes
+        assert!(
+            vary(true, false, 1)
+                .iter()
+                .all(|i| i.amplitudes == base.amplitudes)
+        );
+        assert!(vary(false, true, 1).iter().all(|i| i.phases == base.phases));
+        let grid = Grid::new(10, 1e-3, 0.003).unwrap();
+        let batch = Batch::new(sc, grid, v, None, false).unwrap();
+        let r = Engine::Cpu.simulate(&batch, Precision::F64, None).unwrap();
+        assert_eq!(r.metrics.len(), 200);
+        assert!(r.metrics.windows(2).any(|w| w[0].sup.j != w[1].sup.j));
+    }
 
     #[test]
     fn a_small_study_measures_every_axis_point_in_both_settings() {

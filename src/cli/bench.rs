@@ -28,6 +28,14 @@ pub struct BenchArgs {
     /// Print the result as one JSON object.
     #[arg(long)]
     pub json: bool,
+    /// A uniform phase in [0, 2π) per signal family and instance (as a sweep's
+    /// `random_phases`), drawn from --seed.
+    #[arg(long)]
+    pub random_phases: bool,
+    /// Each amplitude (--D0 --D1 --A --A0 --A1) uniform in [0, its value] per instance, drawn
+    /// from --seed.
+    #[arg(long)]
+    pub random_amplitudes: bool,
     /// The scaling study instead of one batch: node-updates/s against B (16 .. 65 536),
     /// M (25 .. 800), N (2 .. 1000) and the horizon, check on and off, f32 and f64 (CPU), with
     /// the amplitude flags given (default D0 = D1 = 1; issue 14 uses --A 2 --A0 3 --A1 3).
@@ -55,11 +63,26 @@ pub fn bench(a: &BenchArgs) -> Result<()> {
     if a.repeat == 0 {
         return Err(Error::input("--repeat must be at least 1"));
     }
+    let variation = crate::bench::Variation {
+        random_phases: a.random_phases,
+        random_amplitudes: a.random_amplitudes,
+        seed: a.system.seed,
+    };
+    if a.scaling && (a.random_phases || a.random_amplitudes) {
+        return Err(Error::input(
+            "--random-phases and --random-amplitudes vary one batch; the scaling study keeps its instances alike",
+        ));
+    }
     if a.scaling {
         return scaling(a);
     }
-    let batch = a.system.batch(a.t_end, None, a.batch)?;
-    let warm = a.system.batch(a.t_end, None, (a.batch / 10).max(1))?;
+    let varied = |copies: usize| -> Result<crate::batch::Batch> {
+        let mut batch = a.system.batch(a.t_end, None, copies)?;
+        variation.apply(&mut batch.instances);
+        Ok(batch)
+    };
+    let batch = varied(a.batch)?;
+    let warm = varied((a.batch / 10).max(1))?;
     // on the pool of `--threads` (a flag of every command), else rayon's global one
     let engine = a.backend.engine(a.precision, a.json)?;
     let backend = engine.name();
@@ -145,6 +168,9 @@ pub fn bench(a: &BenchArgs) -> Result<()> {
         "amplitudes": a.system.amplitudes(),
         "noise": batch.instances[0].noise,
         "noise_hold_steps": batch.noise.hold_steps,
+        "random_phases": variation.random_phases,
+        "random_amplitudes": variation.random_amplitudes,
+        "seed": variation.seed,
         "pdesync_version": env!("CARGO_PKG_VERSION"),
     });
     if let Some(keys) = gpu_keys.as_object() {

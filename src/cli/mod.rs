@@ -190,7 +190,8 @@ pub struct SystemArgs {
     /// Time each random value is held, a whole number of steps (default: one step).
     #[arg(long, allow_negative_numbers = true, value_name = "T")]
     pub noise_hold: Option<f64>,
-    /// Key of the random term's generator (Philox4x32-10).
+    /// Key of the random term's generator (Philox4x32-10), and of `bench`'s --random-phases
+    /// and --random-amplitudes draws.
     #[arg(long, default_value_t = 0)]
     pub seed: u64,
     /// Points of the even sigma grid in (0, lambda) over which each bound is minimised.
