@@ -27,6 +27,9 @@ pub enum Error {
     /// The GPU backend could not run: no adapter, out of memory, device lost, a timeout.
     #[error("gpu: {0}")]
     Gpu(String),
+    /// The run was stopped through its [`crate::batch::Cancel`] flag (Ctrl-C).
+    #[error("interrupted")]
+    Interrupted,
     /// Serialising an output failed.
     #[error("cannot encode '{}': {message}", path.display())]
     Encode { path: PathBuf, message: String },

@@ -97,3 +97,76 @@ fn a_library_sweep_runs_resumes_and_merges_to_the_cli_tables() {
     }
     assert_eq!(merged.summary, summary);
 }
+
+#[test]
+fn a_cancelled_batch_stops_with_interrupted_from_another_thread() {
+    use pdesync::batch::Cancel;
+    use pdesync::{Amplitudes, Error, Precision, backend::cpu};
+    let amps = Amplitudes {
+        D0: 1.0,
+        D1: 1.0,
+        A: 2.0,
+        A0: 3.0,
+        A1: 3.0,
+    };
+    // a horizon of 10^6 steps (about a minute per instance here): only the flag can end it
+    let cancel = Cancel::new();
+    let batch = common::paper_batch(amps, 20, 1e-3, 1000.0, 1.0).with_cancel(cancel.clone());
+    let already = Cancel::new();
+    already.cancel();
+    let e = cpu::run(&batch.clone().with_cancel(already), Precision::F64, None).unwrap_err();
+    assert!(matches!(e, Error::Interrupted), "{e}");
+    let stopper = std::thread::spawn(move || {
+        std::thread::sleep(std::time::Duration::from_millis(200));
+        cancel.cancel();
+    });
+    let e = cpu::run(&batch, Precision::F32, None).unwrap_err();
+    stopper.join().unwrap();
+    assert!(matches!(e, Error::Interrupted), "{e}");
+    assert_eq!(e.to_string(), "interrupted");
+}
+
+#[test]
+fn a_sweep_cancelled_after_its_first_chunk_resumes_to_the_clean_tables() {
+    use pdesync::batch::Cancel;
+    let d = dir("cancelled");
+    let clean = d.join("clean");
+    Sweep::new(spec(6), &clean)
+        .unwrap()
+        .run(false, &|_| {})
+        .unwrap();
+    // cancelled from the progress of the first chunk (a sweep runs its chunks one after the
+    // other): that chunk's part is written, the next chunk stops before it starts
+    let cut = d.join("cut");
+    let cancel = Cancel::new();
+    let s = Sweep::new(spec(6), &cut)
+        .unwrap()
+        .with_cancel(cancel.clone());
+    let on = |e: Event| {
+        if let Event::Progress { done, .. } = e
+            && done >= 6
+        {
+            cancel.cancel();
+        }
+    };
+    let e = s.run(false, &on).unwrap_err();
+    assert!(matches!(e, pdesync::Error::Interrupted), "{e}");
+    assert!(!cut.join("instances.csv").exists());
+    let parts = std::fs::read_dir(cut.join("chunks"))
+        .unwrap()
+        .filter(|e| {
+            let name = e.as_ref().unwrap().file_name();
+            let name = name.to_string_lossy().into_owned();
+            name.starts_with("part-") && name.ends_with(".csv")
+        })
+        .count();
+    assert_eq!(parts, 1, "only the first chunk finished");
+    let resumed = Sweep::new(spec(6), &cut)
+        .unwrap()
+        .run(true, &|_| {})
+        .unwrap();
+    assert_eq!((resumed.chunks_run, resumed.chunks_resumed), (6, 1));
+    for f in ["instances.csv", "summary.json"] {
+        assert_eq!(read(&cut.join(f)), read(&clean.join(f)), "{f}");
+    }
+}

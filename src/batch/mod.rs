@@ -5,7 +5,10 @@
 //! gains, amplitudes and phase shifts. Memory is O(B N M) for the running states of the chunks
 //! in flight plus O(B N) for the metrics: no trajectory is stored beyond the requested traces.
 
+pub mod cancel;
 pub mod memory;
+
+pub use cancel::Cancel;
 
 use crate::discretisation::{Grid, steps_in};
 use crate::error::{Error, Result};
@@ -66,6 +69,8 @@ pub struct Batch {
     /// Tabulated inputs added to every instance's signals (the same for all instances), resolved
     /// on the batch's grid; see [`crate::signals::table`].
     pub inputs: Option<Arc<StepInputs>>,
+    /// Set from another thread to stop the run early with [`Error::Interrupted`].
+    pub cancel: Option<Cancel>,
 }
 
 impl Batch {
@@ -110,6 +115,7 @@ impl Batch {
             noise: NoiseSpec::default(),
             first_id: 0,
             inputs: None,
+            cancel: None,
         })
     }
 
@@ -136,6 +142,12 @@ impl Batch {
             table.resolve(self.n_agents(), self.grid.m, self.grid.steps, self.grid.dt)?;
         self.inputs = Some(Arc::new(resolved));
         Ok(self)
+    }
+
+    /// Stops the run with [`Error::Interrupted`] once `cancel` is set (polled, see [`Cancel`]).
+    pub fn with_cancel(mut self, cancel: Cancel) -> Batch {
+        self.cancel = Some(cancel);
+        self
     }
 
     /// Traces the given instances every `sample_every` time units (a whole number of steps).

@@ -25,8 +25,8 @@ pub use assemble::{ColumnSummary, Formats, Summary};
 pub use spec::{Analysis, SweepSpec};
 
 use crate::backend::{BackendChoice, Engine};
-use crate::batch::Batch;
 use crate::batch::memory::Footprint;
+use crate::batch::{Batch, Cancel};
 use crate::discretisation::Grid;
 use crate::error::{Error, Result};
 use crate::gains::GainsSpec;
@@ -161,6 +161,7 @@ pub struct Sweep {
     origin: String,
     fingerprint: String,
     header: Vec<String>,
+    cancel: Option<Cancel>,
 }
 
 impl Sweep {
@@ -207,6 +208,7 @@ impl Sweep {
             origin: String::new(),
             fingerprint,
             header,
+            cancel: None,
         })
     }
 
@@ -225,6 +227,14 @@ impl Sweep {
     /// The GPU adapter whose name contains `name` (default WGPU_ADAPTER_NAME).
     pub fn with_adapter(mut self, name: Option<String>) -> Sweep {
         self.adapter = name;
+        self
+    }
+
+    /// Stops the run with [`Error::Interrupted`] once `cancel` is set: the chunk in flight is
+    /// abandoned (its part is not written), the finished parts stay, and `run(true, ..)`
+    /// continues from them.
+    pub fn with_cancel(mut self, cancel: Cancel) -> Sweep {
+        self.cancel = Some(cancel);
         self
     }
 
@@ -490,6 +500,7 @@ impl Sweep {
                     }
                 }
             }
+            crate::batch::cancel::check(self.cancel.as_ref())?;
             let s = self.run_chunk(&engine, c, &|k| advance(k as u64))?;
             simulate_s += s;
             chunk_s.push(s);
@@ -555,6 +566,7 @@ impl Sweep {
         )?
         .with_noise(self.spec.seed, self.spec.noise_hold(), first)?;
         batch.theorems = self.check.clone();
+        batch.cancel = self.cancel.clone();
         let res = engine
             .simulate(&batch, self.spec.precision, Some(progress))
             .map_err(|e| match e {
@@ -585,6 +597,7 @@ impl Sweep {
         let (first, count) = self.chunk_range(c);
         let mut rows = Vec::with_capacity(count as usize);
         for b in first..first + count {
+            crate::batch::cancel::check(self.cancel.as_ref())?;
             let spec = GainsSpec {
                 horizon: self.spec.horizon,
                 allow_unproven: self.spec.allow_unproven,

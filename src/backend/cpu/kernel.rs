@@ -19,7 +19,7 @@ use super::super::Real;
 use super::super::shared::Shared;
 use super::lane_signals::{LaneSignal, LaneWave};
 use crate::aligned::{self, Aligned};
-use crate::batch::Batch;
+use crate::batch::{Batch, Cancel, cancel};
 use crate::error::{Error, Result};
 use crate::metrics::{FieldSample, Inputs, InstanceMetrics, Snapshot, Sups, Trace};
 use crate::model::Instance;
@@ -1490,6 +1490,9 @@ pub(crate) fn run_chunk<R: Real, const L: usize, const DQ: bool>(
 
     for step in 0..=steps {
         let t = step as f64 * sh.t0_dt;
+        if step % Cancel::POLL_STEPS == 0 {
+            cancel::check(batch.cancel.as_ref())?;
+        }
         if step == 0 {
             chunk.eval_signals(0.0, 0);
             chunk.f_max_on_grid();

@@ -299,6 +299,7 @@ fn run_on<R: Real, const L: usize>(
         .map(|c| {
             let first = c * L;
             let count = L.min(b - first);
+            crate::batch::cancel::check(batch.cancel.as_ref())?;
             let out = dispatch::<R, L>(isa_name, &shared, batch, first, count);
             if let Some(p) = progress {
                 p(count);

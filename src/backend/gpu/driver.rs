@@ -617,6 +617,8 @@ pub fn run(
     let mut traces = Vec::new();
     let chunks = b.div_ceil(cap);
     for c in 0..chunks {
+        // polled between chunks: a chunk's dispatches are not interrupted
+        crate::batch::cancel::check(batch.cancel.as_ref())?;
         let first = c * cap;
         let count = cap.min(b - first);
         let (m, t) = run.chunk(first, count).map_err(|e| match e {
