@@ -64,71 +64,21 @@ pub fn run(a: &RunArgs) -> Result<()> {
     };
     let backend = engine.name();
     let res = engine.simulate(&batch, a.precision, None)?;
+    let settings = reports::run_dir::RunSettings {
+        sample_every: a.sample_every,
+        inputs: a.inputs.as_ref().map(|p| p.display().to_string()),
+        precision: a.precision,
+        allow_unproven: a.system.model.allow_unproven,
+        backend: backend_json(&engine, a.backend.backend),
+        gpu_kernel: json!(engine.gpu_kernel_run()),
+        total_s: started.elapsed().as_secs_f64(),
+    };
+    let record = reports::run_dir::RunRecord::new(&batch, &res, &settings)?;
+    let files = record.write(&a.out, !a.no_plot)?;
     let m = &res.metrics[0];
-    let trace = &res.traces[0];
     let n = batch.n_agents();
     let t_settle = batch.grid.t(batch.settle_step);
-
-    reports::write_atomic(&a.out.join("trace.csv"), &reports::trace_csv(trace, n)?)?;
-    let mut summary = reports::instance_summary(m, t_settle);
-    summary["scenario"] = json!(batch.scenario.name);
-    summary["instances"] = json!(1);
-    summary["t_end"] = json!(batch.grid.t_end());
-    reports::write_json(&a.out.join("summary.json"), &summary)?;
-
     let inst = &batch.instances[0];
-    let manifest = json!({
-        "pdesync_version": env!("CARGO_PKG_VERSION"),
-        "command": "run",
-        "created_unix_s": std::time::SystemTime::now()
-            .duration_since(std::time::UNIX_EPOCH)
-            .map(|d| d.as_secs())
-            .unwrap_or(0),
-        "parameters": {
-            "scenario": batch.scenario.name,
-            "N": n,
-            "alpha": batch.scenario.system.alpha,
-            "lambda": batch.scenario.system.lambda,
-            "l": batch.scenario.system.l,
-            "gains": inst.gains,
-            "D0": inst.amplitudes.D0,
-            "D1": inst.amplitudes.D1,
-            "A": inst.amplitudes.A,
-            "A0": inst.amplitudes.A0,
-            "A1": inst.amplitudes.A1,
-            "noise": {
-                "d0": inst.noise.d0, "d1": inst.noise.d1, "f": inst.noise.f,
-                "hold_steps": batch.noise.hold_steps, "seed": batch.noise.seed.to_string(),
-            },
-            "grid": batch.grid.m,
-            "dt": batch.grid.dt,
-            "steps": batch.grid.steps,
-            "t_end": batch.grid.t_end(),
-            "t_settle": t_settle,
-            "sample_every": a.sample_every,
-            "inputs": a.inputs.as_ref().map(|p| p.display().to_string()),
-            "precision": a.precision.name(),
-            "allow_unproven": a.system.model.allow_unproven,
-            "theorem_check": batch.theorems.as_ref().map(|c| json!({
-                "sigma": c.sigma.sigma,
-                "tol": c.tol.map_or(json!("default: 20 h^2 max(1, largest input sup)"), |t| json!(t)),
-            })),
-        },
-        "backend": backend_json(&engine, a.backend.backend),
-        "cpu": { "isa": res.isa, "lanes": res.lanes, "threads": res.threads },
-        "gpu_kernel": engine.gpu_kernel_run(),
-        "timings": {
-            "simulate_s": res.wall_s,
-            "total_s": started.elapsed().as_secs_f64(),
-        },
-        "scenario": batch.scenario,
-    });
-    reports::write_json(&a.out.join("manifest.json"), &manifest)?;
-    let plots = if a.no_plot {
-        Vec::new()
-    } else {
-        reports::run_plots::write_run_plot(&a.out)?
-    };
 
     if !a.quiet {
         println!(
@@ -224,9 +174,6 @@ pub fn run(a: &RunArgs) -> Result<()> {
                 );
             }
         }
-        let mut files = vec!["trace.csv".to_string()];
-        files.extend(plots);
-        files.extend(["summary.json".to_string(), "manifest.json".to_string()]);
         println!(
             "  wrote {}/{{{}}} in {:.2} s",
             a.out.display(),

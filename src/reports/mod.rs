@@ -7,6 +7,7 @@ pub mod gains_table;
 #[cfg(feature = "parquet")]
 pub mod parquet;
 pub mod plots;
+pub mod run_dir;
 pub mod run_plots;
 pub mod stats;
 pub mod sweep_plots;
