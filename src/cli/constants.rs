@@ -3,7 +3,6 @@
 use crate::error::Result;
 use crate::theory::{Constants, LogDet};
 use clap::Args;
-use serde_json::json;
 
 #[derive(Args, Debug)]
 pub struct ConstantsArgs {
@@ -174,21 +173,13 @@ mod tests {
 }
 
 pub fn constants(a: &ConstantsArgs) -> Result<()> {
-    crate::model::positive("alpha", a.alpha)?;
-    let c = Constants::new(&a.gains, a.l, a.allow_unproven)?;
-    let det = LogDet::new(&a.gains, a.l, a.alpha);
     if a.json {
-        let mut v = serde_json::to_value(&c).expect("plain numbers serialise");
-        v["gains"] = json!(a.gains);
-        v["l"] = json!(a.l);
-        v["alpha"] = json!(a.alpha);
-        // the value where f64 holds it (null beyond), always its sign and log10 |det|
-        let value = det.value();
-        v["det_M"] = json!(value.is_finite().then_some(value));
-        v["det_M_sign"] = json!(det.sign);
-        v["det_M_log10_abs"] = json!(det.log10_abs);
+        let v = crate::theory::constants_report(&a.gains, a.l, a.alpha, a.allow_unproven)?;
         println!("{v}");
     } else {
+        crate::model::positive("alpha", a.alpha)?;
+        let c = Constants::new(&a.gains, a.l, a.allow_unproven)?;
+        let det = LogDet::new(&a.gains, a.l, a.alpha);
         print!("{}", table(&c, &a.gains, a.l, &det));
     }
     Ok(())

@@ -260,15 +260,13 @@ impl SystemArgs {
 
     /// The theorem check the flags ask for.
     pub fn check_spec(&self, lambda: f64) -> Result<Option<CheckSpec>> {
-        let sigma = match &self.sigma {
-            Some(values) => SigmaGrid::from_values(values.clone(), lambda)?,
-            None => SigmaGrid::even(lambda, self.sigma_points)?,
-        };
-        let mut spec = CheckSpec::new(sigma, self.tol)?;
-        if self.check_from_step == Some(0) {
-            return Err(Error::input("--check-from-step must be at least 1"));
-        }
-        spec.start_step = self.check_from_step;
+        let spec = CheckSpec::from_options(
+            lambda,
+            self.sigma.clone(),
+            self.sigma_points,
+            self.tol,
+            self.check_from_step,
+        )?;
         Ok((!self.no_theorems).then_some(spec))
     }
 }

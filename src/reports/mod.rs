@@ -110,6 +110,29 @@ fn csv_number(v: f64) -> String {
     }
 }
 
+/// The decimated trace as a table: trace.csv's header (with the bound columns where the check
+/// ran) and one row of numbers per sample (NaN where a bound does not exist yet).
+pub fn trace_table(trace: &Trace, n: usize) -> (Vec<String>, Vec<Vec<f64>>) {
+    let with_bounds = !trace.bounds.is_empty() && trace.bounds.len() == trace.samples.len();
+    let mut header = trace_header(n);
+    if with_bounds {
+        header.extend(trace_bound_header(n));
+    }
+    let rows = trace
+        .samples
+        .iter()
+        .enumerate()
+        .map(|(k, s)| {
+            let mut row = trace_row(s);
+            if with_bounds {
+                row.extend(bound_row(&trace.bounds[k]));
+            }
+            row
+        })
+        .collect();
+    (header, rows)
+}
+
 /// The decimated trace as CSV (full precision, shortest round-trip decimal form).
 pub fn trace_csv(trace: &Trace, n: usize) -> Result<Vec<u8>> {
     let mut w = csv::Writer::from_writer(Vec::new());
@@ -117,17 +140,9 @@ pub fn trace_csv(trace: &Trace, n: usize) -> Result<Vec<u8>> {
         path: "trace.csv".into(),
         message: e.to_string(),
     };
-    let with_bounds = !trace.bounds.is_empty() && trace.bounds.len() == trace.samples.len();
-    let mut header = trace_header(n);
-    if with_bounds {
-        header.extend(trace_bound_header(n));
-    }
+    let (header, rows) = trace_table(trace, n);
     w.write_record(header).map_err(enc)?;
-    for (k, s) in trace.samples.iter().enumerate() {
-        let mut row = trace_row(s);
-        if with_bounds {
-            row.extend(bound_row(&trace.bounds[k]));
-        }
+    for row in rows {
         w.write_record(row.iter().map(|&v| csv_number(v)))
             .map_err(enc)?;
     }

@@ -71,6 +71,28 @@ impl CheckSpec {
             start_step: None,
         })
     }
+
+    /// The check of the command line's flags: explicit `sigma` values in (0, lambda), else an
+    /// even grid of `sigma_points`; `tol` (default 20 h^2 max(1, largest input sup)); the first
+    /// checked step `start_step` >= 1 (default [`CheckSpec::default_start_step`]).
+    pub fn from_options(
+        lambda: f64,
+        sigma: Option<Vec<f64>>,
+        sigma_points: usize,
+        tol: Option<f64>,
+        start_step: Option<usize>,
+    ) -> crate::Result<CheckSpec> {
+        let sigma = match sigma {
+            Some(values) => SigmaGrid::from_values(values, lambda)?,
+            None => SigmaGrid::even(lambda, sigma_points)?,
+        };
+        let mut spec = CheckSpec::new(sigma, tol)?;
+        if start_step == Some(0) {
+            return Err(crate::Error::input("--check-from-step must be at least 1"));
+        }
+        spec.start_step = start_step;
+        Ok(spec)
+    }
 }
 
 /// The worst case of one theorem over a run.

@@ -96,6 +96,29 @@ impl Constants {
     }
 }
 
+/// `pdesync constants --json`: the constants of Theorems 2-3 for `gains` and `l` (as
+/// [`Constants`] serialises them), the inputs, and the well-posedness determinant det(M) —
+/// its value where f64 holds it (null beyond), always its sign and log10 |det|.
+pub fn constants_report(
+    gains: &[f64],
+    l: f64,
+    alpha: f64,
+    allow_unproven: bool,
+) -> Result<serde_json::Value> {
+    crate::model::positive("alpha", alpha)?;
+    let c = Constants::new(gains, l, allow_unproven)?;
+    let det = LogDet::new(gains, l, alpha);
+    let mut v = serde_json::to_value(&c).expect("plain numbers serialise");
+    v["gains"] = serde_json::json!(gains);
+    v["l"] = serde_json::json!(l);
+    v["alpha"] = serde_json::json!(alpha);
+    let value = det.value();
+    v["det_M"] = serde_json::json!(value.is_finite().then_some(value));
+    v["det_M_sign"] = serde_json::json!(det.sign);
+    v["det_M_log10_abs"] = serde_json::json!(det.log10_abs);
+    Ok(v)
+}
+
 /// det(M) for M = gamma cosh(gamma) I - sinh(gamma) B, gamma = 1/sqrt(alpha) (Section 4,
 /// proof of Proposition `matchala`), by the paper's closed form
 /// sinh^N(gamma) ((gamma coth gamma + l)^N - prod k_i). Positive means M is invertible.
