@@ -1,5 +1,5 @@
 //! Long computations run without the GIL, on a thread of their own, while the calling thread
-//! waits in slices of 50 ms: between slices it delivers the run's events to Python and checks
+//! waits (woken as soon as it ends, else every 50 ms): between waits it delivers the run's events to Python and checks
 //! for signals. On KeyboardInterrupt (Ctrl-C) it sets the run's [`Cancel`] flag, waits for the
 //! run to stop (the CPU polls the flag every 64 steps of a chunk, a sweep between chunks) and
 //! raises. Other Python threads run meanwhile, so two threads can run two batches at once.
@@ -34,8 +34,13 @@ pub fn run<T: Send>(
     work: impl FnOnce() -> pdesync::Result<T> + Send,
 ) -> PyResult<T> {
     let pool = pool(threads)?;
+    let (done_tx, done_rx) = std::sync::mpsc::channel::<()>();
+    // a Receiver is not Sync: the waits borrow it from the detached closures through a lock
+    let done_rx = std::sync::Mutex::new(done_rx);
     std::thread::scope(|s| {
         let handle = s.spawn(move || {
+            // dropped when the work ends, panics included: wakes the waiting thread at once
+            let _done = done_tx;
             let body = move || catch_unwind(AssertUnwindSafe(work));
             match &pool {
                 Some(p) => p.install(body),
@@ -44,13 +49,11 @@ pub fn run<T: Send>(
         });
         loop {
             let finished = py.detach(|| {
-                for _ in 0..10 {
-                    if handle.is_finished() {
-                        return true;
-                    }
-                    std::thread::sleep(Duration::from_millis(5));
-                }
-                handle.is_finished()
+                let rx = done_rx.lock().unwrap_or_else(|p| p.into_inner());
+                matches!(
+                    rx.recv_timeout(Duration::from_millis(50)),
+                    Err(std::sync::mpsc::RecvTimeoutError::Disconnected)
+                )
             });
             let polled = poll(py);
             let signalled = if finished { Ok(()) } else { py.check_signals() };
