@@ -79,3 +79,17 @@ def test_the_gil_is_released_and_two_batches_run_at_once():
     assert ticks > 10
     (a0, a1), (b0, b1) = spans["a"], spans["b"]
     assert a0 < b1 and b0 < a1, "the two batches ran one after the other"
+
+
+def test_keyboard_interrupt_stops_a_batch():
+    import _thread
+
+    # 10^6 steps of 64 instances: minutes of work, stopped by Ctrl-C (here interrupt_main)
+    g = np.full((64, N), 0.5)
+    timer = threading.Timer(0.3, _thread.interrupt_main)
+    timer.start()
+    with pytest.raises(KeyboardInterrupt):
+        pdesync.simulate_batch(g, A=2.0, t_end=1000.0, grid=40, backend="cpu")
+    timer.join()
+    # the module still works afterwards
+    assert len(pdesync.simulate_batch(g[:2], t_end=0.01, grid=10, backend="cpu")) == 2
