@@ -5,7 +5,7 @@ use std::path::Path;
 use std::process::Command;
 
 mod common;
-use common::sweeps::{SPEC, dir, ok, snapshot, sweep, write_named, write_spec};
+use common::sweeps::{SPEC, dir, ok, pdesync, snapshot, sweep, write_named, write_spec};
 
 #[test]
 fn results_do_not_depend_on_chunking_or_threads() {
@@ -616,4 +616,117 @@ fn a_dry_run_writes_nothing_and_shows_what_would_run() {
     assert_eq!(plan["shard_instances"], 7 + 7 + 5);
     assert_eq!(plan["chunks_already_finished"], 3);
     assert_eq!(snapshot(&out), before);
+}
+
+#[test]
+fn sigint_and_sigterm_stop_a_sweep_with_one_line_and_exit_130_and_resume_continues() {
+    let d = dir("signal");
+    // 30 chunks of about 10 ms each on one thread: the signal lands mid-sweep
+    let spec = write_spec(
+        &d,
+        &SPEC
+            .replace("instances = 40", "instances = 240")
+            .replace("t_end = 0.3", "t_end = 2"),
+    );
+    let whole = d.join("whole");
+    ok(&sweep(&spec, &whole, &["--set", "chunk=8"], None));
+    for signal in ["INT", "TERM"] {
+        let cut = d.join(format!("cut-{signal}"));
+        let child = Command::new(env!("CARGO_BIN_EXE_pdesync"))
+            .arg("sweep")
+            .arg(&spec)
+            .arg("--out")
+            .arg(&cut)
+            .args(["--quiet", "--set", "chunk=8"])
+            .env("RAYON_NUM_THREADS", "1")
+            .stderr(std::process::Stdio::piped())
+            .spawn()
+            .unwrap();
+        let records = || {
+            std::fs::read_dir(cut.join("chunks")).map_or(0, |r| {
+                r.filter(|e| {
+                    let p = e.as_ref().unwrap().path();
+                    p.extension().is_some_and(|x| x == "json")
+                })
+                .count()
+            })
+        };
+        let t0 = std::time::Instant::now();
+        while records() < 3 && t0.elapsed().as_secs() < 60 {
+            std::thread::sleep(std::time::Duration::from_millis(5));
+        }
+        let sent = Command::new("kill")
+            .args([format!("-{signal}"), child.id().to_string()])
+            .status()
+            .unwrap();
+        assert!(sent.success());
+        let out = child.wait_with_output().unwrap();
+        let stderr = String::from_utf8_lossy(&out.stderr);
+        assert!(
+            !cut.join("instances.csv").exists(),
+            "the sweep finished before SIG{signal}"
+        );
+        assert_eq!(out.status.code(), Some(130), "SIG{signal}: {stderr}");
+        assert_eq!(stderr.trim_end().lines().count(), 1, "{stderr}");
+        let finished = records();
+        assert_eq!(
+            stderr.trim_end(),
+            format!("interrupted: {finished} of 30 chunks finished; --resume continues"),
+        );
+        ok(&sweep(&spec, &cut, &["--set", "chunk=8", "--resume"], None));
+        for f in ["instances.csv", "summary.json"] {
+            assert_eq!(
+                std::fs::read(cut.join(f)).unwrap(),
+                std::fs::read(whole.join(f)).unwrap(),
+                "SIG{signal}: {f}"
+            );
+        }
+    }
+}
+
+#[test]
+fn a_resume_with_nothing_to_resume_creates_nothing() {
+    let d = dir("nothing-to-resume");
+    let spec = write_spec(&d, SPEC);
+    for target in [d.join("missing"), d.join("empty")] {
+        if target.ends_with("empty") {
+            std::fs::create_dir_all(&target).unwrap();
+        }
+        let o = sweep(&spec, &target, &["--resume"], None);
+        let stderr = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(o.status.code(), Some(2), "{stderr}");
+        assert!(stderr.contains("no sweep to resume"), "{stderr}");
+        if target.ends_with("empty") {
+            assert_eq!(std::fs::read_dir(&target).unwrap().count(), 0, "{stderr}");
+        } else {
+            assert!(!target.exists(), "{stderr}");
+        }
+    }
+}
+
+#[test]
+fn negative_amplitudes_are_refused_by_run_and_sweep_in_short_numbers() {
+    let d = dir("negative");
+    let base = SPEC.split("[amplitudes]").next().unwrap();
+    let bad = write_named(
+        &d,
+        "neg.toml",
+        &format!("{base}\n[amplitudes]\nA1 = {{ dist = \"fixed\", value = -3 }}\n"),
+    );
+    let o = sweep(&bad, &d.join("out"), &[], None);
+    let stderr = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(2), "{stderr}");
+    assert!(
+        stderr.contains("amplitudes.A1") && stderr.contains("[0, inf)"),
+        "{stderr}"
+    );
+    assert!(!stderr.contains("e308"), "{stderr}");
+    let o = pdesync()
+        .args(["run", "--A1", "-3", "--t-end", "0.01", "--no-plot", "--out"])
+        .arg(d.join("run"))
+        .output()
+        .unwrap();
+    let stderr = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(2), "{stderr}");
+    assert!(stderr.contains("A1 must be >= 0, got -3"), "{stderr}");
 }

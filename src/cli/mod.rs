@@ -272,7 +272,8 @@ impl SystemArgs {
 }
 
 /// Parses the arguments, runs the command and returns the process exit code: 0 on success,
-/// 2 on any error (printed as one line on stderr).
+/// 130 when a sweep was interrupted (SIGINT, SIGTERM), 2 on any other error (printed as one
+/// line on stderr).
 pub fn main_with_args(args: impl IntoIterator<Item = std::ffi::OsString>) -> i32 {
     let cli = match Cli::try_parse_from(args) {
         Ok(cli) => cli,
@@ -321,6 +322,8 @@ pub fn main_with_args(args: impl IntoIterator<Item = std::ffi::OsString>) -> i32
     };
     match outcome {
         Ok(()) => 0,
+        // the command printed what was kept (as a shell's 128 + SIGINT)
+        Err(Error::Interrupted) => 130,
         Err(e) => {
             eprintln!("error: {e}");
             2

@@ -2,6 +2,7 @@
 //! the progress bar and the printing. The run directory's layout, resume, shards, integrity
 //! checks and assembly are the library's ([`crate::sweep`]).
 
+use crate::batch::Cancel;
 use crate::error::{Error, Result};
 use crate::reports::sweep_table;
 use crate::sweep::{self, Event, Formats, Shard, Summary, Sweep, SweepSpec};
@@ -193,9 +194,32 @@ pub fn sweep(a: &SweepArgs) -> Result<()> {
         }
         return Ok(());
     }
+    // SIGINT / SIGTERM: the chunk in flight is abandoned (its part is never half-written), the
+    // finished ones stay, and the command exits 130 with one line (`main_with_args`)
+    let cancel = Cancel::new();
+    let on_signal = cancel.clone();
+    // refused only when a handler is already set (a second sweep in one process): that one
+    // keeps cancelling its own flag, and this sweep ends on a signal as a process would
+    let _ = ctrlc::try_set_handler(move || on_signal.cancel());
+    let sweep = sweep.with_cancel(cancel);
     let bar = progress_bar(a.quiet);
-    let outcome = sweep.run(a.resume, &reporter(&bar, a.quiet))?;
+    let outcome = sweep.run(a.resume, &reporter(&bar, a.quiet));
     bar.finish_and_clear();
+    let outcome = match outcome {
+        Err(Error::Interrupted) => {
+            let plan = sweep.plan();
+            let total = match plan.shard {
+                Some(_) => plan.shard_chunks,
+                None => plan.chunks,
+            };
+            eprintln!(
+                "interrupted: {} of {total} chunks finished; --resume continues",
+                plan.chunks_already_finished
+            );
+            return Err(Error::Interrupted);
+        }
+        other => other?,
+    };
     let name = &sweep.scenario().name;
     let Some(summary) = outcome.summary else {
         if let (Some(s), false) = (sweep.shard(), a.quiet) {

@@ -106,6 +106,13 @@ impl Amplitudes {
             ("A1", self.A1),
         ] {
             finite(name, value)?;
+            // as a sweep's amplitude distributions: the sign of a signal is its phase (a shift
+            // by pi), not its amplitude
+            if value < 0.0 {
+                return Err(Error::input(format!(
+                    "{name} must be >= 0, got {value} (an amplitude; a negative sign is a phase shift by pi)"
+                )));
+            }
         }
         Ok(())
     }

@@ -427,6 +427,14 @@ impl Sweep {
     pub fn run(&self, resume: bool, on: &(dyn Fn(Event) + Sync)) -> Result<Outcome> {
         let started = Instant::now();
         let dir = &self.dir;
+        // nothing is created for a resume that has nothing to resume (checked again under the
+        // lock by `check_manifest`)
+        if resume && !self.manifest_path().exists() {
+            return Err(Error::input(format!(
+                "--resume: no sweep to resume in '{}'; nothing was changed",
+                dir.display()
+            )));
+        }
         reports::prepare_dir(&dir.join("chunks"))?;
         if self.shard.is_some() {
             reports::prepare_dir(&dir.join("shards"))?;

@@ -49,10 +49,18 @@ impl Dist {
                 && (if open_lo { v > lo } else { v >= lo })
                 && (if open_hi { v < hi } else { v <= hi })
         };
+        // the unbounded ends in short form (f64::MAX stands for "no upper limit")
+        let end = |x: f64| match x {
+            f64::MAX => "inf".to_string(),
+            f64::MIN => "-inf".to_string(),
+            x => x.to_string(),
+        };
         let range = format!(
-            "{}{lo}, {hi}{}",
+            "{}{}, {}{}",
             if open_lo { "(" } else { "[" },
-            if open_hi { ")" } else { "]" }
+            end(lo),
+            end(hi),
+            if open_hi || hi == f64::MAX { ")" } else { "]" }
         );
         let (a, b) = match self {
             Dist::Fixed { value } => (*value, *value),
