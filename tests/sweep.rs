@@ -730,3 +730,96 @@ fn negative_amplitudes_are_refused_by_run_and_sweep_in_short_numbers() {
     assert_eq!(o.status.code(), Some(2), "{stderr}");
     assert!(stderr.contains("A1 must be >= 0, got -3"), "{stderr}");
 }
+
+#[test]
+fn a_sweep_grows_on_resume_to_a_fresh_runs_tables_and_other_changes_are_refused_by_key() {
+    let d = dir("grow");
+    let spec = write_spec(&d, SPEC);
+    let set = |n: u64| {
+        [
+            "--set".to_string(),
+            format!("instances={n}"),
+            "--set".into(),
+            "chunk=64".into(),
+        ]
+    };
+    let fresh = d.join("fresh");
+    ok(&sweep(
+        &spec,
+        &fresh,
+        &set(250).each_ref().map(|s| s.as_str()),
+        None,
+    ));
+    // 100 instances in chunks of 64: chunk 1 holds 36, the old end inside it
+    let grown = d.join("grown");
+    ok(&sweep(
+        &spec,
+        &grown,
+        &set(100).each_ref().map(|s| s.as_str()),
+        None,
+    ));
+    let part0 = std::fs::read(grown.join("chunks").join("part-000000.csv")).unwrap();
+    let mut args: Vec<String> = set(250).to_vec();
+    args.push("--resume".into());
+    let o = sweep(
+        &spec,
+        &grown,
+        &args.iter().map(|s| s.as_str()).collect::<Vec<_>>(),
+        None,
+    );
+    ok(&o);
+    for f in ["instances.csv", "summary.json"] {
+        assert_eq!(
+            std::fs::read(grown.join(f)).unwrap(),
+            std::fs::read(fresh.join(f)).unwrap(),
+            "{f}"
+        );
+    }
+    // chunk 0 was kept as it was; chunks 1 (partial), 2 and 3 ran
+    assert_eq!(
+        std::fs::read(grown.join("chunks").join("part-000000.csv")).unwrap(),
+        part0
+    );
+    let m: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(grown.join("manifest.json")).unwrap()).unwrap();
+    assert_eq!(m["grown_from_instances"], 100);
+    assert_eq!(m["timings"]["chunks_resumed"], 1);
+    assert_eq!(m["timings"]["chunks_run"], 3);
+    assert_eq!(m["spec"]["instances"], 250);
+    assert_eq!(m["complete"], true);
+
+    // any other change is refused, naming every differing key, and changes nothing
+    let before = snapshot(&grown);
+    let changed = write_named(
+        &d,
+        "changed.toml",
+        &SPEC
+            .replace("high = 5", "high = 4")
+            .replace("seed = 11", "seed = 12"),
+    );
+    let o = sweep(
+        &changed,
+        &grown,
+        &args.iter().map(|s| s.as_str()).collect::<Vec<_>>(),
+        None,
+    );
+    let stderr = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(2), "{stderr}");
+    assert_eq!(stderr.trim_end().lines().count(), 1, "{stderr}");
+    assert!(
+        stderr.contains("amplitudes.D1.high: 5 -> 4") && stderr.contains("seed: 11 -> 12"),
+        "{stderr}"
+    );
+    assert!(stderr.contains("--out a new directory"), "{stderr}");
+    // and a sweep does not shrink
+    let o = sweep(
+        &spec,
+        &grown,
+        &["--set", "instances=200", "--set", "chunk=64", "--resume"],
+        None,
+    );
+    let stderr = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(2), "{stderr}");
+    assert!(stderr.contains("instances: 250 -> 200"), "{stderr}");
+    assert_eq!(snapshot(&grown), before);
+}

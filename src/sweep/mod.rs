@@ -160,6 +160,9 @@ pub struct Sweep {
     adapter: Option<String>,
     origin: String,
     fingerprint: String,
+    /// The fingerprint of the whole spec, `instances` included, that parts written before
+    /// sweeps could grow carry: they are accepted when the spec is the same.
+    legacy_fingerprint: String,
     header: Vec<String>,
     cancel: Option<Cancel>,
 }
@@ -192,6 +195,7 @@ impl Sweep {
         )?
         .with_noise(spec.seed, spec.noise_hold(), 0)?;
         let fingerprint = Sweep::fingerprint_of(&spec);
+        let legacy_fingerprint = Sweep::legacy_fingerprint_of(&spec);
         let header = match spec.analysis {
             Analysis::Simulate => sweep_table::columns(scenario.system.n_agents),
             Analysis::Gains => gains_table::columns(scenario.system.n_agents),
@@ -207,6 +211,7 @@ impl Sweep {
             adapter: None,
             origin: String::new(),
             fingerprint,
+            legacy_fingerprint,
             header,
             cancel: None,
         })
@@ -261,12 +266,22 @@ impl Sweep {
         &self.header
     }
 
-    /// A fingerprint of the spec (CRC-32 of its JSON), recorded with every part.
+    /// A fingerprint of the spec (CRC-32 of its JSON without `instances`), recorded with every
+    /// part: a part depends on the spec and its chunk's range (recorded beside it), not on how
+    /// many instances the sweep has, so a sweep that grows keeps its parts.
     pub fn fingerprint(&self) -> &str {
         &self.fingerprint
     }
 
     fn fingerprint_of(spec: &SweepSpec) -> String {
+        let mut value = serde_json::to_value(spec).expect("the spec serialises");
+        if let Some(o) = value.as_object_mut() {
+            o.remove("instances");
+        }
+        parts::checksum(value.to_string().as_bytes())
+    }
+
+    fn legacy_fingerprint_of(spec: &SweepSpec) -> String {
         let text = serde_json::to_string(spec).expect("the spec serialises");
         parts::checksum(text.as_bytes())
     }
@@ -289,6 +304,7 @@ impl Sweep {
             first,
             rows,
             spec: &self.fingerprint,
+            legacy_spec: &self.legacy_fingerprint,
             header: &self.header,
         }
     }
@@ -386,8 +402,10 @@ impl Sweep {
         }
     }
 
-    /// Checks the run directory's manifest: a fresh run needs none, a resumed one this spec's.
-    fn check_manifest(&self, resume: bool, spec_json: &Value) -> Result<()> {
+    /// Checks the run directory's manifest: a fresh run needs none, a resumed one this spec's
+    /// or a spec that differs only in a larger `instances` (then returns the old count: the
+    /// sweep grows). Any other difference is refused naming every differing key.
+    fn check_manifest(&self, resume: bool, spec_json: &Value) -> Result<Option<u64>> {
         let path = self.manifest_path();
         if !resume {
             if path.exists() {
@@ -396,7 +414,7 @@ impl Sweep {
                     self.dir.display()
                 )));
             }
-            return Ok(());
+            return Ok(None);
         }
         let old = read_json(&path).map_err(|_| {
             Error::input(format!(
@@ -404,21 +422,25 @@ impl Sweep {
                 self.dir.display()
             ))
         })?;
-        if old["spec"] != *spec_json {
-            let differs = spec_json
-                .as_object()
-                .and_then(|o| {
-                    o.iter()
-                        .find(|(k, v)| old["spec"].get(k.as_str()) != Some(v))
-                        .map(|(k, _)| k.clone())
-                })
-                .unwrap_or_else(|| "?".into());
-            return Err(Error::input(format!(
-                "--resume: '{}' holds a sweep with a different spec ('{differs}' differs); nothing was changed",
-                path.display()
-            )));
+        let mut differences = Vec::new();
+        spec_differences("", &old["spec"], spec_json, &mut differences);
+        let old_instances = old["spec"]["instances"].as_u64();
+        let grows = match (old_instances, differences.as_slice()) {
+            (Some(n), [(key, _, _)]) if key == "instances" && self.spec.instances > n => Some(n),
+            _ => None,
+        };
+        if differences.is_empty() || grows.is_some() {
+            return Ok(grows);
         }
-        Ok(())
+        let listed: Vec<String> = differences
+            .iter()
+            .map(|(k, a, b)| format!("{k}: {a} -> {b}"))
+            .collect();
+        Err(Error::input(format!(
+            "--resume: '{}' holds a sweep with a different spec ({}); nothing was changed. Only a larger 'instances' may change on --resume; run this spec with --out a new directory",
+            path.display(),
+            listed.join("; ")
+        )))
     }
 
     /// Runs the sweep (`resume`: keep the chunks whose parts pass their checks, run the rest),
@@ -444,9 +466,23 @@ impl Sweep {
             None => lock::exclusive(dir)?,
         };
         let spec_json = serde_json::to_value(&self.spec).expect("the spec serialises");
-        self.check_manifest(resume, &spec_json)?;
+        let grown_from = self.check_manifest(resume, &spec_json)?;
         if resume {
             parts::remove_temporaries(dir);
+        }
+        // a grown sweep: the chunk that was partial at the old end runs again whole
+        if let Some(old) = grown_from {
+            let chunk = self.spec.chunk;
+            if old % chunk != 0 && self.shard.is_none_or(|s| s.owns(old / chunk)) {
+                let c = old / chunk;
+                parts::remove_part(dir, c)?;
+                on(Event::Notice(&format!(
+                    "the sweep grows from {old} to {} instances: chunk {c} held the last {} and runs again with {}",
+                    self.spec.instances,
+                    old % chunk,
+                    self.chunk_range(c).1
+                )));
+            }
         }
         let choice = BackendChoice::parse(&self.spec.backend).expect("validated with the spec");
         // the gains analysis runs its impulse engine on the cpu in f64 (`crate::gains`)
@@ -474,9 +510,12 @@ impl Sweep {
             "cpu": { "isa": crate::backend::cpu::isa(), "threads": rayon::current_num_threads() },
             "shard": self.shard,
             "complete": false,
+            "grown_from_instances": grown_from,
         });
         let manifest_path = self.manifest_path();
-        if !resume {
+        // a grown sweep's manifest holds the new spec from its start: an interrupted growth
+        // resumes with it
+        if !resume || grown_from.is_some() {
             reports::write_json(&manifest_path, &manifest)?;
         }
 
@@ -625,6 +664,52 @@ impl Sweep {
         }
         parts::write_part(&self.dir, &self.expected(c), &rows)?;
         Ok(started.elapsed().as_secs_f64())
+    }
+}
+
+/// The leaves where two specs (as JSON) differ, as (dotted key, old, new); a key one side lacks
+/// shows as `(absent)`.
+fn spec_differences(
+    prefix: &str,
+    old: &Value,
+    new: &Value,
+    out: &mut Vec<(String, String, String)>,
+) {
+    let key = |k: &str| {
+        if prefix.is_empty() {
+            k.to_string()
+        } else {
+            format!("{prefix}.{k}")
+        }
+    };
+    match (old, new) {
+        (Value::Object(a), Value::Object(b)) => {
+            let mut keys: Vec<&String> = a.keys().chain(b.keys()).collect();
+            keys.sort();
+            keys.dedup();
+            for k in keys {
+                match (a.get(k), b.get(k)) {
+                    (Some(x), Some(y)) => spec_differences(&key(k), x, y, out),
+                    (x, y) => out.push((
+                        key(k),
+                        x.map_or("(absent)".into(), short_json),
+                        y.map_or("(absent)".into(), short_json),
+                    )),
+                }
+            }
+        }
+        (a, b) if a != b => out.push((prefix.to_string(), short_json(a), short_json(b))),
+        _ => {}
+    }
+}
+
+/// A JSON value as a spec would write it: strings without quotes, numbers in short form (5,
+/// not 5.0).
+fn short_json(v: &Value) -> String {
+    match v {
+        Value::String(s) => s.clone(),
+        Value::Number(n) if n.is_f64() => n.as_f64().map_or(n.to_string(), |x| x.to_string()),
+        other => other.to_string(),
     }
 }
 

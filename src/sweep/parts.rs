@@ -45,6 +45,8 @@ pub struct Expected<'a> {
     pub first: u64,
     pub rows: u64,
     pub spec: &'a str,
+    /// The spec's fingerprint before sweeps could grow (`instances` included), also accepted.
+    pub legacy_spec: &'a str,
     pub header: &'a [String],
 }
 
@@ -90,6 +92,18 @@ pub fn write_part(dir: &Path, e: &Expected, rows: &[Vec<f64>]) -> Result<()> {
     write_json(&record_path(dir, e.chunk), &record)
 }
 
+/// Removes chunk `chunk`'s part and record (a part superseded by a grown sweep).
+pub fn remove_part(dir: &Path, chunk: u64) -> Result<()> {
+    for path in [record_path(dir, chunk), part_path(dir, chunk)] {
+        match std::fs::remove_file(&path) {
+            Ok(()) => {}
+            Err(e) if e.kind() == std::io::ErrorKind::NotFound => {}
+            Err(e) => return Err(crate::error::Error::io(path, e)),
+        }
+    }
+    Ok(())
+}
+
 /// Checks chunk `e.chunk`'s part against its record and what the spec expects.
 pub fn check_part(dir: &Path, e: &Expected) -> PartState {
     let path = part_path(dir, e.chunk);
@@ -118,7 +132,7 @@ pub fn check_part(dir: &Path, e: &Expected) -> PartState {
             ));
         }
     };
-    if record.spec != e.spec {
+    if record.spec != e.spec && record.spec != e.legacy_spec {
         return damaged("was written by another sweep spec".into());
     }
     if record.chunk != e.chunk || record.first != e.first || record.rows != e.rows {
