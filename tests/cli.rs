@@ -668,3 +668,62 @@ fn threads_is_a_flag_of_every_command_and_is_recorded() {
     let bench: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
     assert_eq!(bench["threads"], 1);
 }
+
+#[test]
+fn the_paper_runs_theorem_table_leads_with_the_deciding_ratio_and_hides_meaningless_ones() {
+    let dir = scratch_dir("table");
+    let out = pdesync(&["run", "--no-plot", "--out", dir.to_str().unwrap()]);
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert!(out.status.success(), "{stdout}");
+    let header = stdout
+        .lines()
+        .find(|l| l.trim_start().starts_with("theorem check"))
+        .unwrap_or_else(|| panic!("no theorem table in {stdout}"));
+    let cols: Vec<&str> = header.split_whitespace().collect();
+    assert_eq!(
+        &cols[2..],
+        &[
+            "obs/(bound+tol)",
+            "violations",
+            "obs/bound",
+            "at",
+            "t",
+            "asymptotic"
+        ]
+    );
+    let rows: Vec<Vec<&str>> = stdout
+        .lines()
+        .filter(|l| {
+            let t = l.trim_start();
+            ["1 (", "2 (", "3 (", "4 ("]
+                .iter()
+                .any(|p| t.starts_with(p))
+        })
+        .map(|l| l.split(')').nth(1).unwrap().split_whitespace().collect())
+        .collect();
+    assert_eq!(rows.len(), 4, "{stdout}");
+    let summary: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(dir.join("summary.json")).unwrap()).unwrap();
+    let mut dashes = 0;
+    for (k, row) in rows.iter().enumerate() {
+        // the deciding ratio: at most 1 in the paper's run (it has no violation)
+        let deciding: f64 = row[0].parse().unwrap();
+        assert!(deciding <= 1.0, "theorem {}: {row:?}", k + 1);
+        assert_eq!(row[1], "0");
+        let th = &summary["theorems"][(k + 1).to_string()];
+        // obs/bound: shown where at most 1, else a dash (its value is in the JSON)
+        if th["worst_ratio"].as_f64().unwrap() > 1.0 {
+            assert_eq!(row[2], "\u{2013}", "theorem {}: {row:?}", k + 1);
+            dashes += 1;
+        } else {
+            let shown: f64 = row[2].parse().unwrap();
+            assert!(shown <= 1.0);
+        }
+    }
+    // the paper's run has Theorem 1's 8.29e17 (the bound decays to 0 at the O(h^2) residual)
+    assert!(dashes >= 1, "{stdout}");
+    assert!(
+        stdout.contains("the ratio measures the residual"),
+        "{stdout}"
+    );
+}

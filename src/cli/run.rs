@@ -139,9 +139,10 @@ pub fn run(a: &RunArgs) -> Result<()> {
             println!("  {name:<24}{all:>14.6e}{settled:>20.6e}{last:>14.6e}");
         }
         if let Some(th) = &m.theorems {
+            // the ratio that decides a violation first; obs/bound only where it means something
             println!(
-                "  {:<24}{:>14}{:>10}{:>16}{:>12}{:>14}",
-                "theorem check", "obs/bound", "at t", "obs/(bound+tol)", "violations", "asymptotic"
+                "  {:<24}{:>16}{:>12}{:>14}{:>10}{:>14}",
+                "theorem check", "obs/(bound+tol)", "violations", "obs/bound", "at t", "asymptotic"
             );
             let names = [
                 "1 (estimation)",
@@ -149,28 +150,25 @@ pub fn run(a: &RunArgs) -> Result<()> {
                 "3 (synchronisation)",
                 "4 (closed loop, ISS)",
             ];
+            let mut within_tol = false;
             for (k, name) in names.iter().enumerate() {
                 let o = &th.outcomes[k];
                 let asym = th.asymptotic[k].max_ratio();
                 println!(
-                    "  {name:<24}{:>14.4e}{:>10.3}{:>16.4e}{:>12}{:>14}",
-                    o.worst_ratio,
-                    o.worst_t,
+                    "  {name:<24}{:>16.4e}{:>12}{:>14}{:>10.3}{:>14}",
                     o.worst_ratio_with_tol,
                     o.violations,
+                    obs_over_bound(o, &mut within_tol),
+                    o.worst_t,
                     asym.map_or("-".to_string(), |a| format!("{a:.4e}"))
                 );
             }
             // obs/bound > 1 with no violation: late in a run whose inputs vanish, the bound
             // decays to 0 while the observed error settles at the scheme's O(h^2) residual,
-            // which the tolerance covers; say so rather than leave a huge ratio unexplained
-            if th
-                .outcomes
-                .iter()
-                .any(|o| o.worst_ratio > 1.0 && o.violations == 0)
-            {
+            // which the tolerance covers; say so rather than show a huge ratio unexplained
+            if within_tol {
                 println!(
-                    "  (obs/bound > 1 without a violation: there the error exceeds the bound by less than the discretisation tolerance, the O(h^2) residual; docs/theorems.md)"
+                    "  (obs/bound \u{2013}: the error exceeded the bound, by less than the discretisation tolerance (the O(h^2) residual, no violation), where the bound had decayed far below it: the ratio measures the residual, not the theorem; docs/theorems.md)"
                 );
             }
         }
@@ -182,4 +180,16 @@ pub fn run(a: &RunArgs) -> Result<()> {
         );
     }
     Ok(())
+}
+
+/// obs/bound for the printout: "\u{2013}" (and `within_tol` set) where the worst ratio exceeds 1
+/// without a violation: the excess is within the tolerance, so the bound there is smaller than
+/// the tolerance and the ratio measures the scheme's residual, not the theorem.
+fn obs_over_bound(o: &crate::theory::check::TheoremOutcome, within_tol: &mut bool) -> String {
+    if o.worst_ratio > 1.0 && o.violations == 0 {
+        *within_tol = true;
+        "\u{2013}".to_string()
+    } else {
+        format!("{:.4e}", o.worst_ratio)
+    }
 }

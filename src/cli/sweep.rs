@@ -140,6 +140,20 @@ fn print_dry_run(plan: &sweep::Plan, spec: &SweepSpec) {
     println!("  nothing was written");
 }
 
+/// A number with 4 significant digits for the printouts (the JSON keeps every digit): fixed
+/// notation from 1e-3 to 1e4, else scientific.
+fn significant4(x: f64) -> String {
+    if x == 0.0 || !x.is_finite() {
+        return x.to_string();
+    }
+    let decade = x.abs().log10().floor() as i32;
+    if (-3..4).contains(&decade) {
+        format!("{x:.*}", (3 - decade) as usize)
+    } else {
+        format!("{x:.3e}")
+    }
+}
+
 fn print_theorems(summary: &Summary) {
     // a gains table (analysis = "gains") has no theorem check
     if summary.violations.is_empty() {
@@ -149,7 +163,7 @@ fn print_theorems(summary: &Summary) {
         let s = summary
             .columns
             .get(&sweep_table::theorem_column(k, "worst_ratio_with_tol"));
-        let show = |v: Option<f64>| v.map_or("null".to_string(), |x| x.to_string());
+        let show = |v: Option<f64>| v.map_or("null".to_string(), significant4);
         println!(
             "  theorem {k}: {} violations; observed/(bound+tol) q50 {} q95 {} max {}",
             summary.violations.get(&k.to_string()).copied().unwrap_or(0),
@@ -298,4 +312,21 @@ pub fn merge(a: &MergeArgs) -> Result<()> {
         );
     }
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    #[test]
+    fn printout_numbers_have_four_significant_digits() {
+        use super::significant4 as s;
+        assert_eq!(s(0.123456789), "0.1235");
+        assert_eq!(s(1.0), "1.000");
+        assert_eq!(s(9999.4), "9999");
+        assert_eq!(s(12346.0), "1.235e4");
+        assert_eq!(s(0.00123456), "0.001235");
+        assert_eq!(s(0.000123456), "1.235e-4");
+        assert_eq!(s(-2.5), "-2.500");
+        assert_eq!(s(0.0), "0");
+        assert_eq!(s(8.29e17), "8.290e17");
+    }
 }
