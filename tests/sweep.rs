@@ -823,3 +823,59 @@ fn a_sweep_grows_on_resume_to_a_fresh_runs_tables_and_other_changes_are_refused_
     assert!(stderr.contains("instances: 250 -> 200"), "{stderr}");
     assert_eq!(snapshot(&grown), before);
 }
+
+#[test]
+fn run_sweep_and_gains_refuse_a_directory_of_another_kind_and_change_nothing() {
+    let d = dir("kinds");
+    let spec = write_spec(&d, SPEC);
+    let swept = d.join("swept");
+    ok(&sweep(&spec, &swept, &["--no-plot"], None));
+    let ran = d.join("ran");
+    ok(&pdesync()
+        .args(["run", "--t-end", "0.01", "--no-plot", "--quiet", "--out"])
+        .arg(&ran)
+        .output()
+        .unwrap());
+    let (before_sweep, before_run) = (snapshot(&swept), snapshot(&ran));
+    let refused = |o: std::process::Output, what: &str| {
+        let stderr = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(o.status.code(), Some(2), "{stderr}");
+        assert_eq!(stderr.trim_end().lines().count(), 1, "{stderr}");
+        assert!(stderr.contains(what), "expected '{what}' in {stderr}");
+    };
+    // a run into a sweep's directory (it used to replace summary.json and manifest.json)
+    refused(
+        pdesync()
+            .args(["run", "--t-end", "0.01", "--no-plot", "--out"])
+            .arg(&swept)
+            .output()
+            .unwrap(),
+        "holds the output of 'pdesync sweep'",
+    );
+    // a sweep into a run's directory, fresh or resumed
+    refused(
+        sweep(&spec, &ran, &[], None),
+        "holds the output of 'pdesync run'",
+    );
+    refused(
+        sweep(&spec, &ran, &["--resume"], None),
+        "holds the output of 'pdesync run'",
+    );
+    // exact gains for another system or grid than the sweep's
+    refused(
+        pdesync()
+            .args(["gains", "--alpha", "2", "--grid", "20", "--out"])
+            .arg(&swept)
+            .output()
+            .unwrap(),
+        "alpha = 1 there, 2 here, grid = 24 there, 20 here",
+    );
+    assert_eq!(snapshot(&swept), before_sweep);
+    assert_eq!(snapshot(&ran), before_run);
+    // the same kind again is the command's own business: a run replaces a run's files
+    ok(&pdesync()
+        .args(["run", "--t-end", "0.01", "--no-plot", "--quiet", "--out"])
+        .arg(&ran)
+        .output()
+        .unwrap());
+}

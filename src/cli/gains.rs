@@ -52,7 +52,11 @@ impl GainsArgs {
 }
 
 pub fn gains(a: &GainsArgs) -> Result<()> {
-    let report = compute(&a.spec()?)?;
+    let spec = a.spec()?;
+    if let Some(dir) = &a.out {
+        crate::sweep::check_gains_fit(dir, &spec)?;
+    }
+    let report = compute(&spec)?;
     let json = serde_json::to_value(&report).map_err(|e| crate::Error::input(e.to_string()))?;
     if let Some(dir) = &a.out {
         reports::prepare_dir(dir)?;

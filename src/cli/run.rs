@@ -54,6 +54,7 @@ pub fn run(a: &RunArgs) -> Result<()> {
     if let Some(path) = &a.inputs {
         batch = batch.with_inputs(&InputTable::read_csv(path)?)?;
     }
+    reports::refuse_other_kind(&a.out, "run")?;
     reports::prepare_dir(&a.out)?;
     // tabulated f per node runs on the cpu: auto picks it, an explicit gpu is refused by the backend
     let per_node = batch.inputs.as_ref().is_some_and(|t| t.f_node.is_some());

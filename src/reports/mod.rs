@@ -32,6 +32,37 @@ pub fn prepare_dir(dir: &Path) -> Result<()> {
     Ok(())
 }
 
+/// The command that wrote `dir` ("run", "sweep", ...), from its manifest.json, if any.
+pub fn written_by(dir: &Path) -> Option<String> {
+    let bytes = fs::read(dir.join("manifest.json")).ok()?;
+    let v: Value = serde_json::from_slice(&bytes).ok()?;
+    v["command"].as_str().map(String::from)
+}
+
+/// Refuses `dir` for a command of kind `kind` when another command's run directory is there:
+/// a run never replaces a sweep's manifest and summary, a sweep never starts in a run's
+/// directory. (What the same kind finds there is that command's to judge.)
+pub fn refuse_other_kind(dir: &Path, kind: &str) -> Result<()> {
+    let sweep_parts = dir.join("chunks").is_dir() || dir.join("shards").is_dir();
+    // a merged sweep's manifest says "sweep + merge"
+    let found = written_by(dir)
+        .map(|c| {
+            if c.starts_with("sweep") {
+                "sweep".into()
+            } else {
+                c
+            }
+        })
+        .or_else(|| sweep_parts.then(|| "sweep".to_string()));
+    match found {
+        Some(other) if other != kind => Err(Error::input(format!(
+            "'{}' holds the output of 'pdesync {other}' (its manifest.json); a {kind} would mix its files with it: choose another --out",
+            dir.display()
+        ))),
+        _ => Ok(()),
+    }
+}
+
 /// Writes `bytes` to `path` atomically (temporary file in the same directory, then rename).
 pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<()> {
     let tmp: PathBuf = {

@@ -104,8 +104,10 @@ impl RunRecord {
     }
 
     /// Writes trace.csv, summary.json, manifest.json and (with `plot`) trace.png / trace.svg
-    /// into `dir` (created if missing); returns the names written, in that order.
+    /// into `dir` (created if missing; refused when another command's output is there, see
+    /// [`super::refuse_other_kind`]); returns the names written, in that order.
     pub fn write(&self, dir: &Path, plot: bool) -> Result<Vec<String>> {
+        super::refuse_other_kind(dir, "run")?;
         prepare_dir(dir)?;
         write_atomic(&dir.join("trace.csv"), &self.trace_csv)?;
         write_json(&dir.join("summary.json"), &self.summary)?;

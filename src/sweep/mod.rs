@@ -408,6 +408,7 @@ impl Sweep {
     fn check_manifest(&self, resume: bool, spec_json: &Value) -> Result<Option<u64>> {
         let path = self.manifest_path();
         if !resume {
+            reports::refuse_other_kind(&self.dir, "sweep")?;
             if path.exists() {
                 return Err(Error::input(format!(
                     "'{}' already holds a sweep; pass --resume to continue it or choose another --out",
@@ -451,6 +452,7 @@ impl Sweep {
         let dir = &self.dir;
         // nothing is created for a resume that has nothing to resume (checked again under the
         // lock by `check_manifest`)
+        reports::refuse_other_kind(dir, "sweep")?;
         if resume && !self.manifest_path().exists() {
             return Err(Error::input(format!(
                 "--resume: no sweep to resume in '{}'; nothing was changed",
@@ -711,6 +713,45 @@ fn short_json(v: &Value) -> String {
         Value::Number(n) if n.is_f64() => n.as_f64().map_or(n.to_string(), |x| x.to_string()),
         other => other.to_string(),
     }
+}
+
+/// Refuses an exact-gains result (`gains --out DIR`) for a sweep's directory whose system or
+/// scheme differs: the sweep's plots draw gains.json as the exact gain of its instances, which
+/// holds only for the same N, alpha, lambda, l, M and dt. Other directories are not checked.
+pub fn check_gains_fit(dir: &Path, gains: &GainsSpec) -> Result<()> {
+    let is_sweep = reports::written_by(dir).is_some_and(|c| c.starts_with("sweep"));
+    if !is_sweep {
+        return Ok(());
+    }
+    let manifest = read_json(&dir.join("manifest.json"))?;
+    let spec: SweepSpec = serde_json::from_value(manifest["spec"].clone()).map_err(|e| {
+        Error::input(format!(
+            "{}: not a sweep's spec ({e})",
+            dir.join("manifest.json").display()
+        ))
+    })?;
+    let sweep = spec.scenario()?.system;
+    let mine = &gains.system;
+    let mut differ = Vec::new();
+    let mut compare = |key: &str, theirs: f64, ours: f64| {
+        if theirs != ours {
+            differ.push(format!("{key} = {theirs} there, {ours} here"));
+        }
+    };
+    compare("N", sweep.n_agents as f64, mine.n_agents as f64);
+    compare("alpha", sweep.alpha, mine.alpha);
+    compare("lambda", sweep.lambda, mine.lambda);
+    compare("l", sweep.l, mine.l);
+    compare("grid", spec.grid as f64, gains.grid as f64);
+    compare("dt", spec.dt, gains.dt);
+    if differ.is_empty() {
+        return Ok(());
+    }
+    Err(Error::input(format!(
+        "gains --out: '{}' holds a sweep of another system or grid ({}); its plots would draw these gains as its own: choose another --out or match the flags",
+        dir.display(),
+        differ.join(", ")
+    )))
 }
 
 fn read_json(path: &Path) -> Result<Value> {
