@@ -1629,7 +1629,7 @@ mod tests {
                     D0: 0.1 * b as f64,
                     D1: 1.0,
                     A: 0.2 * b as f64,
-                    A0: 3.0 - 0.05 * b as f64,
+                    A0: (3.0 - 0.05 * b as f64).abs(),
                     A1: 0.7,
                 },
                 phases: PhaseShifts {

@@ -301,7 +301,7 @@ mod tests {
                 D1: 2.0,
                 A: 3.0,
                 A0: 0.7,
-                A1: -1.1,
+                A1: 1.1,
             },
             phases: PhaseShifts {
                 r: 0.3,
