@@ -1,13 +1,12 @@
 //! `gains` (exact worst-case ISS gains, as gains.json), `constants` (`constants --json`),
 //! `adapters` (`adapters --json`) and `bench` (throughput of a batch of alike instances).
 
-use crate::batch::{Noise, alike_batch, backend_of, check_of, model_of};
+use crate::batch::{Noise, alike_batch, amplitudes_of, backend_of, check_of, model_of, noise_of};
 use crate::detach;
 use crate::errors::input;
 use pdesync::backend::BackendChoice;
 use pdesync::batch::Cancel;
 use pdesync::gains::{GainsSpec, compute};
-use pdesync::model::{Amplitudes, NoiseAmplitudes};
 use pdesync::{Precision, Scenario};
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
@@ -120,18 +119,7 @@ pub fn bench(
     let model = model_of(model)?;
     let check = check_of(check)?;
     let be = backend_of(backend)?;
-    let amps = Amplitudes {
-        D0: amplitudes[0],
-        D1: amplitudes[1],
-        A: amplitudes[2],
-        A0: amplitudes[3],
-        A1: amplitudes[4],
-    };
-    let nz = NoiseAmplitudes {
-        d0: noise[0],
-        d1: noise[1],
-        f: noise[2],
-    };
+    let (amps, nz) = (amplitudes_of(amplitudes), noise_of(noise));
     let variation = pdesync::bench::Variation {
         random_phases,
         random_amplitudes,

@@ -151,6 +151,26 @@ fn rows(a: &PyReadonlyArray2<'_, f64>, k: usize, b: usize, what: &str) -> PyResu
     Ok((0..k).map(|i| v.row(i).to_vec()).collect())
 }
 
+/// The amplitudes [D0, D1, A, A0, A1] as the Python layer passes them.
+pub fn amplitudes_of(a: [f64; 5]) -> Amplitudes {
+    Amplitudes {
+        D0: a[0],
+        D1: a[1],
+        A: a[2],
+        A0: a[3],
+        A1: a[4],
+    }
+}
+
+/// The random term's amplitudes [d0, d1, f].
+pub fn noise_of(n: [f64; 3]) -> NoiseAmplitudes {
+    NoiseAmplitudes {
+        d0: n[0],
+        d1: n[1],
+        f: n[2],
+    }
+}
+
 /// The info dict of a batch result.
 fn info<'py>(
     py: Python<'py>,
@@ -349,19 +369,9 @@ pub fn run(
             let sc = model.scenario()?;
             let inst = Instance {
                 gains: gains.unwrap_or_else(|| sc.gains.clone()),
-                amplitudes: Amplitudes {
-                    D0: amplitudes[0],
-                    D1: amplitudes[1],
-                    A: amplitudes[2],
-                    A0: amplitudes[3],
-                    A1: amplitudes[4],
-                },
+                amplitudes: amplitudes_of(amplitudes),
                 phases: PhaseShifts::default(),
-                noise: NoiseAmplitudes {
-                    d0: noise[0],
-                    d1: noise[1],
-                    f: noise[2],
-                },
+                noise: noise_of(noise),
             };
             let mut batch = batch_of(&model, &check, noise_key, vec![inst])?
                 .with_trace(vec![0], sample_every, false)?
