@@ -5,6 +5,7 @@ Needs matplotlib."""
 
 from __future__ import annotations
 
+import warnings
 from typing import Any, Mapping, Optional
 
 import numpy as np
@@ -47,7 +48,7 @@ def trace(result: Any, ax=None):
     cols = _columns(result)
     t = cols["t"]
     if ax is None:
-        fig, axes = plt.subplots(3, 1, figsize=(8, 9), sharex=True, constrained_layout=True)
+        fig, axes = plt.subplots(3, 1, figsize=(11, 9), sharex=True, constrained_layout=True)
     else:
         axes = np.asarray(ax).ravel()
         fig = axes[0].figure
@@ -56,16 +57,22 @@ def trace(result: Any, ax=None):
         ("track", "t2_bound", "tracking ‖u_i − u_ref‖", "Theorem 2"),
         ("est", "t1_bound", "estimation |q_i − q̂_i(0)|", "Theorem 1"),
     ]
+    # legends beside the axes, never over the data
+    outside = dict(fontsize="small", loc="upper left", bbox_to_anchor=(1.01, 1.0), borderaxespad=0.0)
     for a, (prefix, bound, title, theorem) in zip(axes, panels):
         for i, y in _agents(cols, prefix):
             a.plot(t, _positive(y), lw=1.2, label=f"agent {i}")
         bounds = [b for _, b in _agents(cols, bound)]
         if bounds:
-            upper = np.nanmax(np.vstack(bounds), axis=0) + tol
+            with warnings.catch_warnings():
+                # before the check starts every bound is NaN (not drawn)
+                warnings.simplefilter("ignore", RuntimeWarning)
+                upper = np.nanmax(np.vstack(bounds), axis=0) + tol
             a.plot(t, _positive(upper), "k--", lw=1.0, label=f"{theorem} bound + tol (max over agents)")
         a.set_yscale("log")
         a.set_title(title)
-        a.legend(fontsize="small", loc="best")
+        a.set_ylabel(title.split(" ", 1)[1] + " (log scale)")
+        a.legend(**outside)
         a.grid(True, which="both", alpha=0.3)
     a = axes[2]
     a.plot(t, _positive(cols["sync"]), lw=1.2, label="sync = max_j (max_i u_i − min_i u_i)")
@@ -74,8 +81,9 @@ def trace(result: Any, ax=None):
         a.plot(t, _positive(cols["t3_bound"] + tol), "k--", lw=1.0, label="Theorem 3 bound + tol")
     a.set_yscale("log")
     a.set_title("synchronisation and closed loop")
+    a.set_ylabel("sync, J (log scale)")
     a.set_xlabel("t")
-    a.legend(fontsize="small", loc="best")
+    a.legend(**outside)
     a.grid(True, which="both", alpha=0.3)
     return fig
 
@@ -100,9 +108,11 @@ def gain_curve(table: Any, ax=None):
         ct = np.nanmax(np.vstack(cts), axis=0)
         ct = np.sort(ct[np.isfinite(ct)])
         if ct.size:
-            for name, p in (("median", 0.5), ("95th percentile", 0.95)):
+            # theorem lines in the reference class: dark and dashed, never a data colour
+            for (name, p), style in zip((("median", 0.5), ("95th percentile", 0.95)), ("--", ":")):
                 c = ct[int(round((ct.size - 1) * p))]
-                ax.plot([0, dmax], [0, c * dmax], lw=1.2, label=f"C̃·D, {name} of max_i C̃_i = {c:.4f}")
+                ax.plot([0, dmax], [0, c * dmax], style, color="black", lw=1.3,
+                        label=f"Theorem 2: C̃·D, {name} of max_i C̃_i = {c:.4g}")
     ax.set_xlabel("D = (2/λ) max ‖f_i‖ + max ‖d0_i‖ + (1/l) max ‖d1_i‖")
     ax.set_ylabel("sup_[t_settle,T] max_i ‖u_i − u_ref‖")
     ax.set_title("Theorem 2: settled tracking error against the input measure D")
