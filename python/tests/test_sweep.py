@@ -82,3 +82,38 @@ def test_resume_after_keyboard_interrupt_equals_a_clean_run(cli, spec_file, tmp_
     assert o["chunks_run"] + o["chunks_resumed"] == 12
     assert (out / "instances.csv").read_bytes() == (clean / "instances.csv").read_bytes()
     assert (out / "summary.json").read_bytes() == (clean / "summary.json").read_bytes()
+
+
+def test_a_structure_sweep_from_a_dict_gives_the_cli_table_with_cells(cli, tmp_path):
+    spec = tomllib.loads(SPEC)
+    spec["structure"] = {
+        "grid": {"dist": "choice", "values": [16, 24]},
+        "lambda": {"dist": "choice", "values": [3, 5]},
+    }
+    spec["instances"] = 6
+    spec["chunk"] = 4
+    # a key varied by [structure] has no top-level value
+    with pytest.raises(pdesync.InputError, match="structure.grid: 'grid' is also given at the top level"):
+        pdesync.Sweep(spec, out=tmp_path / "refused")
+    del spec["grid"]
+    s = pdesync.Sweep(spec, out=tmp_path / "py")
+    plan = s.plan()
+    assert (plan["instances"], plan["chunks"], len(plan["cells"])) == (24, 8, 4)
+    assert [c["parameters"]["grid"] for c in plan["cells"]] == [16, 16, 24, 24]
+    outcome = s.run(progress=False)
+    cells = outcome["summary"]["cells"]
+    assert [c["instances"] for c in cells] == [6] * 4
+    assert [c["parameters"]["lambda"] for c in cells] == [3, 5, 3, 5]
+    table = s.table_dict()
+    assert s.columns[:9] == ["instance", "cell", "agents", "alpha", "lambda", "l", "grid", "dt", "t_end"]
+    assert list(table["cell"]) == [c for c in range(4) for _ in range(6)]
+    # the CLI with the same spec as a file: the same table, byte for byte
+    text = SPEC.replace("instances = 30", "instances = 6").replace("chunk = 8", "chunk = 4")
+    text = text.replace("grid = 24\n", "")
+    text += '[structure]\ngrid = { dist = "choice", values = [16, 24] }\n'
+    text += 'lambda = { dist = "choice", values = [3, 5] }\n'
+    spec_file = tmp_path / "structure.toml"
+    spec_file.write_text(text)
+    assert tomllib.loads(text) == spec
+    want = cli_sweep(cli, spec_file, tmp_path / "cli")
+    assert (tmp_path / "py" / "instances.csv").read_bytes() == want

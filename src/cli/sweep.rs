@@ -100,10 +100,40 @@ fn progress_bar(quiet: bool) -> ProgressBar {
 }
 
 fn print_dry_run(plan: &sweep::Plan, spec: &SweepSpec) {
-    println!(
-        "pdesync sweep --dry-run: {} instances in {} chunks of {} (seed {}), M = {}, dt = {}, T = {}",
-        plan.instances, plan.chunks, plan.chunk, spec.seed, spec.grid, spec.dt, spec.t_end
-    );
+    if plan.cells.is_empty() {
+        println!(
+            "pdesync sweep --dry-run: {} instances in {} chunks of {} (seed {}), M = {}, dt = {}, T = {}",
+            plan.instances, plan.chunks, plan.chunk, spec.seed, spec.grid, spec.dt, spec.t_end
+        );
+    } else {
+        println!(
+            "pdesync sweep --dry-run: {} instances in {} cells of {} ({} chunks of {}, seed {})",
+            plan.instances,
+            plan.cells.len(),
+            spec.instances,
+            plan.chunks,
+            plan.chunk,
+            spec.seed
+        );
+        let keys = spec.structure.keys();
+        for c in &plan.cells {
+            println!(
+                "  cell {}: {}; chunks {}..{}{}, {:.3e} node-updates, {} per chunk",
+                c.cell,
+                c.parameters.describe(),
+                c.first_chunk,
+                c.first_chunk + c.chunks - 1,
+                if plan.shard.is_some() {
+                    format!(" ({} in this shard)", c.shard_chunks)
+                } else {
+                    String::new()
+                },
+                c.node_updates,
+                crate::batch::memory::bytes(c.chunk_memory.total()),
+            );
+        }
+        println!("  varied: {}", keys.join(", "));
+    }
     if let Some(s) = plan.shard {
         println!(
             "  shard {}/{}: {} chunks, {} instances",
@@ -268,8 +298,60 @@ pub fn sweep(a: &SweepArgs) -> Result<()> {
             dir.display()
         );
         print_theorems(&summary);
+        print_cells(&summary, sweep.spec());
+        for t in &summary.traces {
+            println!(
+                "  traced instance {} ({}{}) -> {}",
+                t.instance,
+                t.reason,
+                t.value
+                    .map_or(String::new(), |v| format!(" = {}", significant4(v))),
+                dir.join(&t.dir).display()
+            );
+        }
     }
     Ok(())
+}
+
+/// One line per cell of a structure sweep: its varied parameters, its violations and the
+/// tightness of Theorem 2 (for a gains table: the range of its exact gains).
+fn print_cells(summary: &Summary, spec: &SweepSpec) {
+    let keys = spec.structure.keys();
+    for c in &summary.cells {
+        let col = |name: &str| c.columns.get(name);
+        let show = |v: Option<f64>| v.map_or("null".to_string(), significant4);
+        let tail = if c.violations.is_empty() {
+            let gamma = col("gamma_1");
+            format!(
+                "gamma_1 {} .. {}, C~_1/gamma_1 max {}",
+                show(gamma.and_then(|s| s.min)),
+                show(gamma.and_then(|s| s.max)),
+                show(col("ratio_1").and_then(|s| s.max))
+            )
+        } else {
+            let v: Vec<String> = (1..=4)
+                .map(|k| {
+                    c.violations
+                        .get(&k.to_string())
+                        .copied()
+                        .unwrap_or(0)
+                        .to_string()
+                })
+                .collect();
+            let t2 = col(&sweep_table::theorem_column(2, "worst_ratio_with_tol"));
+            format!(
+                "violations {}; theorem 2 observed/(bound+tol) max {}",
+                v.join(" "),
+                show(t2.and_then(|s| s.max))
+            )
+        };
+        println!(
+            "  cell {} ({}): {} instances; {tail}",
+            c.cell,
+            c.parameters.describe_keys(&keys),
+            c.instances
+        );
+    }
 }
 
 #[derive(Args, Debug)]

@@ -62,6 +62,9 @@ pub enum Panel {
         points: Vec<(f64, f64)>,
         points_label: String,
         lines: Vec<Series>,
+        /// Points drawn again as black rings (e.g. the instances traced), with their label.
+        marked: Vec<(f64, f64)>,
+        marked_label: String,
     },
     /// A histogram of values over [lo, hi] in `bins` bins.
     Histogram {
@@ -326,6 +329,8 @@ where
             points,
             points_label,
             lines,
+            marked,
+            marked_label,
         } => {
             let (x0, x1) = pad(range(
                 points
@@ -364,6 +369,17 @@ where
                 .label(points_label.as_str())
                 .legend(move |(x, y)| Circle::new((x + 10, y), 3, c.filled()));
             draw_lines(&mut chart, lines, 3)?;
+            if !marked.is_empty() {
+                chart
+                    .draw_series(
+                        marked
+                            .iter()
+                            .map(|&p| Circle::new(p, 6, BLACK.stroke_width(2))),
+                    )
+                    .map_err(draw_err)?
+                    .label(marked_label.as_str())
+                    .legend(|(x, y)| Circle::new((x + 10, y), 5, BLACK.stroke_width(2)));
+            }
             draw_legend(&mut chart, SeriesLabelPosition::UpperLeft)?;
         }
         Panel::Histogram {

@@ -4,7 +4,9 @@
 
 use super::gains_table::{GAMMA_PREFIX, RATIO_PREFIX};
 use super::plots::{Panel, Series, write_figure};
-use super::sweep_table::{C_TILDE_PREFIX, D_MEASURE, TRACK_MAX_SETTLED, theorem_column};
+use super::sweep_table::{
+    C_TILDE_PREFIX, CELL, CELL_KEYS, D_MEASURE, TRACK_MAX_SETTLED, theorem_column,
+};
 use super::table::Columns;
 use super::write_atomic;
 use crate::error::{Error, Result};
@@ -67,12 +69,187 @@ pub fn write_sweep_plots(run_dir: &Path) -> Result<Vec<String>> {
     let cols = Columns::read(&table)?;
     let out = run_dir.join("plots");
     super::prepare_dir(&out)?;
-    if cols.has(&format!("{GAMMA_PREFIX}1")) {
-        return write_gain_curve_plots(&cols, &table, &out);
+    let gains = cols.has(&format!("{GAMMA_PREFIX}1"));
+    if !cols.has(CELL) {
+        return if gains {
+            write_gain_curve_plots(&cols, &table.display().to_string(), &out)
+        } else {
+            write_instance_plots(
+                &cols,
+                &table.display().to_string(),
+                &out,
+                exact_gain(run_dir)?,
+                &traced(run_dir),
+            )
+        };
     }
+    // a structure sweep: the plots of every cell in plots/cell-K, and (for simulations) the
+    // plots of all instances together; a gain curve mixing cells would mean nothing
+    let mut cells: Vec<f64> = cols
+        .col(CELL)?
+        .into_iter()
+        .filter(|c| c.is_finite())
+        .collect();
+    cells.sort_by(f64::total_cmp);
+    cells.dedup();
+    let mut files = Vec::new();
+    let mut index = format!(
+        "# Structure sweep plots\n\nFrom `{}` ({} instances in {} cells).\n\n",
+        table.display(),
+        cols.rows(),
+        cells.len()
+    );
+    if !gains {
+        let traced = traced(run_dir);
+        for f in write_instance_plots(&cols, &table.display().to_string(), &out, None, &traced)? {
+            if f != "index.md" {
+                files.push(f);
+            }
+        }
+        std::fs::rename(out.join("index.md"), out.join("all-cells.md"))
+            .map_err(|e| Error::io(out.join("all-cells.md"), e))?;
+        files.push("all-cells.md".into());
+        index.push_str("All cells together: [all-cells.md](all-cells.md).\n\n");
+    }
+    if !gains {
+        files.extend(write_cell_overview(&cols, &cells, &out)?);
+        index.push_str(
+            "## Bound tightness per cell\n\n![](cells.png)\n\nPer theorem, the median and the largest \
+             observed / (bound + tol) over each cell's instances (above 1: a violation); the cells are listed below.\n\n",
+        );
+    }
+    let drawn = cells.len().min(MAX_CELL_PLOTS);
+    for &c in &cells[..drawn] {
+        let part = cols.rows_where(CELL, c)?;
+        let name = format!("cell-{:04}", c as u64);
+        let dir = out.join(&name);
+        super::prepare_dir(&dir)?;
+        let label = format!(
+            "{} cell {} ({})",
+            table.display(),
+            c as u64,
+            cell_label(&part)?
+        );
+        let written = if gains {
+            write_gain_curve_plots(&part, &label, &dir)?
+        } else {
+            write_instance_plots(&part, &label, &dir, None, &traced(run_dir))?
+        };
+        files.extend(written.into_iter().map(|f| format!("{name}/{f}")));
+        index.push_str(&format!(
+            "- [cell {}]({name}/index.md): {}\n",
+            c as u64,
+            cell_label(&part)?
+        ));
+    }
+    if drawn < cells.len() {
+        index.push_str(&format!(
+            "\n{} more cells are not drawn (at most {MAX_CELL_PLOTS}); their rows are in the table.\n",
+            cells.len() - drawn
+        ));
+    }
+    write_atomic(&out.join("index.md"), index.as_bytes())?;
+    files.push("index.md".into());
+    Ok(files)
+}
+
+/// `cells.png`: per theorem, the median and the maximum over each cell's instances of
+/// observed / (bound + tol), against the cell index, with the violation line at 1.
+fn write_cell_overview(cols: &Columns, cells: &[f64], out: &Path) -> Result<Vec<String>> {
+    let cell = cols.col(CELL)?;
+    let xs: Vec<f64> = cells.to_vec();
+    let mut panels = Vec::new();
+    for k in 1..=4 {
+        let v = cols.col(&theorem_column(k, "worst_ratio_with_tol"))?;
+        let (mut median, mut max) = (Vec::new(), Vec::new());
+        for &c in cells {
+            let mut mine: Vec<f64> = (0..v.len())
+                .filter(|&r| cell[r] == c && v[r].is_finite())
+                .map(|r| v[r])
+                .collect();
+            mine.sort_by(f64::total_cmp);
+            median.push(mine.get(mine.len() / 2).copied().unwrap_or(f64::NAN));
+            max.push(mine.last().copied().unwrap_or(f64::NAN));
+        }
+        panels.push(Panel::Lines {
+            title: format!("Theorem {k}: observed / (bound + tol) per cell"),
+            x_label: "cell (plots/index.md lists their parameters)".into(),
+            y_label: "observed / (bound + tol)".into(),
+            series: vec![
+                Series {
+                    label: "max over the cell's instances".into(),
+                    x: xs.clone(),
+                    y: max,
+                },
+                Series {
+                    label: "median".into(),
+                    x: xs.clone(),
+                    y: median,
+                },
+                Series {
+                    label: "1 (violation above)".into(),
+                    x: vec![xs[0], xs[xs.len() - 1]],
+                    y: vec![1.0, 1.0],
+                },
+            ],
+        });
+    }
+    write_figure(&out.join("cells"), &panels, 900, 300)?;
+    Ok(vec!["cells.png".into(), "cells.svg".into()])
+}
+
+/// At most this many cells of a structure sweep get their own plots.
+const MAX_CELL_PLOTS: usize = 64;
+
+/// `N = 5, alpha = 2, M = 40, ...`: a cell's parameters from its first row.
+fn cell_label(part: &Columns) -> Result<String> {
+    let mut p = Vec::new();
+    for key in CELL_KEYS {
+        let v = part.col(key)?.first().copied().unwrap_or(f64::NAN);
+        let name = match key {
+            "agents" => "N",
+            "grid" => "M",
+            "t_end" => "T",
+            other => other,
+        };
+        p.push(format!("{name} = {v}"));
+    }
+    Ok(p.join(", "))
+}
+
+/// The instances a sweep traced (`summary.json`'s `traces`; none when it has no summary yet).
+fn traced(run_dir: &Path) -> Vec<u64> {
+    let Ok(bytes) = std::fs::read(run_dir.join("summary.json")) else {
+        return Vec::new();
+    };
+    let v: serde_json::Value = serde_json::from_slice(&bytes).unwrap_or_default();
+    v["traces"]
+        .as_array()
+        .map(|a| a.iter().filter_map(|t| t["instance"].as_u64()).collect())
+        .unwrap_or_default()
+}
+
+/// The plots of a table of simulated instances in `out`; `exact`: the line of a `gains.json`;
+/// `traced`: instances to mark (they have a trace in `traces/`).
+fn write_instance_plots(
+    cols: &Columns,
+    table: &str,
+    out: &Path,
+    exact: Option<(f64, String)>,
+    traced: &[u64],
+) -> Result<Vec<String>> {
     let d = cols.col(D_MEASURE)?;
     let track = cols.col(TRACK_MAX_SETTLED)?;
     let ct = cols.max_of_prefix(C_TILDE_PREFIX);
+    let ids = cols.col(super::sweep_table::INSTANCE)?;
+    let is_traced: Vec<bool> = ids.iter().map(|&b| traced.contains(&(b as u64))).collect();
+    let mark = |x: &[f64], y: &[f64]| -> Vec<(f64, f64)> {
+        (0..x.len())
+            .filter(|&r| is_traced[r] && x[r].is_finite() && y[r].is_finite())
+            .map(|r| (x[r], y[r]))
+            .collect()
+    };
+    let marked_label = "traced (traces/instance-ID)".to_string();
     let mut files = Vec::new();
 
     // 1. sup_[t_settle, T] max_i track_i against D, with C̃ D
@@ -107,7 +284,6 @@ pub fn write_sweep_plots(run_dir: &Path) -> Result<Vec<String>> {
         }
     }
     // the exact worst-case gain, when a `pdesync gains --out DIR` result is at hand
-    let exact = exact_gain(run_dir)?;
     if let Some((gamma, gains)) = &exact {
         lines.push(Series {
             label: format!("γ·D, exact gain γ = max_i γ_i = {gamma:.4} for k = {gains}"),
@@ -124,6 +300,8 @@ pub fn write_sweep_plots(run_dir: &Path) -> Result<Vec<String>> {
             points,
             points_label: "instances".into(),
             lines,
+            marked: mark(&d, &track),
+            marked_label: marked_label.clone(),
         }],
         900,
         600,
@@ -152,6 +330,15 @@ pub fn write_sweep_plots(run_dir: &Path) -> Result<Vec<String>> {
                 x: vec![0.0, top],
                 y: vec![0.0, top],
             }],
+            marked: {
+                let gain: Vec<f64> = track
+                    .iter()
+                    .zip(&d)
+                    .map(|(&t, &d)| if d > 0.0 { t / d } else { f64::NAN })
+                    .collect();
+                mark(&ct, &gain)
+            },
+            marked_label,
         }],
         900,
         600,
@@ -197,7 +384,7 @@ pub fn write_sweep_plots(run_dir: &Path) -> Result<Vec<String>> {
          Points below the diagonal are instances whose tracking error stays below the theorem's gain times D.\n\n\
          ## Bound tightness\n\n![](tightness.png)\n\n\
          Per theorem, the worst observed / (bound + tol) of each instance over the run; above 1 is a violation.\n",
-        table.display(),
+        table,
         cols.rows()
     );
     write_atomic(&out.join("index.md"), index.as_bytes())?;
@@ -207,7 +394,7 @@ pub fn write_sweep_plots(run_dir: &Path) -> Result<Vec<String>> {
 
 /// The plots of a gains table (`analysis = "gains"`): per agent, the exact gain gamma_i and C̃_i
 /// against the first gain k_1 (log y), and the conservatism ratio C̃_i / gamma_i.
-fn write_gain_curve_plots(cols: &Columns, table: &Path, out: &Path) -> Result<Vec<String>> {
+fn write_gain_curve_plots(cols: &Columns, table: &str, out: &Path) -> Result<Vec<String>> {
     let k = cols.col("k_1")?;
     let mut order: Vec<usize> = (0..k.len()).filter(|&r| k[r].is_finite()).collect();
     order.sort_by(|&a, &b| k[a].total_cmp(&k[b]));
@@ -276,7 +463,7 @@ fn write_gain_curve_plots(cols: &Columns, table: &Path, out: &Path) -> Result<Ve
          Top: the exact worst-case gain gamma_i of |u_i - u_ref| per unit of the theorems' input \
          measure D (sigma -> 0), computed from the discrete impulse responses, and Theorem 2's \
          constant C̃_i. Bottom: their ratio, how conservative the theorem is.\n",
-        table.display(),
+        table,
         cols.rows()
     );
     write_atomic(&out.join("index.md"), index.as_bytes())?;

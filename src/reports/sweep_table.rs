@@ -8,6 +8,12 @@ use crate::model::Instance;
 
 /// The global instance id (an integer; the Parquet table's only INT64 column).
 pub const INSTANCE: &str = "instance";
+/// A structure sweep's column of a row's cell index (`crate::sweep::structure`), followed by
+/// one column per key of [`CELL_KEYS`].
+pub const CELL: &str = "cell";
+/// The keys of `[structure]` and the cell's columns, in the order of the Cartesian product (the
+/// first varies fastest).
+pub const CELL_KEYS: [&str; 7] = ["agents", "alpha", "lambda", "l", "grid", "dt", "t_end"];
 /// The theorems' input measure D (σ → 0), see [`d_measure`].
 pub const D_MEASURE: &str = "D_measure";
 /// sup over [t_settle, T] of max_i ‖u_i − u_ref‖.

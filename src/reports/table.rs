@@ -50,6 +50,25 @@ impl Columns {
         Ok(self.rows.iter().map(|r| r[k]).collect())
     }
 
+    /// The rows whose column `name` equals `value` (e.g. one cell of a structure sweep).
+    pub(crate) fn rows_where(&self, name: &str, value: f64) -> Result<Columns> {
+        let k = self
+            .header
+            .iter()
+            .position(|h| h == name)
+            .ok_or_else(|| Error::input(format!("{} has no column '{name}'", self.name)))?;
+        Ok(Columns {
+            name: self.name.clone(),
+            header: self.header.clone(),
+            rows: self
+                .rows
+                .iter()
+                .filter(|r| r[k] == value)
+                .cloned()
+                .collect(),
+        })
+    }
+
     pub(crate) fn max_of_prefix(&self, prefix: &str) -> Vec<f64> {
         let ks: Vec<usize> = (0..self.header.len())
             .filter(|&k| self.header[k].starts_with(prefix))

@@ -60,6 +60,22 @@ pub struct Summary {
     pub instances: u64,
     pub violations: BTreeMap<String, u64>,
     pub columns: BTreeMap<String, ColumnSummary>,
+    /// A structure sweep's cells, each with its own statistics (empty for a plain sweep).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub cells: Vec<CellSummary>,
+    /// The instances traced into `traces/` (`[trace]` of the spec).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub traces: Vec<super::traces::TracedInstance>,
+}
+
+/// The statistics of one cell of a structure sweep.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct CellSummary {
+    pub cell: u64,
+    pub parameters: super::structure::CellParams,
+    pub instances: u64,
+    pub violations: BTreeMap<String, u64>,
+    pub columns: BTreeMap<String, ColumnSummary>,
 }
 
 impl Summary {
@@ -183,7 +199,7 @@ pub fn assemble(
             dir.display()
         )));
     }
-    let summary = summarize(dir, chunks, header, rows)?;
+    let summary = summarize(dir, 0..chunks, header, rows)?;
     let renames = [
         (true, &table_tmp, &table_path),
         (formats.jsonl, &jsonl_tmp, &jsonl_path),
@@ -273,11 +289,17 @@ fn write_tables(
     Ok(rows)
 }
 
-/// The column statistics, exact, from a few streaming passes over the parts.
-fn summarize(dir: &Path, chunks: u64, header: &[String], rows: u64) -> Result<Summary> {
+/// The column statistics of the rows of `chunks` (`rows` of them), exact, from a few streaming
+/// passes over the parts.
+pub fn summarize(
+    dir: &Path,
+    chunks: std::ops::Range<u64>,
+    header: &[String],
+    rows: u64,
+) -> Result<Summary> {
     let mut each_row = |f: &mut dyn FnMut(&[f64])| -> Result<()> {
         let mut row = vec![0.0; header.len()];
-        for c in 0..chunks {
+        for c in chunks.clone() {
             parts::read_rows(dir, c, &mut |rec| {
                 for (x, v) in row.iter_mut().zip(rec.iter()) {
                     *x = parse(v);
@@ -322,6 +344,8 @@ fn summarize(dir: &Path, chunks: u64, header: &[String], rows: u64) -> Result<Su
         instances: rows,
         violations,
         columns,
+        cells: Vec::new(),
+        traces: Vec::new(),
     };
     Ok(summary)
 }

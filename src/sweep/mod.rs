@@ -20,9 +20,13 @@ pub mod assemble;
 pub mod lock;
 pub mod parts;
 pub mod spec;
+pub mod structure;
+pub mod traces;
 
-pub use assemble::{ColumnSummary, Formats, Summary};
+pub use assemble::{CellSummary, ColumnSummary, Formats, Summary};
 pub use spec::{Analysis, SweepSpec};
+pub use structure::{CellParams, StructureSpec};
+pub use traces::{TraceSpec, TracedInstance};
 
 use crate::backend::{BackendChoice, Engine};
 use crate::batch::memory::Footprint;
@@ -125,52 +129,46 @@ pub struct Plan {
     /// This share's chunks whose parts are damaged (they would run again on resume).
     pub chunks_damaged: Vec<u64>,
     pub node_updates: f64,
-    /// What one chunk allocates while it runs (on the cpu, with this process's threads).
+    /// What one chunk allocates while it runs (on the cpu, with this process's threads; the
+    /// largest over the cells).
     pub chunk_memory: Footprint,
     pub first_instances: Vec<Instance>,
+    /// A structure sweep's cells (empty for a plain sweep).
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub cells: Vec<CellPlan>,
 }
 
-/// What a finished `Sweep::run` did.
-#[derive(Clone, Debug)]
-pub struct Outcome {
-    /// The summary of the assembled tables (None for a shard: `merge` assembles).
-    pub summary: Option<Summary>,
+/// One cell of a structure sweep's plan.
+#[derive(Clone, Debug, Serialize)]
+pub struct CellPlan {
+    pub cell: u64,
+    pub parameters: CellParams,
+    /// Its chunks are first_chunk .. first_chunk + chunks.
+    pub first_chunk: u64,
     pub chunks: u64,
-    pub chunks_run: u64,
-    /// Chunks whose verified parts were kept.
-    pub chunks_resumed: u64,
-    /// Chunks run again because their parts were damaged.
-    pub chunks_rerun: u64,
-    /// "cpu" or "gpu".
-    pub backend: &'static str,
-    pub simulate_s: f64,
-    pub total_s: f64,
+    /// Of this shard's chunks, in this cell.
+    pub shard_chunks: u64,
+    pub node_updates: f64,
+    pub chunk_memory: Footprint,
 }
 
-/// A sweep over a run directory: its spec validated, its shard, formats and adapter chosen.
+/// One cell of a sweep (a plain sweep has one): its parameters and what its chunks run with.
 #[derive(Clone, Debug)]
-pub struct Sweep {
+struct Cell {
+    params: CellParams,
+    /// The cell's plain spec (its values at the top level, no structure).
     spec: SweepSpec,
     scenario: Scenario,
     grid: Grid,
     check: Option<CheckSpec>,
-    dir: PathBuf,
-    shard: Option<Shard>,
-    formats: Formats,
-    adapter: Option<String>,
-    origin: String,
-    fingerprint: String,
-    /// The fingerprint of the whole spec, `instances` included, that parts written before
-    /// sweeps could grow carry: they are accepted when the spec is the same.
-    legacy_fingerprint: String,
-    header: Vec<String>,
-    cancel: Option<Cancel>,
+    /// Where each column of the cell's own table goes in the sweep's header.
+    columns: Vec<usize>,
 }
 
-impl Sweep {
-    /// Validates the spec (every distribution, the grid, the theorem check, a batch of its
-    /// first instance) for a run in `dir`.
-    pub fn new(spec: SweepSpec, dir: impl Into<PathBuf>) -> Result<Sweep> {
+impl Cell {
+    /// Validates a cell's plain spec (every distribution, the grid, the theorem check, a batch
+    /// of its first instance).
+    fn new(params: CellParams, spec: SweepSpec) -> Result<Cell> {
         let scenario = spec.scenario()?;
         let grid = Grid::new(spec.grid, spec.dt, spec.t_end)?;
         let check = spec
@@ -194,17 +192,150 @@ impl Sweep {
             spec.allow_unproven,
         )?
         .with_noise(spec.seed, spec.noise_hold(), 0)?;
-        let fingerprint = Sweep::fingerprint_of(&spec);
-        let legacy_fingerprint = Sweep::legacy_fingerprint_of(&spec);
-        let header = match spec.analysis {
-            Analysis::Simulate => sweep_table::columns(scenario.system.n_agents),
-            Analysis::Gains => gains_table::columns(scenario.system.n_agents),
-        };
-        Ok(Sweep {
+        Ok(Cell {
+            params,
             spec,
             scenario,
             grid,
             check,
+            columns: Vec::new(),
+        })
+    }
+
+    /// The columns of the cell's own table (`sweep_table` or `gains_table` for its N).
+    fn own_columns(&self) -> Vec<String> {
+        match self.spec.analysis {
+            Analysis::Simulate => sweep_table::columns(self.scenario.system.n_agents),
+            Analysis::Gains => gains_table::columns(self.scenario.system.n_agents),
+        }
+    }
+}
+
+/// What a finished `Sweep::run` did.
+#[derive(Clone, Debug)]
+pub struct Outcome {
+    /// The summary of the assembled tables (None for a shard: `merge` assembles).
+    pub summary: Option<Summary>,
+    pub chunks: u64,
+    pub chunks_run: u64,
+    /// Chunks whose verified parts were kept.
+    pub chunks_resumed: u64,
+    /// Chunks run again because their parts were damaged.
+    pub chunks_rerun: u64,
+    /// "cpu" or "gpu".
+    pub backend: &'static str,
+    pub simulate_s: f64,
+    pub total_s: f64,
+}
+
+/// A sweep over a run directory: its spec validated, its shard, formats and adapter chosen.
+#[derive(Clone, Debug)]
+pub struct Sweep {
+    spec: SweepSpec,
+    /// The cells (one for a plain sweep), in the order of their chunks and rows.
+    cells: Vec<Cell>,
+    dir: PathBuf,
+    shard: Option<Shard>,
+    formats: Formats,
+    adapter: Option<String>,
+    origin: String,
+    fingerprint: String,
+    /// The fingerprint of the whole spec, `instances` included, that parts written before
+    /// sweeps could grow carry: they are accepted when the spec is the same.
+    legacy_fingerprint: String,
+    header: Vec<String>,
+    cancel: Option<Cancel>,
+}
+
+impl Sweep {
+    /// Validates the spec (every distribution, the grid, the theorem check, a batch of its
+    /// first instance) for a run in `dir`.
+    /// A structure sweep validates every cell and names the cell in its errors.
+    pub fn new(spec: SweepSpec, dir: impl Into<PathBuf>) -> Result<Sweep> {
+        let mut cells = if spec.structure.is_empty() {
+            let sc = spec.scenario()?;
+            let params = CellParams {
+                agents: sc.system.n_agents,
+                alpha: sc.system.alpha,
+                lambda: sc.system.lambda,
+                l: sc.system.l,
+                grid: spec.grid,
+                dt: spec.dt,
+                t_end: spec.t_end,
+            };
+            vec![Cell::new(params, spec.clone())?]
+        } else {
+            let sc = Scenario::with_overrides(
+                &spec.scenario,
+                spec.agents,
+                spec.alpha,
+                spec.lambda,
+                spec.l,
+            )?;
+            let base = CellParams {
+                agents: sc.system.n_agents,
+                alpha: sc.system.alpha,
+                lambda: sc.system.lambda,
+                l: sc.system.l,
+                grid: spec.grid,
+                dt: spec.dt,
+                t_end: spec.t_end,
+            };
+            structure::cells(&spec, base)?
+                .into_iter()
+                .enumerate()
+                .map(|(c, p)| {
+                    Cell::new(p, structure::cell_spec(&spec, &p)).map_err(|e| match e {
+                        Error::Input(m) => {
+                            Error::input(format!("cell {c} ({}): {m}", p.describe()))
+                        }
+                        other => other,
+                    })
+                })
+                .collect::<Result<Vec<Cell>>>()?
+        };
+        let fingerprint = Sweep::fingerprint_of(&spec);
+        let legacy_fingerprint = Sweep::legacy_fingerprint_of(&spec);
+        // the header: the widest cell's columns, after the cell's own columns in a structure
+        // sweep; a cell with fewer agents leaves the other agents' fields empty
+        let widest = cells
+            .iter()
+            .max_by_key(|c| c.scenario.system.n_agents)
+            .expect("at least one cell")
+            .own_columns();
+        let header: Vec<String> = if spec.structure.is_empty() {
+            widest
+        } else {
+            std::iter::once(widest[0].clone())
+                .chain(std::iter::once(structure::CELL.to_string()))
+                .chain(structure::KEYS.map(String::from))
+                .chain(widest[1..].iter().cloned())
+                .collect()
+        };
+        if let Some(t) = &spec.trace {
+            if spec.analysis != Analysis::Simulate {
+                return Err(Error::input(
+                    "trace: applies to simulations (analysis = \"gains\" has no trajectories)",
+                ));
+            }
+            let dts: Vec<f64> = cells.iter().map(|c| c.params.dt).collect();
+            t.validate(&header, spec.instances * cells.len() as u64, &dts)?;
+        }
+        for cell in &mut cells {
+            cell.columns = cell
+                .own_columns()
+                .iter()
+                .map(|name| {
+                    header
+                        .iter()
+                        .position(|h| h == name)
+                        .expect("the widest cell has every column")
+                })
+                .collect();
+        }
+        Ok(Sweep {
+            spec,
+            cells,
             dir: dir.into(),
             shard: None,
             formats: Formats::default(),
@@ -252,8 +383,17 @@ impl Sweep {
     pub fn spec(&self) -> &SweepSpec {
         &self.spec
     }
+    /// The scenario (of the first cell in a structure sweep).
     pub fn scenario(&self) -> &Scenario {
-        &self.scenario
+        &self.cells[0].scenario
+    }
+    /// The parameters of every cell (one for a plain sweep), in the order of the rows.
+    pub fn cells(&self) -> Vec<CellParams> {
+        self.cells.iter().map(|c| c.params).collect()
+    }
+    /// Whether the spec has a `[structure]` (the table has the cell columns).
+    pub fn is_structured(&self) -> bool {
+        !self.spec.structure.is_empty()
     }
     pub fn dir(&self) -> &Path {
         &self.dir
@@ -277,6 +417,7 @@ impl Sweep {
         let mut value = serde_json::to_value(spec).expect("the spec serialises");
         if let Some(o) = value.as_object_mut() {
             o.remove("instances");
+            o.remove("trace");
         }
         parts::checksum(value.to_string().as_bytes())
     }
@@ -286,15 +427,48 @@ impl Sweep {
         parts::checksum(text.as_bytes())
     }
 
-    /// The first global instance id and the instance count of chunk `c`.
-    pub fn chunk_range(&self, c: u64) -> (u64, u64) {
-        let first = c * self.spec.chunk;
-        (first, self.spec.chunk.min(self.spec.instances - first))
+    /// The cell of chunk `c` and the chunk's first instance within its cell.
+    fn chunk_cell(&self, c: u64) -> (usize, u64) {
+        let per_cell = self.spec.chunks_per_cell();
+        ((c / per_cell) as usize, (c % per_cell) * self.spec.chunk)
     }
 
-    /// The parameters of global instance `b`.
+    /// The first global instance id and the instance count of chunk `c` (rows are cell-major:
+    /// instance j of cell k has id k·instances + j).
+    pub fn chunk_range(&self, c: u64) -> (u64, u64) {
+        let (cell, j) = self.chunk_cell(c);
+        let first = cell as u64 * self.spec.instances + j;
+        (first, self.spec.chunk.min(self.spec.instances - j))
+    }
+
+    /// Instances of the whole sweep (`instances` in every cell).
+    pub fn total_instances(&self) -> u64 {
+        self.spec.instances * self.cells.len() as u64
+    }
+
+    /// The parameters of global instance `b`: instance j = b mod instances of cell
+    /// b / instances, drawn from (seed, cell, j) (`structure::draw_id`).
     pub fn instance(&self, b: u64) -> Instance {
-        self.spec.instance(&self.scenario, b)
+        let (cell, j) = (b / self.spec.instances, b % self.spec.instances);
+        let c = &self.cells[cell as usize];
+        c.spec
+            .instance_drawn(&c.scenario, j, structure::draw_id(cell, j))
+    }
+
+    /// A cell's row in the sweep's header: the cell's columns, its own row scattered into place
+    /// (empty fields for the agents it lacks).
+    fn full_row(&self, cell: usize, own: Vec<f64>) -> Vec<f64> {
+        if !self.is_structured() {
+            return own;
+        }
+        let c = &self.cells[cell];
+        let mut row = vec![f64::NAN; self.header.len()];
+        for (&at, v) in c.columns.iter().zip(own) {
+            row[at] = v;
+        }
+        row[1] = cell as f64;
+        row[2..2 + structure::KEYS.len()].copy_from_slice(&c.params.values());
+        row
     }
 
     fn expected(&self, c: u64) -> Expected<'_> {
@@ -340,9 +514,35 @@ impl Sweep {
         }
         let shard_instances: u64 = mine.iter().map(|&c| self.chunk_range(c).1).sum();
         let s = &self.spec;
+        let per_cell = s.chunks_per_cell();
+        let cells: Vec<CellPlan> = self
+            .cells
+            .iter()
+            .enumerate()
+            .map(|(k, cell)| {
+                let first_chunk = k as u64 * per_cell;
+                let own: Vec<u64> = (first_chunk..first_chunk + per_cell)
+                    .filter(|&c| self.shard.is_none_or(|s| s.owns(c)))
+                    .collect();
+                let instances: u64 = own.iter().map(|&c| self.chunk_range(c).1).sum();
+                let p = &cell.params;
+                CellPlan {
+                    cell: k as u64,
+                    parameters: cell.params,
+                    first_chunk,
+                    chunks: per_cell,
+                    shard_chunks: own.len() as u64,
+                    node_updates: instances as f64
+                        * (3 * p.agents + 1) as f64
+                        * p.grid as f64
+                        * cell.grid.steps as f64,
+                    chunk_memory: self.cell_footprint(k),
+                }
+            })
+            .collect();
         Plan {
             out: self.dir.display().to_string(),
-            instances: s.instances,
+            instances: self.total_instances(),
             chunk: s.chunk,
             chunks: s.chunks(),
             shard: self.shard,
@@ -350,24 +550,39 @@ impl Sweep {
             shard_instances,
             chunks_already_finished: finished,
             chunks_damaged: damaged,
-            node_updates: shard_instances as f64
-                * (3 * self.scenario.system.n_agents + 1) as f64
-                * s.grid as f64
-                * self.grid.steps as f64,
+            node_updates: cells.iter().map(|c| c.node_updates).sum(),
             chunk_memory: self.chunk_footprint(),
-            first_instances: (0..s.instances.min(3)).map(|b| self.instance(b)).collect(),
+            first_instances: (0..self.total_instances().min(3))
+                .map(|b| self.instance(b))
+                .collect(),
+            cells: if self.is_structured() {
+                cells
+            } else {
+                Vec::new()
+            },
         }
     }
 
-    /// What one chunk allocates while it runs on the cpu (its first instance's shape).
+    /// What one chunk allocates while it runs on the cpu (its first instance's shape; the
+    /// largest over the cells).
     pub fn chunk_footprint(&self) -> Footprint {
-        let s = &self.spec;
+        (0..self.cells.len())
+            .map(|k| self.cell_footprint(k))
+            .max_by_key(|f| f.total())
+            .expect("at least one cell")
+    }
+
+    /// What one chunk of cell `k` allocates while it runs on the cpu.
+    fn cell_footprint(&self, k: usize) -> Footprint {
+        let cell = &self.cells[k];
+        let s = &cell.spec;
+        let first = self.instance(k as u64 * s.instances);
         match s.analysis {
             Analysis::Gains => crate::gains::footprint(
                 &GainsSpec {
                     horizon: s.horizon,
                     allow_unproven: s.allow_unproven,
-                    ..GainsSpec::new(self.scenario.system, self.instance(0).gains, s.grid, s.dt)
+                    ..GainsSpec::new(cell.scenario.system, first.gains, s.grid, s.dt)
                 },
                 None,
             ),
@@ -380,19 +595,19 @@ impl Sweep {
                     s.precision,
                     s.chunk.min(s.instances) as usize,
                     rayon::current_num_threads(),
-                    3 * self.scenario.system.n_agents + 1,
+                    3 * cell.scenario.system.n_agents + 1,
                     s.grid + 1,
                 );
-                let waves = self.scenario.signals.f_waves();
+                let waves = cell.scenario.signals.f_waves();
                 crate::batch::memory::footprint(&crate::batch::memory::Shape {
-                    agents: self.scenario.system.n_agents,
+                    agents: cell.scenario.system.n_agents,
                     grid: s.grid,
                     instances: s.chunk.min(s.instances) as usize,
                     waves,
                     value_bytes: bytes,
                     lanes,
                     in_flight: rayon::current_num_threads(),
-                    theorems: self.check.is_some(),
+                    theorems: cell.check.is_some(),
                     traced: 0,
                     samples: 0,
                     profiles: false,
@@ -425,11 +640,20 @@ impl Sweep {
         })?;
         let mut differences = Vec::new();
         spec_differences("", &old["spec"], spec_json, &mut differences);
+        // the traces are drawn after the parts: they may change on --resume
+        differences.retain(|(k, _, _)| k != "trace" && !k.starts_with("trace."));
         let old_instances = old["spec"]["instances"].as_u64();
         let grows = match (old_instances, differences.as_slice()) {
             (Some(n), [(key, _, _)]) if key == "instances" && self.spec.instances > n => Some(n),
             _ => None,
         };
+        if grows.is_some() && self.cells.len() > 1 {
+            return Err(Error::input(format!(
+                "--resume: '{}' holds a structure sweep of {} cells, which cannot grow (its rows are cell-major: every cell's ids would move); nothing was changed. Run the larger spec with --out a new directory",
+                path.display(),
+                self.cells.len()
+            )));
+        }
         if differences.is_empty() || grows.is_some() {
             return Ok(grows);
         }
@@ -559,15 +783,10 @@ impl Sweep {
         let summary = match self.shard {
             Some(_) => None,
             None => {
-                let chunks = self.spec.chunks();
-                assemble::verify_all(dir, chunks, &|c| self.expected(c))?;
-                Some(assemble::assemble(
-                    dir,
-                    chunks,
-                    self.spec.instances,
-                    &self.header,
-                    self.formats,
-                )?)
+                assemble::verify_all(dir, self.spec.chunks(), &|c| self.expected(c))?;
+                let mut summary = self.assemble(self.formats)?;
+                self.write_traces(&engine, choice, &mut summary, on)?;
+                Some(summary)
             }
         };
         manifest["complete"] = json!(true);
@@ -605,16 +824,23 @@ impl Sweep {
             return self.gains_chunk(c, progress);
         }
         let (first, count) = self.chunk_range(c);
+        let (k, j) = self.chunk_cell(c);
+        let cell = &self.cells[k];
         let instances: Vec<Instance> = (first..first + count).map(|b| self.instance(b)).collect();
+        // the random term's counter ids are the draw ids: contiguous within a cell
         let mut batch = Batch::new(
-            self.scenario.clone(),
-            self.grid,
+            cell.scenario.clone(),
+            cell.grid,
             instances,
-            self.spec.t_settle,
-            self.spec.allow_unproven,
+            cell.spec.t_settle,
+            cell.spec.allow_unproven,
         )?
-        .with_noise(self.spec.seed, self.spec.noise_hold(), first)?;
-        batch.theorems = self.check.clone();
+        .with_noise(
+            cell.spec.seed,
+            cell.spec.noise_hold(),
+            structure::draw_id(k as u64, j),
+        )?;
+        batch.theorems = cell.check.clone();
         batch.cancel = self.cancel.clone();
         let res = engine
             .simulate(&batch, self.spec.precision, Some(progress))
@@ -626,13 +852,16 @@ impl Sweep {
                 },
                 other => other,
             })?;
-        let sys = &self.scenario.system;
+        let sys = &cell.scenario.system;
         let rows: Vec<Vec<f64>> = res
             .metrics
             .iter()
             .zip(&batch.instances)
             .enumerate()
-            .map(|(k, (m, inst))| sweep_table::row(first + k as u64, inst, m, sys.lambda, sys.l))
+            .map(|(i, (m, inst))| {
+                let own = sweep_table::row(first + i as u64, inst, m, sys.lambda, sys.l);
+                self.full_row(k, own)
+            })
             .collect();
         parts::write_part(&self.dir, &self.expected(c), &rows)?;
         Ok(res.wall_s)
@@ -640,28 +869,120 @@ impl Sweep {
 }
 
 impl Sweep {
+    /// Simulates the instances `[trace]` picks again with a trace (the run `pdesync run` does:
+    /// the instance's parameters and draws, the sweep's precision, on `engine`) into
+    /// `traces/instance-IIIIII/`, and lists them in the summary (written again).
+    fn write_traces(
+        &self,
+        engine: &Engine,
+        choice: BackendChoice,
+        summary: &mut Summary,
+        on: &(dyn Fn(Event) + Sync),
+    ) -> Result<()> {
+        let Some(spec) = &self.spec.trace else {
+            return Ok(());
+        };
+        let chosen = spec.select(&self.dir.join("instances.csv"))?;
+        for t in &chosen {
+            crate::batch::cancel::check(self.cancel.as_ref())?;
+            let started = Instant::now();
+            let b = t.instance;
+            let (k, j) = (b / self.spec.instances, b % self.spec.instances);
+            let cell = &self.cells[k as usize];
+            let mut batch = Batch::new(
+                cell.scenario.clone(),
+                cell.grid,
+                vec![self.instance(b)],
+                cell.spec.t_settle,
+                cell.spec.allow_unproven,
+            )?
+            .with_noise(
+                cell.spec.seed,
+                cell.spec.noise_hold(),
+                structure::draw_id(k, j),
+            )?
+            .with_trace(vec![0], spec.sample_every, false)?;
+            batch.theorems = cell.check.clone();
+            batch.cancel = self.cancel.clone();
+            let res = engine.simulate(&batch, self.spec.precision, None)?;
+            let settings = crate::reports::run_dir::RunSettings {
+                sample_every: spec.sample_every,
+                inputs: None,
+                precision: self.spec.precision,
+                allow_unproven: cell.spec.allow_unproven,
+                backend: engine.describe(choice),
+                gpu_kernel: json!(engine.gpu_kernel_run()),
+                total_s: started.elapsed().as_secs_f64(),
+            };
+            let mut record = crate::reports::run_dir::RunRecord::new(&batch, &res, &settings)?;
+            record.manifest["sweep"] = json!({
+                "instance": b, "cell": k, "draw_id": structure::draw_id(k, j).to_string(),
+                "reason": t.reason, "spec_fingerprint": self.fingerprint,
+            });
+            record.write(&traces::trace_dir(&self.dir, b), true)?;
+            on(Event::Notice(&format!(
+                "traced instance {b} ({}) into {}",
+                t.reason, t.dir
+            )));
+        }
+        summary.traces = chosen;
+        reports::write_json(&self.dir.join("summary.json"), summary)?;
+        Ok(())
+    }
+
+    /// Assembles the tables and `summary.json` from the verified parts; a structure sweep's
+    /// summary also holds every cell's statistics.
+    fn assemble(&self, formats: Formats) -> Result<Summary> {
+        let chunks = self.spec.chunks();
+        let mut summary = assemble::assemble(
+            &self.dir,
+            chunks,
+            self.total_instances(),
+            &self.header,
+            formats,
+        )?;
+        if self.is_structured() {
+            let per_cell = self.spec.chunks_per_cell();
+            for (k, cell) in self.cells.iter().enumerate() {
+                let range = k as u64 * per_cell..(k as u64 + 1) * per_cell;
+                let s = assemble::summarize(&self.dir, range, &self.header, self.spec.instances)?;
+                summary.cells.push(CellSummary {
+                    cell: k as u64,
+                    parameters: cell.params,
+                    instances: s.instances,
+                    violations: s.violations,
+                    columns: s.columns,
+                });
+            }
+            reports::write_json(&self.dir.join("summary.json"), &summary)?;
+        }
+        Ok(summary)
+    }
+
     /// The exact gains of every gain vector of chunk `c`, one row each.
     fn gains_chunk(&self, c: u64, progress: &(dyn Fn(usize) + Sync)) -> Result<f64> {
         let started = Instant::now();
         let (first, count) = self.chunk_range(c);
+        let (k, _) = self.chunk_cell(c);
+        let cell = &self.cells[k];
         let mut rows = Vec::with_capacity(count as usize);
         for b in first..first + count {
             crate::batch::cancel::check(self.cancel.as_ref())?;
             let spec = GainsSpec {
-                horizon: self.spec.horizon,
-                allow_unproven: self.spec.allow_unproven,
+                horizon: cell.spec.horizon,
+                allow_unproven: cell.spec.allow_unproven,
                 ..GainsSpec::new(
-                    self.scenario.system,
+                    cell.scenario.system,
                     self.instance(b).gains,
-                    self.spec.grid,
-                    self.spec.dt,
+                    cell.spec.grid,
+                    cell.spec.dt,
                 )
             };
             let report = crate::gains::compute(&spec).map_err(|e| match e {
                 Error::Input(m) => Error::input(format!("instance {b}: {m}")),
                 other => other,
             })?;
-            rows.push(gains_table::row(b, &report));
+            rows.push(self.full_row(k, gains_table::row(b, &report)));
             progress(1);
         }
         parts::write_part(&self.dir, &self.expected(c), &rows)?;
@@ -730,6 +1051,13 @@ pub fn check_gains_fit(dir: &Path, gains: &GainsSpec) -> Result<()> {
             dir.join("manifest.json").display()
         ))
     })?;
+    if !spec.structure.is_empty() {
+        return Err(Error::input(format!(
+            "gains --out: '{}' holds a structure sweep (cells over {}), whose plots draw no single exact gain; choose another --out, or add analysis = \"gains\" to the structure spec for every cell's gains",
+            dir.display(),
+            spec.structure.keys().join(", ")
+        )));
+    }
     let sweep = spec.scenario()?.system;
     let mine = &gains.system;
     let mut differ = Vec::new();
@@ -858,7 +1186,20 @@ pub fn merge(dir: &Path, formats: Formats, on: &(dyn Fn(Event) + Sync)) -> Resul
             "{e}; nothing was merged (rerun its shard with --resume)"
         ))
     })?;
-    let summary = assemble::assemble(dir, chunks, sweep.spec.instances, &sweep.header, formats)?;
+    let mut summary = sweep.assemble(formats)?;
+    if sweep.spec.trace.is_some() {
+        let choice = BackendChoice::parse(&sweep.spec.backend).expect("validated with the spec");
+        let engine = match Engine::select(choice, None, sweep.spec.precision) {
+            Ok((engine, _)) => engine,
+            Err(e) => {
+                on(Event::Warning(&format!(
+                    "the traces run on the cpu: the spec's backend is not available here ({e})"
+                )));
+                Engine::Cpu
+            }
+        };
+        sweep.write_traces(&engine, choice, &mut summary, on)?;
+    }
     let mut manifest = first.clone();
     manifest["shard"] = Value::Null;
     manifest["shards"] = json!(count);

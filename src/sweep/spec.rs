@@ -1,6 +1,7 @@
 //! Monte Carlo sweeps: a TOML spec of distributions over amplitudes, gains and phases, sampled
 //! per instance from Philox4x32-10 so that an instance depends only on (seed, instance id).
 
+use super::structure::{self, StructureSpec};
 use crate::backend::Precision;
 use crate::error::{Error, Result};
 use crate::model::{Amplitudes, Instance, NoiseAmplitudes, PhaseShifts, Scenario};
@@ -99,6 +100,37 @@ impl Dist {
             return bad(format!("values must lie in {range}, got [{a}, {b}]"));
         }
         Ok(())
+    }
+
+    /// The values of a finite distribution (fixed, choice, grid), else None.
+    pub fn finite_values(&self) -> Option<Vec<f64>> {
+        match self {
+            Dist::Fixed { value } => Some(vec![*value]),
+            Dist::Choice { values } => Some(values.clone()),
+            Dist::Grid { points, .. } => Some((0..*points).map(|g| self.value(0.0, g)).collect()),
+            Dist::Uniform { .. } | Dist::LogUniform { .. } => None,
+        }
+    }
+
+    /// How many values a finite distribution has.
+    pub fn finite_len(&self) -> Option<usize> {
+        match self {
+            Dist::Fixed { .. } => Some(1),
+            Dist::Choice { values } => Some(values.len()),
+            Dist::Grid { points, .. } => Some(*points),
+            Dist::Uniform { .. } | Dist::LogUniform { .. } => None,
+        }
+    }
+
+    /// The `dist` tag: fixed, uniform, log_uniform, choice, grid.
+    pub fn kind(&self) -> &'static str {
+        match self {
+            Dist::Fixed { .. } => "fixed",
+            Dist::Uniform { .. } => "uniform",
+            Dist::LogUniform { .. } => "log_uniform",
+            Dist::Choice { .. } => "choice",
+            Dist::Grid { .. } => "grid",
+        }
     }
 
     fn grid_points(&self) -> Option<usize> {
@@ -285,6 +317,14 @@ pub struct SweepSpec {
     /// vector from its decay rate).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub horizon: Option<f64>,
+    /// `[structure]`: the model's and the scheme's parameters varied over cells
+    /// ([`super::structure`]); not written when empty, so that plain specs keep their fingerprint.
+    #[serde(default, skip_serializing_if = "StructureSpec::is_empty")]
+    pub structure: StructureSpec,
+    /// `[trace]`: instances simulated again with a trace at the end ([`super::traces`]); not
+    /// part of the fingerprint (the parts do not depend on it), so it may change on `--resume`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub trace: Option<super::traces::TraceSpec>,
 }
 
 /// What each instance of a sweep computes.
@@ -362,6 +402,16 @@ impl SweepSpec {
                     .ok_or_else(|| Error::input(format!("--set {set}: '{p}' is not a table")))?;
             }
             at.insert(parts[parts.len() - 1].to_string(), value);
+        }
+        // a parameter varied by [structure] cannot also have a top-level value
+        if let Some(toml::Value::Table(st)) = table.get("structure") {
+            for key in structure::KEYS {
+                if st.contains_key(key) && table.contains_key(key) {
+                    return Err(Error::input(format!(
+                        "{origin}: structure.{key}: '{key}' is also given at the top level; give it in one place"
+                    )));
+                }
+            }
         }
         let spec: SweepSpec =
             toml::Value::Table(table)
@@ -464,6 +514,12 @@ impl SweepSpec {
 
     /// The parameters of instance `b`: a pure function of (seed, b).
     pub fn instance(&self, sc: &Scenario, b: u64) -> Instance {
+        self.instance_drawn(sc, b, b)
+    }
+
+    /// The parameters of the instance at position `b` of its cell (which grid point it takes),
+    /// drawn with counter id `draw` (`structure::draw_id`; `b` itself in a plain sweep).
+    pub fn instance_drawn(&self, sc: &Scenario, b: u64, draw: u64) -> Instance {
         let n = sc.system.n_agents;
         let a = &self.amplitudes;
         let g = &self.gains;
@@ -494,7 +550,9 @@ impl SweepSpec {
                 None => 0,
             })
             .collect();
-        let draw = |stream: u32, d: &Dist, g: usize| d.value(uniform(self.seed, b, stream, 0), g);
+        let draw_at = draw;
+        let draw =
+            |stream: u32, d: &Dist, g: usize| d.value(uniform(self.seed, draw_at, stream, 0), g);
         let amp = |f: usize| draw(STREAM_AMPLITUDE + f as u32, dists[f], grid_index[f]);
         let noise = |c: usize| {
             draw(
@@ -514,7 +572,7 @@ impl SweepSpec {
         };
         let phase = |f: u32| {
             if self.random_phases {
-                TAU * uniform(self.seed, b, STREAM_PHASE + f, 0)
+                TAU * uniform(self.seed, draw_at, STREAM_PHASE + f, 0)
             } else {
                 0.0
             }
@@ -548,8 +606,20 @@ impl SweepSpec {
         self.noise.hold.unwrap_or(self.dt)
     }
 
-    pub fn chunks(&self) -> u64 {
+    /// Chunks of one cell (a chunk never mixes cells).
+    pub fn chunks_per_cell(&self) -> u64 {
         self.instances.div_ceil(self.chunk)
+    }
+
+    /// Chunks of the whole sweep: those of every cell, cell after cell.
+    pub fn chunks(&self) -> u64 {
+        self.chunks_per_cell()
+            .saturating_mul(self.structure.cell_count())
+    }
+
+    /// Instances of the whole sweep: `instances` in every cell.
+    pub fn total_instances(&self) -> u64 {
+        self.instances.saturating_mul(self.structure.cell_count())
     }
 }
 
