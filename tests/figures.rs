@@ -96,6 +96,7 @@ fn figures_are_complete_and_hold_the_simulated_numbers() {
         t_end: 1.0,
         sample_every: 0.01,
         surface_every: 0.02,
+        force: false,
     };
     let sc = Scenario::paper(5).unwrap();
     // one case alone, traced every `every` (with the field profiles when `fields`)

@@ -878,4 +878,82 @@ fn run_sweep_and_gains_refuse_a_directory_of_another_kind_and_change_nothing() {
         .arg(&ran)
         .output()
         .unwrap());
+    assert_eq!(
+        std::fs::read_to_string(ran.join(".pdesync-kind")).unwrap(),
+        "run\n"
+    );
+    assert_eq!(
+        std::fs::read_to_string(swept.join(".pdesync-kind")).unwrap(),
+        "sweep\n"
+    );
+
+    // every kind records itself and refuses the others: exact gains, the figures, a scaling
+    // study (refused before it runs), and a directory pdesync did not write
+    let gains = d.join("gains");
+    ok(&pdesync()
+        .args(["gains", "--grid", "10", "--out"])
+        .arg(&gains)
+        .output()
+        .unwrap());
+    assert_eq!(
+        std::fs::read_to_string(gains.join(".pdesync-kind")).unwrap(),
+        "gains\n"
+    );
+    let foreign = d.join("foreign");
+    std::fs::create_dir_all(&foreign).unwrap();
+    std::fs::write(foreign.join("notes.txt"), "mine").unwrap();
+    let run_into = |dir: &Path, extra: &[&str]| {
+        pdesync()
+            .args(["run", "--t-end", "0.01", "--no-plot", "--quiet", "--out"])
+            .arg(dir)
+            .args(extra)
+            .output()
+            .unwrap()
+    };
+    let before_gains = snapshot(&gains);
+    refused(
+        run_into(&gains, &[]),
+        "holds the output of 'pdesync gains'; a run would mix its files with it: choose another --out, or --force",
+    );
+    refused(
+        pdesync()
+            .args(["figures", "--quiet"])
+            .arg(&ran)
+            .output()
+            .unwrap(),
+        "holds the output of 'pdesync run'; the figures would mix",
+    );
+    refused(
+        pdesync()
+            .args(["bench", "--scaling", "--out"])
+            .arg(&gains)
+            .output()
+            .unwrap(),
+        "holds the output of 'pdesync gains'; a scaling study would mix",
+    );
+    refused(
+        pdesync()
+            .args(["gains", "--grid", "10", "--out"])
+            .arg(&ran)
+            .output()
+            .unwrap(),
+        "holds the output of 'pdesync run'; exact gains would mix",
+    );
+    refused(
+        run_into(&foreign, &[]),
+        "is not empty (notes.txt) and was not written by pdesync",
+    );
+    refused(
+        sweep(&spec, &foreign, &[], None),
+        "is not empty (notes.txt) and was not written by pdesync; a sweep would mix its files with them: choose another --out",
+    );
+    assert_eq!(snapshot(&gains), before_gains);
+    assert_eq!(std::fs::read(foreign.join("notes.txt")).unwrap(), b"mine");
+    assert_eq!(std::fs::read_dir(&foreign).unwrap().count(), 1);
+    // --force writes there anyway, keeping the other files, but never into a sweep's directory
+    ok(&run_into(&foreign, &["--force"]));
+    assert!(foreign.join("trace.csv").exists() && foreign.join("notes.txt").exists());
+    ok(&run_into(&gains, &["--force"]));
+    refused(run_into(&swept, &["--force"]), "is never written there");
+    assert_eq!(snapshot(&swept), before_sweep);
 }

@@ -44,6 +44,10 @@ pub struct BenchArgs {
     /// With --scaling: also write scaling.csv, scaling.json and scaling.png/.svg here.
     #[arg(long, value_name = "DIR")]
     pub out: Option<std::path::PathBuf>,
+    /// With --out: write there even when it holds another command's output or files pdesync
+    /// did not write (never into a sweep's directory).
+    #[arg(long)]
+    pub force: bool,
 }
 
 /// The processor's name, for the record.
@@ -245,7 +249,9 @@ fn scaling(a: &BenchArgs) -> Result<()> {
         ..ScalingSpec::default()
     };
     if let Some(dir) = &a.out {
+        crate::reports::dir_kind::check_dir(dir, "bench --scaling", a.force)?;
         crate::reports::prepare_dir(dir)?;
+        crate::reports::dir_kind::mark_dir(dir, "bench --scaling")?;
     }
     let engine = crate::backend::Engine::Cpu;
     let threads = rayon::current_num_threads();

@@ -30,6 +30,10 @@ pub struct FiguresArgs {
     /// Print nothing on success.
     #[arg(long, short)]
     pub quiet: bool,
+    /// Write into the directory even when it holds another command's output or files pdesync
+    /// did not write (never into a sweep's directory).
+    #[arg(long)]
+    pub force: bool,
 }
 
 pub fn figures(a: &FiguresArgs) -> Result<()> {
@@ -45,6 +49,7 @@ pub fn figures(a: &FiguresArgs) -> Result<()> {
         t_end: a.t_end,
         sample_every: a.sample_every,
         surface_every: a.surface_every,
+        force: a.force,
     };
     let figs = write_paper_figures(&dir, settings)?;
     if !a.quiet {

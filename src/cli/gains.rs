@@ -34,6 +34,11 @@ pub struct GainsArgs {
     /// Also write gains.json into this directory (created if missing).
     #[arg(long, value_name = "DIR")]
     pub out: Option<PathBuf>,
+    /// Write into --out even when it holds another command's output (not a sweep's: there
+    /// gains.json joins the sweep when N, alpha, lambda, l, M and dt match) or files pdesync did
+    /// not write.
+    #[arg(long)]
+    pub force: bool,
 }
 
 impl GainsArgs {
@@ -54,12 +59,14 @@ impl GainsArgs {
 pub fn gains(a: &GainsArgs) -> Result<()> {
     let spec = a.spec()?;
     if let Some(dir) = &a.out {
+        reports::dir_kind::check_dir(dir, "gains", a.force)?;
         crate::sweep::check_gains_fit(dir, &spec)?;
     }
     let report = compute(&spec)?;
     let json = serde_json::to_value(&report).map_err(|e| crate::Error::input(e.to_string()))?;
     if let Some(dir) = &a.out {
         reports::prepare_dir(dir)?;
+        reports::dir_kind::mark_dir(dir, "gains")?;
         reports::write_json(&dir.join("gains.json"), &json)?;
     }
     if a.json {

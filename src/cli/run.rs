@@ -43,6 +43,10 @@ pub struct RunArgs {
     /// Print nothing on success.
     #[arg(long, short)]
     pub quiet: bool,
+    /// Write into --out even when it holds another command's output or files pdesync did not
+    /// write (never into a sweep's directory).
+    #[arg(long)]
+    pub force: bool,
 }
 
 pub fn run(a: &RunArgs) -> Result<()> {
@@ -54,7 +58,7 @@ pub fn run(a: &RunArgs) -> Result<()> {
     if let Some(path) = &a.inputs {
         batch = batch.with_inputs(&InputTable::read_csv(path)?)?;
     }
-    reports::refuse_other_kind(&a.out, "run")?;
+    reports::dir_kind::check_dir(&a.out, "run", a.force)?;
     reports::prepare_dir(&a.out)?;
     // tabulated f per node runs on the cpu: auto picks it, an explicit gpu is refused by the backend
     let per_node = batch.inputs.as_ref().is_some_and(|t| t.f_node.is_some());
@@ -75,7 +79,7 @@ pub fn run(a: &RunArgs) -> Result<()> {
         total_s: started.elapsed().as_secs_f64(),
     };
     let record = reports::run_dir::RunRecord::new(&batch, &res, &settings)?;
-    let files = record.write(&a.out, !a.no_plot)?;
+    let files = record.write_to(&a.out, !a.no_plot, a.force)?;
     let m = &res.metrics[0];
     let n = batch.n_agents();
     let t_settle = batch.grid.t(batch.settle_step);

@@ -22,6 +22,9 @@ pub struct FigureSettings {
     pub sample_every: f64,
     /// Interval of the surfaces u(x, t).
     pub surface_every: f64,
+    /// Write into a directory that holds another command's output or files pdesync did not
+    /// write (never a sweep's).
+    pub force: bool,
 }
 
 impl Default for FigureSettings {
@@ -32,6 +35,7 @@ impl Default for FigureSettings {
             t_end: 10.0,
             sample_every: 0.01,
             surface_every: 0.05,
+            force: false,
         }
     }
 }
@@ -317,7 +321,9 @@ fn surface_csv(runs: &FigureRuns, cases: &[usize], k: usize, name: &str) -> Resu
 
 /// Simulates and writes every figure into `dir`, with `index.md`. Returns what was written.
 pub fn write_paper_figures(dir: &Path, settings: FigureSettings) -> Result<Vec<FigureRecord>> {
+    super::dir_kind::check_dir(dir, "figures", settings.force)?;
     super::prepare_dir(dir)?;
+    super::dir_kind::mark_dir(dir, "figures")?;
     let runs = FigureRuns::simulate(settings)?;
     let mut out = Vec::new();
     let (width, h) = (900, 330);

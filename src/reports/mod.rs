@@ -2,6 +2,7 @@
 //! Every file is written to a temporary name and renamed into place, so a reader never sees a
 //! half-written file and an interrupted run never leaves one.
 
+pub mod dir_kind;
 pub mod figures;
 pub mod gains_table;
 #[cfg(feature = "parquet")]
@@ -39,28 +40,10 @@ pub fn written_by(dir: &Path) -> Option<String> {
     v["command"].as_str().map(String::from)
 }
 
-/// Refuses `dir` for a command of kind `kind` when another command's run directory is there:
-/// a run never replaces a sweep's manifest and summary, a sweep never starts in a run's
-/// directory. (What the same kind finds there is that command's to judge.)
+/// Refuses `dir` for a command of kind `kind` when another kind's output, or a non-empty
+/// directory pdesync did not write, is there ([`dir_kind::check_dir`] without `--force`).
 pub fn refuse_other_kind(dir: &Path, kind: &str) -> Result<()> {
-    let sweep_parts = dir.join("chunks").is_dir() || dir.join("shards").is_dir();
-    // a merged sweep's manifest says "sweep + merge"
-    let found = written_by(dir)
-        .map(|c| {
-            if c.starts_with("sweep") {
-                "sweep".into()
-            } else {
-                c
-            }
-        })
-        .or_else(|| sweep_parts.then(|| "sweep".to_string()));
-    match found {
-        Some(other) if other != kind => Err(Error::input(format!(
-            "'{}' holds the output of 'pdesync {other}' (its manifest.json); a {kind} would mix its files with it: choose another --out",
-            dir.display()
-        ))),
-        _ => Ok(()),
-    }
+    dir_kind::check_dir(dir, kind, false)
 }
 
 /// Writes `bytes` to `path` atomically (temporary file in the same directory, then rename).

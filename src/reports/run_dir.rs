@@ -107,8 +107,15 @@ impl RunRecord {
     /// into `dir` (created if missing; refused when another command's output is there, see
     /// [`super::refuse_other_kind`]); returns the names written, in that order.
     pub fn write(&self, dir: &Path, plot: bool) -> Result<Vec<String>> {
-        super::refuse_other_kind(dir, "run")?;
+        self.write_to(dir, plot, false)
+    }
+
+    /// [`RunRecord::write`]; with `force` also into another kind's directory or a non-empty one
+    /// pdesync did not write (never a sweep's: [`super::dir_kind::check_dir`]).
+    pub fn write_to(&self, dir: &Path, plot: bool, force: bool) -> Result<Vec<String>> {
+        super::dir_kind::check_dir(dir, "run", force)?;
         prepare_dir(dir)?;
+        super::dir_kind::mark_dir(dir, "run")?;
         write_atomic(&dir.join("trace.csv"), &self.trace_csv)?;
         write_json(&dir.join("summary.json"), &self.summary)?;
         write_json(&dir.join("manifest.json"), &self.manifest)?;

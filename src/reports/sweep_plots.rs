@@ -52,6 +52,19 @@ fn exact_gain(run_dir: &Path) -> Result<Option<(f64, String)>> {
             format!("({})", k.join(", "))
         })
         .unwrap_or_default();
+    // and the system and grid they were computed for (`gains --out` checks that they are the
+    // sweep's)
+    let p = &v["parameters"];
+    let num = |x: &serde_json::Value| x.as_f64().map_or("?".to_string(), |x| x.to_string());
+    let gains = format!(
+        "{gains}, N = {}, α = {}, λ = {}, l = {}, M = {}, dt = {}",
+        num(&p["system"]["n_agents"]),
+        num(&p["system"]["alpha"]),
+        num(&p["system"]["lambda"]),
+        num(&p["system"]["l"]),
+        num(&p["grid"]),
+        num(&p["dt"])
+    );
     Ok(Some((gamma, gains)))
 }
 

@@ -683,6 +683,8 @@ impl Sweep {
                 dir.display()
             )));
         }
+        reports::prepare_dir(dir)?;
+        reports::dir_kind::mark_dir(dir, "sweep")?;
         reports::prepare_dir(&dir.join("chunks"))?;
         if self.shard.is_some() {
             reports::prepare_dir(&dir.join("shards"))?;
