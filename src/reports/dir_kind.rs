@@ -89,7 +89,10 @@ pub fn check_dir(dir: &Path, kind: &str, force: bool) -> Result<()> {
             let mut names: Vec<String> = entries
                 .flatten()
                 .map(|e| e.file_name().to_string_lossy().into_owned())
-                .filter(|n| n != KIND_FILE && n != ".pdesync-write-test")
+                // pdesync's own files of a writer that is starting right now: the kind file,
+                // its temporary, the write probe, a sweep's lock (two sweeps started at the
+                // same instant: the lock refuses the second, not this check)
+                .filter(|n| !n.starts_with(".pdesync-") && n != ".lock")
                 .collect();
             if names.is_empty() || force {
                 return Ok(());
@@ -165,6 +168,13 @@ mod tests {
             "{e}"
         );
         check_dir(&f, "gains", true).unwrap();
+        // a writer starting in an empty directory leaves only pdesync's own names for a moment
+        let w = scratch("starting");
+        for n in [".pdesync-kind.tmp123", ".pdesync-write-test", ".lock"] {
+            fs::write(w.join(n), b"").unwrap();
+        }
+        check_dir(&w, "sweep", false).unwrap();
+        let _ = fs::remove_dir_all(w);
         for d in [d, s, f] {
             let _ = fs::remove_dir_all(d);
         }
