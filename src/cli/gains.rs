@@ -106,12 +106,24 @@ pub fn table(r: &GainsReport) -> String {
         r.wall_s
     );
     s += &format!(
-        "  tracking |u_i - u_ref| per unit sup of each family, and per unit D = (2/lambda)F + D0 + D1/l (Theorem 2):\n  {:>3} {:>8} {:>12} {:>12} {:>12} {:>12} {:>10} {:>10} {:>10}\n",
-        "i", "k_i", "G[f]", "G[d0]", "G[d1]", "gamma", "at", "C~_i", "C~/gamma"
+        "  tracking |u_i - u_ref| per unit sup of each family, and per unit D = (2/lambda)F + D0 + D1/l (Theorem 2);\n  C~/f, C~/d0, C~/d1: Theorem 2's bound over the exact gain for that family alone (C~ (2/lambda) / G[f], C~ / G[d0], C~ / (l G[d1])):\n  {:>3} {:>8} {:>12} {:>12} {:>12} {:>12} {:>10} {:>10} {:>10} {:>9} {:>9} {:>9}\n",
+        "i",
+        "k_i",
+        "G[f]",
+        "G[d0]",
+        "G[d1]",
+        "gamma",
+        "at",
+        "C~_i",
+        "C~/gamma",
+        "C~/f",
+        "C~/d0",
+        "C~/d1"
     );
+    let rf = &t.ratio_family;
     for i in 0..n {
         s += &format!(
-            "  {:>3} {:>8} {:>12.6e} {:>12.6e} {:>12.6e} {:>12.6e} {:>10} {:>10.6} {:>10.4}\n",
+            "  {:>3} {:>8} {:>12.6e} {:>12.6e} {:>12.6e} {:>12.6e} {:>10} {:>10.6} {:>10.4} {:>9.4} {:>9.4} {:>9.4}\n",
             i + 1,
             p.gains[i],
             t.G.f[i],
@@ -120,7 +132,10 @@ pub fn table(r: &GainsReport) -> String {
             t.gamma[i],
             format!("{} x{}", t.argmax[i].family, t.argmax[i].node),
             t.C_tilde[i],
-            t.ratio[i]
+            t.ratio[i],
+            rf.f[i],
+            rf.d0[i],
+            rf.d1[i]
         );
     }
     let sy = &r.synchronisation;

@@ -321,12 +321,15 @@ fn print_cells(summary: &Summary, spec: &SweepSpec) {
         let col = |name: &str| c.columns.get(name);
         let show = |v: Option<f64>| v.map_or("null".to_string(), significant4);
         let tail = if c.violations.is_empty() {
-            let gamma = col("gamma_1");
+            // a gains table: agent 1's exact gain per family (gamma_i alone is the d0
+            // feed-through, 1 for every gain) and C~_1, medians over the cell's gain vectors
+            let median = |name: &str| show(col(name).and_then(|s| s.q50));
             format!(
-                "gamma_1 {} .. {}, C~_1/gamma_1 max {}",
-                show(gamma.and_then(|s| s.min)),
-                show(gamma.and_then(|s| s.max)),
-                show(col("ratio_1").and_then(|s| s.max))
+                "agent 1 (medians): G_f {}, G_d0 {}, G_d1 {}, C~ {}",
+                median("G_f_1"),
+                median("G_d0_1"),
+                median("G_d1_1"),
+                median("C_tilde_1")
             )
         } else {
             let v: Vec<String> = (1..=4)

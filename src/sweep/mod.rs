@@ -704,7 +704,8 @@ impl Sweep {
             if old % chunk != 0 && self.shard.is_none_or(|s| s.owns(old / chunk)) {
                 let c = old / chunk;
                 parts::remove_part(dir, c)?;
-                on(Event::Notice(&format!(
+                // a warning, shown under --quiet too: a finished chunk runs again
+                on(Event::Warning(&format!(
                     "the sweep grows from {old} to {} instances: chunk {c} held the last {} and runs again with {}",
                     self.spec.instances,
                     old % chunk,
