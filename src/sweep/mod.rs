@@ -183,23 +183,33 @@ impl Cell {
                 Ok(c)
             })
             .transpose()?;
-        // t_settle and the fixed parts of the instances, once, on instance 0
-        Batch::new(
-            scenario.clone(),
-            grid,
-            vec![spec.instance(&scenario, 0)],
-            spec.t_settle,
-            spec.allow_unproven,
-        )?
-        .with_noise(spec.seed, spec.noise_hold(), 0)?;
-        Ok(Cell {
+        let cell = Cell {
             params,
             spec,
             scenario,
             grid,
             check,
             columns: Vec::new(),
-        })
+        };
+        // t_settle and the fixed parts of the instances, once, on instance 0
+        cell.batch(vec![cell.spec.instance(&cell.scenario, 0)], 0)?;
+        Ok(cell)
+    }
+
+    /// A batch of this cell's `instances` with its theorem check, the random term's counter
+    /// ids starting at `first_draw` (draw ids are contiguous within a cell).
+    fn batch(&self, instances: Vec<Instance>, first_draw: u64) -> Result<Batch> {
+        let s = &self.spec;
+        let mut batch = Batch::new(
+            self.scenario.clone(),
+            self.grid,
+            instances,
+            s.t_settle,
+            s.allow_unproven,
+        )?
+        .with_noise(s.seed, s.noise_hold(), first_draw)?;
+        batch.theorems = self.check.clone();
+        Ok(batch)
     }
 
     /// The columns of the cell's own table (`sweep_table` or `gains_table` for its N).
@@ -253,16 +263,7 @@ impl Sweep {
     /// A structure sweep validates every cell and names the cell in its errors.
     pub fn new(spec: SweepSpec, dir: impl Into<PathBuf>) -> Result<Sweep> {
         let mut cells = if spec.structure.is_empty() {
-            let sc = spec.scenario()?;
-            let params = CellParams {
-                agents: sc.system.n_agents,
-                alpha: sc.system.alpha,
-                lambda: sc.system.lambda,
-                l: sc.system.l,
-                grid: spec.grid,
-                dt: spec.dt,
-                t_end: spec.t_end,
-            };
+            let params = CellParams::of(&spec.scenario()?, &spec);
             vec![Cell::new(params, spec.clone())?]
         } else {
             let sc = Scenario::with_overrides(
@@ -272,16 +273,7 @@ impl Sweep {
                 spec.lambda,
                 spec.l,
             )?;
-            let base = CellParams {
-                agents: sc.system.n_agents,
-                alpha: sc.system.alpha,
-                lambda: sc.system.lambda,
-                l: sc.system.l,
-                grid: spec.grid,
-                dt: spec.dt,
-                t_end: spec.t_end,
-            };
-            structure::cells(&spec, base)?
+            structure::cells(&spec, CellParams::of(&sc, &spec))?
                 .into_iter()
                 .enumerate()
                 .map(|(c, p)| {
@@ -830,20 +822,7 @@ impl Sweep {
         let (k, j) = self.chunk_cell(c);
         let cell = &self.cells[k];
         let instances: Vec<Instance> = (first..first + count).map(|b| self.instance(b)).collect();
-        // the random term's counter ids are the draw ids: contiguous within a cell
-        let mut batch = Batch::new(
-            cell.scenario.clone(),
-            cell.grid,
-            instances,
-            cell.spec.t_settle,
-            cell.spec.allow_unproven,
-        )?
-        .with_noise(
-            cell.spec.seed,
-            cell.spec.noise_hold(),
-            structure::draw_id(k as u64, j),
-        )?;
-        batch.theorems = cell.check.clone();
+        let mut batch = cell.batch(instances, structure::draw_id(k as u64, j))?;
         batch.cancel = self.cancel.clone();
         let res = engine
             .simulate(&batch, self.spec.precision, Some(progress))
@@ -892,20 +871,9 @@ impl Sweep {
             let b = t.instance;
             let (k, j) = (b / self.spec.instances, b % self.spec.instances);
             let cell = &self.cells[k as usize];
-            let mut batch = Batch::new(
-                cell.scenario.clone(),
-                cell.grid,
-                vec![self.instance(b)],
-                cell.spec.t_settle,
-                cell.spec.allow_unproven,
-            )?
-            .with_noise(
-                cell.spec.seed,
-                cell.spec.noise_hold(),
-                structure::draw_id(k, j),
-            )?
-            .with_trace(vec![0], spec.sample_every, false)?;
-            batch.theorems = cell.check.clone();
+            let mut batch = cell
+                .batch(vec![self.instance(b)], structure::draw_id(k, j))?
+                .with_trace(vec![0], spec.sample_every, false)?;
             batch.cancel = self.cancel.clone();
             let res = engine.simulate(&batch, self.spec.precision, None)?;
             let settings = crate::reports::run_dir::RunSettings {

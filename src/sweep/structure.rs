@@ -91,6 +91,20 @@ pub struct CellParams {
 }
 
 impl CellParams {
+    /// The parameters a plain spec gives: its scenario's N, α, λ, l (with the overrides) and
+    /// its M, dt, T.
+    pub fn of(sc: &crate::model::Scenario, spec: &SweepSpec) -> CellParams {
+        CellParams {
+            agents: sc.system.n_agents,
+            alpha: sc.system.alpha,
+            lambda: sc.system.lambda,
+            l: sc.system.l,
+            grid: spec.grid,
+            dt: spec.dt,
+            t_end: spec.t_end,
+        }
+    }
+
     /// The values in the order of [`KEYS`] (the table's cell columns).
     pub fn values(&self) -> [f64; 7] {
         [

@@ -52,7 +52,7 @@ pub struct TracedInstance {
 impl TraceSpec {
     /// Checks the spec against the table's header, the instance count and every cell's dt.
     pub fn validate(&self, header: &[String], total: u64, dts: &[f64]) -> Result<()> {
-        if !header.iter().any(|h| *h == self.by) {
+        if !header.contains(&self.by) {
             let numeric: Vec<&str> = header
                 .iter()
                 .filter(|h| h.contains("ratio") || h.ends_with("_settled"))
