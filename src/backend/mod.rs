@@ -41,6 +41,10 @@ pub trait Real:
     fn max(self, other: Self) -> Self;
     /// The smaller of two numbers (IEEE minNum).
     fn min(self, other: Self) -> Self;
+    /// `self * a + b` with one rounding (IEEE fusedMultiplyAdd): one instruction where the
+    /// processor has FMA (the CPU kernel's AVX2 and AVX-512 paths, every aarch64), a correct but
+    /// slow library call elsewhere; the same bits everywhere.
+    fn mul_add(self, a: Self, b: Self) -> Self;
     /// `acc = max(acc, |x|)` lane by lane in one AVX-512DQ `vrangep[sd]` per 512-bit vector
     /// (the larger magnitude, sign bit cleared), for accumulators that are never negative:
     /// then the same bits as `acc.max(x.abs())` for finite x.
@@ -80,6 +84,10 @@ macro_rules! impl_real {
             #[inline(always)]
             fn min(self, other: Self) -> Self {
                 <$t>::min(self, other)
+            }
+            #[inline(always)]
+            fn mul_add(self, a: Self, b: Self) -> Self {
+                <$t>::mul_add(self, a, b)
             }
             #[cfg(target_arch = "x86_64")]
             #[inline(always)]

@@ -16,7 +16,7 @@
 //! enters the metrics only. The observer group holds qh_i, N per node.
 
 use super::super::Real;
-use super::super::shared::Shared;
+use super::super::shared::{Shared, Wave};
 use super::lane_signals::{LaneSignal, LaneWave};
 use crate::aligned::{self, Aligned};
 use crate::batch::{Batch, Cancel, cancel};
@@ -295,6 +295,9 @@ struct Chunk<'a, R: Real, const L: usize> {
     f_max: Lanes<R>,
     /// max over nodes of max_i f_i - min_i f_i in this step, per lane.
     f_spread: Lanes<R>,
+    /// The max and min over agents of f at every node for one lane block (`forward_walks`).
+    f_hi: Lanes<R>,
+    f_lo: Lanes<R>,
     has_f: bool,
     /// The row of the tabulated inputs the current step uses.
     tab_row: usize,
@@ -354,28 +357,30 @@ fn raise_abs<R: Real, const V: usize, const DQ: bool>(acc: &mut [R; V], x: [R; V
     }
 }
 
-/// `cur += a * prev`, element by element.
+/// `cur += a * prev`, element by element, fused (one rounding).
 #[inline(always)]
 fn add_scaled<R: Real>(cur: &mut [R], prev: &[R], a: R) {
     for (c, &p) in cur.iter_mut().zip(prev) {
-        *c += a * p;
+        *c = a.mul_add(p, *c);
     }
 }
 
-/// `cur = p * cur + s * next`, element by element (one backward Thomas step).
+/// `cur = p * cur + s * next`, element by element (one backward Thomas step), the first
+/// product fused into the sum.
 #[inline(always)]
 fn back_substitute<R: Real>(cur: &mut [R], next: &[R], p: R, s: R) {
     let n = cur.len().min(next.len());
     let (cur, next) = (&mut cur[..n], &next[..n]);
     for k in 0..n {
-        cur[k] = p * cur[k] + s * next[k];
+        cur[k] = p.mul_add(cur[k], s * next[k]);
     }
 }
 
-/// Forward step of u_i and w_i with the source: `cu = (cu + m pu) + dt src`, the same for w:
-/// the no-source step's expression plus the source, so that a lane whose f is 0 gets the same
-/// bits in a chunk with f as in one without (the GPU twin is written the same way, where it
-/// also holds under any contraction into fused multiply-adds).
+/// Forward step of u_i and w_i with the source: `cu = (cu + dt src) + m pu`, the same for w,
+/// as `fma(m, pu, fma(dt, src, cu))`: with src = 0 the no-source step's `fma(m, pu, cu)`, so
+/// that a lane whose f is 0 gets the same bits in a chunk with f as in one without (the GPU
+/// twin keeps `(cu + m pu) + dt src`, where this also holds under any contraction). The
+/// previous node's value enters the last operation only: one fused latency per node.
 #[cfg(test)]
 fn forward_with_source<R: Real>(
     cu: &mut [R],
@@ -387,9 +392,8 @@ fn forward_with_source<R: Real>(
     m: R,
 ) {
     for ((((cu, cw), &pu), &pw), &f) in cu.iter_mut().zip(cw.iter_mut()).zip(pu).zip(pw).zip(src) {
-        let s = dt * f;
-        *cu = (*cu + m * pu) + s;
-        *cw = (*cw + m * pw) + s;
+        *cu = m.mul_add(pu, dt.mul_add(f, *cu));
+        *cw = m.mul_add(pw, dt.mul_add(f, *cw));
     }
 }
 
@@ -447,7 +451,7 @@ fn observer_input<R: Real>(qh0: &mut [R], w1: &[R], w2: &[R], q: &[R], two_rh: R
 #[inline(always)]
 fn apply_controls<R: Real>(u: &mut [R], u0: &[R], u1: &[R], phi: R, psi: R) {
     for ((u, &a), &b) in u.iter_mut().zip(u0).zip(u1) {
-        *u += a * phi + b * psi;
+        *u = a.mul_add(phi, b.mul_add(psi, *u));
     }
 }
 
@@ -495,6 +499,146 @@ fn fold_track_sync<R: Real, const L: usize>(
     for lane in 0..L {
         norm_uref[lane] = max(norm_uref[lane], uref[lane].abs());
         sync[lane] = max(sync[lane], umax[lane] - umin[lane]);
+    }
+}
+
+/// Lanes per block of `Chunk::forward_walks`: one 512-bit vector of f32, two of f64.
+const WALK_BLOCK: usize = 16;
+
+/// f_i at node j for a block of V lanes, formed in registers (`AgentWalk`): a trait, not a
+/// closure, because closures were compiled apart from the kernel's instruction set and called.
+trait SourceAt<R, const V: usize> {
+    fn at(&self, j: usize) -> [R; V];
+}
+
+/// f without waves: f_const.
+struct Flat<R, const V: usize>([R; V]);
+
+impl<R: Real, const V: usize> SourceAt<R, V> for Flat<R, V> {
+    #[inline(always)]
+    fn at(&self, _: usize) -> [R; V] {
+        self.0
+    }
+}
+
+/// One wave: f_const + (fs sin kx + fc cos kx), the time factors in registers.
+struct OneWave<'s, R, const V: usize> {
+    f0: [R; V],
+    fs: [R; V],
+    fc: [R; V],
+    sin: &'s [R],
+    cos: &'s [R],
+}
+
+impl<R: Real, const V: usize> SourceAt<R, V> for OneWave<'_, R, V> {
+    #[inline(always)]
+    fn at(&self, j: usize) -> [R; V] {
+        let (s, c) = (self.sin[j], self.cos[j]);
+        let mut f = self.f0;
+        for v in 0..V {
+            f[v] += self.fs[v] * s + self.fc[v] * c;
+        }
+        f
+    }
+}
+
+/// Any number of waves, in order, the time factors read from the chunk's arrays at each node.
+struct Waves<'s, R, const V: usize> {
+    f0: [R; V],
+    waves: &'s [Wave<R>],
+    /// The waves' time factors, wave w's block at `w * lanes`.
+    f_sin: &'s [R],
+    f_cos: &'s [R],
+    lanes: usize,
+}
+
+impl<R: Real, const V: usize> SourceAt<R, V> for Waves<'_, R, V> {
+    #[inline(always)]
+    fn at(&self, j: usize) -> [R; V] {
+        let mut f = self.f0;
+        for (w, wave) in self.waves.iter().enumerate() {
+            let (s, c) = (wave.sin_kx[j], wave.cos_kx[j]);
+            let at = w * self.lanes;
+            let fs: &[R; V] = self.f_sin[at..at + V].try_into().expect("one block");
+            let fc: &[R; V] = self.f_cos[at..at + V].try_into().expect("one block");
+            for v in 0..V {
+                f[v] += fs[v] * s + fc[v] * c;
+            }
+        }
+        f
+    }
+}
+
+/// One agent's forward sweep with the source along x, for one block of V lanes
+/// (`Chunk::forward_walks`): u_i and w_i from node 1 to M, the previous node's values in
+/// registers, f formed at each node, its running |f| in `fm`, and the max and min over agents
+/// at each node in `hi`/`lo` (started by the first agent, closed into `spread` by the last).
+struct AgentWalk<'s, R, const V: usize> {
+    row: usize,
+    /// The block's offsets of u_i and w_i in a row of the Dirichlet-Robin group.
+    at_u: usize,
+    at_w: usize,
+    dt: R,
+    dr_m: &'s [R],
+}
+
+impl<R: Real, const V: usize> AgentWalk<'_, R, V> {
+    #[inline(always)]
+    #[allow(clippy::too_many_arguments)]
+    fn run<const DQ: bool, const FIRST: bool, const LAST: bool>(
+        &self,
+        dr: &mut [R],
+        form: &impl SourceAt<R, V>,
+        fm: &mut [R; V],
+        hi: &mut [R],
+        lo: &mut [R],
+        spread: &mut [R; V],
+    ) {
+        let (row, at_u, at_w, dt) = (self.row, self.at_u, self.at_w, self.dt);
+        let block = |v: &[R], at: usize| -> [R; V] { v[at..at + V].try_into().expect("one block") };
+        let (mut pu, mut pw) = (block(dr, at_u), block(dr, at_w));
+        let extremes = hi.chunks_exact_mut(V).zip(lo.chunks_exact_mut(V));
+        for (j, ((node, &mj), (h, l))) in dr
+            .chunks_exact_mut(row)
+            .zip(self.dr_m)
+            .zip(extremes)
+            .enumerate()
+        {
+            let f = form.at(j);
+            raise_abs::<R, V, DQ>(fm, f);
+            let (h, l): (&mut [R; V], &mut [R; V]) = (
+                h.try_into().expect("one block"),
+                l.try_into().expect("one block"),
+            );
+            if FIRST && LAST {
+                // one agent: no spread (it stays 0, as max_i f_i - min_i f_i would)
+            } else if FIRST {
+                (*h, *l) = (f, f);
+            } else {
+                let (mut a, mut b) = (*h, *l);
+                for v in 0..V {
+                    a[v] = raise(a[v], f[v]);
+                    b[v] = lower(b[v], f[v]);
+                }
+                if LAST {
+                    for v in 0..V {
+                        spread[v] = raise(spread[v], a[v] - b[v]);
+                    }
+                } else {
+                    (*h, *l) = (a, b);
+                }
+            }
+            if j > 0 {
+                let (mut u, mut w) = (block(node, at_u), block(node, at_w));
+                for v in 0..V {
+                    u[v] = mj.mul_add(pu[v], dt.mul_add(f[v], u[v]));
+                    w[v] = mj.mul_add(pw[v], dt.mul_add(f[v], w[v]));
+                }
+                node[at_u..at_u + V].copy_from_slice(&u);
+                node[at_w..at_w + V].copy_from_slice(&w);
+                (pu, pw) = (u, w);
+            }
+        }
     }
 }
 
@@ -587,6 +731,8 @@ impl<'a, R: Real, const L: usize> Chunk<'a, R, L> {
                 d1_spread: zeros(1),
             },
             f_spread: zeros(1),
+            f_hi: aligned_zeros(if has_f { (m + 1) * WALK_BLOCK } else { 0 }),
+            f_lo: aligned_zeros(if has_f { (m + 1) * WALK_BLOCK } else { 0 }),
             snap: Snapshot::zeros(n),
         }
     }
@@ -798,17 +944,14 @@ impl<'a, R: Real, const L: usize> Chunk<'a, R, L> {
     /// f_i on the grid, node by node, with its running |f_i| in `f_max` and the spread
     /// max_i f_i - min_i f_i in `f_spread`; with `SWEEP`, each node's f_i goes straight into
     /// the forward sweep of u_i and w_i at that node (u_ref's sweep beside it), so f is never
-    /// stored: the table of f on the grid (`source_table`, N more fields per chunk) was written
-    /// and read back three times per step. Per node and agent, the lane block of f is formed in
-    /// registers from the small per-agent arrays (f_const, the waves' time factors, `f_max`).
-    /// Blocks: the whole chunk (one pass of scalar work per node and agent for 4 × 512 bits: 64
-    /// lanes in f32, 32 in f64), else 8 lanes in f64. One thread, AVX-512, interleaved: the f32
-    /// forward sweep 280–313 → 166–240 ns per instance-step, the f64 one 557–753 → 400–403 with
-    /// blocks of 16 lanes, and 741–840 (16) → 593–655 (32) in a later, busier window; on AVX2
-    /// 32 lanes in f64 were no slower than 16 (`kernel_stages_speed`, docs/BENCHMARKS.md). The
-    /// same operations on the same values as the table and the sweep through it (tested bit for
-    /// bit): f_const + (fs sin + fc cos) per wave in order, then the tabulated value;
-    /// `(cu + m pu) + dt f` for u and w.
+    /// stored. Per node and agent, the lane block of f is formed in registers from the small
+    /// per-agent arrays (f_const, the waves' time factors, `f_max`); blocks of the whole chunk
+    /// in f32, 32 lanes in f64. The steps use it where f has a tabulated part on the grid
+    /// (else the agent walks, `forward_walks`), and at t = 0 without `SWEEP`. The same
+    /// operations on the same values as the table and the sweep through it (tested bit for
+    /// bit): f = f + (fs sin + fc cos) from f_const per wave in order (not fused, so that a
+    /// table of the same closed form gives the same bits, tests/inputs.rs), then the
+    /// tabulated value; `fma(m, pu, fma(dt, f, cu))` for u and w.
     #[inline(always)]
     fn sources<const SWEEP: bool, const DQ: bool>(&mut self) {
         let tabulated = self
@@ -904,8 +1047,8 @@ impl<'a, R: Real, const L: usize> Chunk<'a, R, L> {
                         let (pu, pw) = (pack(prev, at_u), pack(prev, at_w));
                         let (mut u, mut w) = (pack(cur, at_u), pack(cur, at_w));
                         for v in 0..V {
-                            u[v] = (u[v] + mj * pu[v]) + dt * f[v];
-                            w[v] = (w[v] + mj * pw[v]) + dt * f[v];
+                            u[v] = mj.mul_add(pu[v], dt.mul_add(f[v], u[v]));
+                            w[v] = mj.mul_add(pw[v], dt.mul_add(f[v], w[v]));
                         }
                         cur[at_u..at_u + V].copy_from_slice(&u);
                         cur[at_w..at_w + V].copy_from_slice(&w);
@@ -917,6 +1060,117 @@ impl<'a, R: Real, const L: usize> Chunk<'a, R, L> {
                     acc[v] = raise(acc[v], hi[v] - lo[v]);
                 }
                 *sp = acc;
+            }
+        }
+    }
+
+    /// The forward sweep with the source (f without a tabulated part on the grid) agent by
+    /// agent along x, one block of `WALK_BLOCK` lanes at a time (`AgentWalk`): the agent's time
+    /// factors, its running |f_i| and the previous node's u_i and w_i stay in registers, and
+    /// only the max and min over agents at each node wait in `f_hi`/`f_lo` (2 (M + 1) rows of
+    /// 64 or 128 bytes, in L1). The same operations on the same values as `sources` (tested bit
+    /// for bit): f, |f|, the spread and `fma(dt, f, fma(m, prev, cur))` per node, lane by lane;
+    /// only the order of independent lanes and agents changed. u_ref's sweep is the plain one.
+    #[inline(always)]
+    fn forward_walks<const DQ: bool>(&mut self) {
+        if L >= WALK_BLOCK {
+            self.forward_walks_blocks::<WALK_BLOCK, DQ>()
+        } else {
+            self.forward_walks_blocks::<8, DQ>()
+        }
+    }
+
+    #[inline(always)]
+    fn forward_walks_blocks<const V: usize, const DQ: bool>(&mut self) {
+        assert!(
+            L.is_multiple_of(V) && V <= WALK_BLOCK,
+            "lane blocks tile the chunk"
+        );
+        let sh = self.sh;
+        let (n, m) = (sh.n, sh.m);
+        let (nl, row) = (n * L, (2 * n + 1) * L);
+        let dr = &mut self.dr[..(m + 1) * row];
+        for j in 1..=m {
+            let (before, after) = dr.split_at_mut(j * row);
+            add_scaled(&mut after[..L], &before[(j - 1) * row..][..L], sh.dr_m[j]);
+        }
+        let (hi, lo) = (&mut self.f_hi[..(m + 1) * V], &mut self.f_lo[..(m + 1) * V]);
+        let block = |v: &[R], at: usize| -> [R; V] { v[at..at + V].try_into().expect("one block") };
+        for lb in (0..L).step_by(V) {
+            let mut spread = [R::ZERO; V];
+            for i in 0..n {
+                let k = i * L + lb;
+                let walk = AgentWalk {
+                    row,
+                    at_u: L + k,
+                    at_w: L + nl + k,
+                    dt: sh.dt,
+                    dr_m: &sh.dr_m[..=m],
+                };
+                let mut fm = block(&self.f_max, k);
+                let f0 = block(&self.f_const, k);
+                let (start, end) = sh.wave_range[i];
+                macro_rules! go {
+                    ($form:expr) => {
+                        match (i == 0, i == n - 1) {
+                            (true, true) => {
+                                walk.run::<DQ, true, true>(dr, &$form, &mut fm, hi, lo, &mut spread)
+                            }
+                            (true, false) => walk.run::<DQ, true, false>(
+                                dr,
+                                &$form,
+                                &mut fm,
+                                hi,
+                                lo,
+                                &mut spread,
+                            ),
+                            (false, true) => walk.run::<DQ, false, true>(
+                                dr,
+                                &$form,
+                                &mut fm,
+                                hi,
+                                lo,
+                                &mut spread,
+                            ),
+                            (false, false) => walk.run::<DQ, false, false>(
+                                dr,
+                                &$form,
+                                &mut fm,
+                                hi,
+                                lo,
+                                &mut spread,
+                            ),
+                        }
+                    };
+                }
+                if end == start {
+                    go!(Flat(f0));
+                } else if end == start + 1 {
+                    let wave = &sh.waves[start];
+                    let at = start * L + lb;
+                    go!(OneWave {
+                        f0,
+                        fs: block(&self.f_sin, at),
+                        fc: block(&self.f_cos, at),
+                        sin: &wave.sin_kx[..=m],
+                        cos: &wave.cos_kx[..=m],
+                    });
+                } else {
+                    go!(Waves {
+                        f0,
+                        waves: &sh.waves[start..end],
+                        f_sin: &self.f_sin[start * L + lb..],
+                        f_cos: &self.f_cos[start * L + lb..],
+                        lanes: L,
+                    });
+                }
+                self.f_max[k..k + V].copy_from_slice(&fm);
+            }
+            let sp: &mut [R; V] = (&mut self.f_spread[lb..][..V])
+                .try_into()
+                .expect("one block");
+            for v in 0..V {
+                sp[v] = raise(sp[v], spread[v]);
             }
         }
     }
@@ -941,7 +1195,16 @@ impl<'a, R: Real, const L: usize> Chunk<'a, R, L> {
         let row = (2 * n + 1) * L;
         self.start_forward();
         if self.has_f {
-            self.sources::<true, DQ>();
+            let tabulated = self
+                .sh
+                .inputs
+                .as_deref()
+                .is_some_and(|t| t.f_node.is_some());
+            if tabulated {
+                self.sources::<true, DQ>();
+            } else {
+                self.forward_walks::<DQ>();
+            }
             return;
         }
         for j in 1..=m {
@@ -952,7 +1215,8 @@ impl<'a, R: Real, const L: usize> Chunk<'a, R, L> {
     }
 
     /// `forward_dirichlet_robin` through the table of f on the grid (`source_table`, then the
-    /// sweep reads it): the reference the fused sweep (`sources`) is tested against.
+    /// sweep reads it): the reference the sweeps that form f as they go (`forward_walks`,
+    /// `sources`) are tested against.
     #[cfg(test)]
     fn forward_dirichlet_robin_table(&mut self) {
         let (n, m) = (self.sh.n, self.sh.m);
@@ -1171,7 +1435,7 @@ impl<'a, R: Real, const L: usize> Chunk<'a, R, L> {
                     let mut u = *slot;
                     if apply_controls {
                         for v in 0..V {
-                            u[v] += u0[v] * phi + u1[v] * psi;
+                            u[v] = u0[v].mul_add(phi, u1[v].mul_add(psi, u[v]));
                         }
                     }
                     let (mut v_i, mut e_i) = ([R::ZERO; V], [R::ZERO; V]);
@@ -1792,13 +2056,15 @@ mod tests {
         }
     }
 
-    /// The forward sweep that forms f node by node (`sources`) leaves the bits of the sweep
+    /// The forward sweeps that form f as they go (the agent walks, `forward_walks`, without a
+    /// tabulated f on the grid; the node-major `sources` with one) leave the bits of the sweep
     /// through the table of f (`forward_dirichlet_robin_table`) in the state, the running |f_i|
-    /// and the spread, step after step of whole steps (so the fields it reads differ by agent,
-    /// lane and node); and `f_max_on_grid` (t = 0) the table's maxima. Every agent's f and the
-    /// spread are nonzero, so a lost or misplaced term changes bits.
+    /// and the spread, step after step of whole steps (so the fields they read differ by agent,
+    /// lane and node); and `f_max_on_grid` (t = 0) the table's maxima. Agents with two waves,
+    /// one and none; every agent's f and the spread are nonzero, so a lost or misplaced term
+    /// changes bits.
     #[test]
-    fn fused_sources_as_the_table() {
+    fn forward_sweeps_with_the_source_as_the_table() {
         fn on<R: Real, const L: usize, const DQ: bool>(tabulated: bool) {
             let batch = sources_batch(L, tabulated);
             let sh = Shared::<R>::new(&batch);
@@ -1948,12 +2214,12 @@ mod speed {
         }
     }
 
-    #[target_feature(enable = "avx512f,avx512vl,avx512dq,avx2")]
+    #[target_feature(enable = "avx512f,avx512vl,avx512dq,avx2,fma")]
     fn stages_avx512<R: Real, const L: usize, const NODES: bool>(batch: &Batch) -> [f64; 7] {
         stages_body::<R, L, NODES, true>(batch)
     }
 
-    #[target_feature(enable = "avx2")]
+    #[target_feature(enable = "avx2,fma")]
     fn stages_avx2<R: Real, const L: usize, const NODES: bool>(batch: &Batch) -> [f64; 7] {
         stages_body::<R, L, NODES, false>(batch)
     }
@@ -1996,7 +2262,8 @@ mod speed {
     }
 
     /// Not a test: `cargo test --release --lib kernel_stages_speed -- --ignored --nocapture`
-    /// (`PDESYNC_STAGES_ISA=avx2` times the AVX2 path on a processor with AVX-512)
+    /// (`PDESYNC_STAGES_ISA=avx2` times the AVX2 path on a processor with AVX-512;
+    /// `PDESYNC_STAGES_REPS=8` prints each stage's minimum over 8 repetitions, default 3)
     /// prints the cost of each stage of the step at the paper's size with A = 2, A0 = A1 = 3
     /// (wide chunks, one thread; for profiling: perf cannot tell the inlined stages apart).
     #[test]
@@ -2020,13 +2287,22 @@ mod speed {
             .collect();
         let grid = Grid::new(100, 1e-3, 0.4).unwrap();
         let batch = Batch::new(sc, grid, instances, None, false).unwrap();
+        let reps: usize = std::env::var("PDESYNC_STAGES_REPS").map_or(3, |v| v.parse().unwrap());
         for _ in 0..3 {
-            let runs = [
-                stages::<f32, 64, false>(&batch),
-                stages::<f32, 64, true>(&batch),
-                stages::<f64, 32, false>(&batch),
-                stages::<f64, 32, true>(&batch),
-            ];
+            let mut runs = [[f64::INFINITY; 7]; 4];
+            for _ in 0..reps {
+                let now = [
+                    stages::<f32, 64, false>(&batch),
+                    stages::<f32, 64, true>(&batch),
+                    stages::<f64, 32, false>(&batch),
+                    stages::<f64, 32, true>(&batch),
+                ];
+                for (r, n) in runs.iter_mut().zip(now) {
+                    for (a, b) in r.iter_mut().zip(n) {
+                        *a = a.min(b);
+                    }
+                }
+            }
             println!(
                 "ns per instance-step: f32 (64 lanes) lane-block and node-walk combine, f64 (32 lanes) the same"
             );

@@ -1,9 +1,12 @@
 //! CPU backend: rayon across chunks of L instances; each chunk runs the whole horizon with its
-//! state in cache (for paper sizes about 100 KB in f32), so the run is compute-bound.
+//! state in the core's L2 cache (for paper sizes 413 KB per wide chunk, in either precision).
 //!
-//! The kernel is compiled three times: for AVX-512, for AVX2 and for the baseline target, and
-//! the best one the processor supports is chosen at run time. All three do the same IEEE
-//! operations in the same order (no fused multiply-add), so they give identical bits.
+//! The kernel is compiled three times: for AVX-512 (with FMA), for AVX2 with FMA and for the
+//! baseline target, and the best one the processor supports is chosen at run time. All three do
+//! the same IEEE operations in the same order, so they give identical bits: the recurrences are
+//! written as fused multiply-adds (`Real::mul_add`), one instruction on the first two and a
+//! library call on the baseline; the AVX-512 path's max-abs (`vrange`) gives the bits of the
+//! others' abs and max for finite values.
 
 pub(crate) mod kernel;
 mod lane_signals;
@@ -151,17 +154,21 @@ fn lanes_within(
 }
 
 /// The instruction set the kernel will use on this processor: "avx512" (AVX-512 F, VL and
-/// DQ: every AVX-512 processor but the Xeon Phi), else "avx2", else "baseline".
+/// DQ: every AVX-512 processor but the Xeon Phi), else "avx2" (with FMA, as every AVX2
+/// processor since 2013), else "baseline". The kernel's fused multiply-adds give the same bits
+/// on every path (on "baseline" x86 they are library calls, slower).
 pub fn isa() -> &'static str {
     #[cfg(target_arch = "x86_64")]
     {
-        if std::arch::is_x86_feature_detected!("avx512f")
+        let fma = std::arch::is_x86_feature_detected!("fma");
+        if fma
+            && std::arch::is_x86_feature_detected!("avx512f")
             && std::arch::is_x86_feature_detected!("avx512vl")
             && std::arch::is_x86_feature_detected!("avx512dq")
         {
             return "avx512";
         }
-        if std::arch::is_x86_feature_detected!("avx2") {
+        if fma && std::arch::is_x86_feature_detected!("avx2") {
             return "avx2";
         }
     }
@@ -169,7 +176,7 @@ pub fn isa() -> &'static str {
 }
 
 #[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx512f,avx512vl,avx512dq,avx2")]
+#[target_feature(enable = "avx512f,avx512vl,avx512dq,avx2,fma")]
 fn chunk_avx512<R: Real, const L: usize>(
     sh: &Shared<R>,
     batch: &Batch,
@@ -180,7 +187,7 @@ fn chunk_avx512<R: Real, const L: usize>(
 }
 
 #[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx2")]
+#[target_feature(enable = "avx2,fma")]
 fn chunk_avx2<R: Real, const L: usize>(
     sh: &Shared<R>,
     batch: &Batch,
