@@ -1069,7 +1069,7 @@ impl<'a, R: Real, const L: usize> Chunk<'a, R, L> {
     /// factors, its running |f_i| and the previous node's u_i and w_i stay in registers, and
     /// only the max and min over agents at each node wait in `f_hi`/`f_lo` (2 (M + 1) rows of
     /// 64 or 128 bytes, in L1). The same operations on the same values as `sources` (tested bit
-    /// for bit): f, |f|, the spread and `fma(dt, f, fma(m, prev, cur))` per node, lane by lane;
+    /// for bit): f, |f|, the spread and `fma(m, prev, fma(dt, f, cur))` per node, lane by lane;
     /// only the order of independent lanes and agents changed. u_ref's sweep is the plain one.
     #[inline(always)]
     fn forward_walks<const DQ: bool>(&mut self) {
