@@ -502,6 +502,23 @@ fn fold_track_sync<R: Real, const L: usize>(
     }
 }
 
+/// One forward Thomas step of a block with the source, `fma(m, prev, fma(dt, f, cur))` lane by
+/// lane (`forward_with_source`'s expression), for both forward sweeps with f.
+#[inline(always)]
+fn forward_step<R: Real, const V: usize>(
+    cur: [R; V],
+    prev: [R; V],
+    f: [R; V],
+    dt: R,
+    m: R,
+) -> [R; V] {
+    let mut out = cur;
+    for v in 0..V {
+        out[v] = m.mul_add(prev[v], dt.mul_add(f[v], cur[v]));
+    }
+    out
+}
+
 /// Lanes per block of `Chunk::forward_walks`: one 512-bit vector of f32, two of f64.
 const WALK_BLOCK: usize = 16;
 
@@ -629,11 +646,8 @@ impl<R: Real, const V: usize> AgentWalk<'_, R, V> {
                 }
             }
             if j > 0 {
-                let (mut u, mut w) = (block(node, at_u), block(node, at_w));
-                for v in 0..V {
-                    u[v] = mj.mul_add(pu[v], dt.mul_add(f[v], u[v]));
-                    w[v] = mj.mul_add(pw[v], dt.mul_add(f[v], w[v]));
-                }
+                let u = forward_step(block(node, at_u), pu, f, dt, mj);
+                let w = forward_step(block(node, at_w), pw, f, dt, mj);
                 node[at_u..at_u + V].copy_from_slice(&u);
                 node[at_w..at_w + V].copy_from_slice(&w);
                 (pu, pw) = (u, w);
@@ -1045,11 +1059,8 @@ impl<'a, R: Real, const L: usize> Chunk<'a, R, L> {
                     if SWEEP && j > 0 {
                         let (at_u, at_w) = (L + k, L + nl + k);
                         let (pu, pw) = (pack(prev, at_u), pack(prev, at_w));
-                        let (mut u, mut w) = (pack(cur, at_u), pack(cur, at_w));
-                        for v in 0..V {
-                            u[v] = mj.mul_add(pu[v], dt.mul_add(f[v], u[v]));
-                            w[v] = mj.mul_add(pw[v], dt.mul_add(f[v], w[v]));
-                        }
+                        let u = forward_step(pack(cur, at_u), pu, f, dt, mj);
+                        let w = forward_step(pack(cur, at_w), pw, f, dt, mj);
                         cur[at_u..at_u + V].copy_from_slice(&u);
                         cur[at_w..at_w + V].copy_from_slice(&w);
                     }
