@@ -1,6 +1,8 @@
 //! (e) The command line: bad input gives one clear line on stderr and exit code 2, never a
 //! panic; a good run writes the documented files.
 
+mod common;
+
 use std::path::PathBuf;
 use std::process::{Command, Output};
 
@@ -228,9 +230,10 @@ fn run_writes_trace_summary_and_manifest() {
         let info = decoder.read_info().unwrap();
         (info.info().width, info.info().height)
     };
-    assert_eq!(png_size(&dir.join("trace.png")), (1000, 900));
+    assert_eq!(png_size(&dir.join("trace.png")), (1250, 960));
     let svg = std::fs::read_to_string(dir.join("trace.svg")).unwrap();
     assert!(svg.contains("Tracking errors") && svg.contains("agent 5"));
+    common::svg::check_style(&svg, 3, 320.0, &[0, 1, 2], bound_or_tol);
     std::fs::remove_file(dir.join("trace.png")).unwrap();
     let out = pdesync(&["plot", dir.to_str().unwrap()]);
     assert!(
@@ -238,7 +241,7 @@ fn run_writes_trace_summary_and_manifest() {
         "{}",
         String::from_utf8_lossy(&out.stderr)
     );
-    assert_eq!(png_size(&dir.join("trace.png")), (1000, 900));
+    assert_eq!(png_size(&dir.join("trace.png")), (1250, 960));
     // --no-plot draws nothing
     let bare = scratch_dir("no-plot");
     let out = pdesync(&[
@@ -254,6 +257,68 @@ fn run_writes_trace_summary_and_manifest() {
     ]);
     assert!(out.status.success());
     assert!(bare.join("trace.csv").exists() && !bare.join("trace.png").exists());
+}
+
+/// The references of a run's plot: the theorems' bounds and the tolerance.
+fn bound_or_tol(label: &str) -> bool {
+    label.contains("bound") || label.starts_with("tol")
+}
+
+/// trace.svg of the paper's run and of one with a large boundary disturbance (--A1 3) in the
+/// figures' style (`common::svg::check_style`: distinct colours per panel, bounds and the
+/// tolerance dashed in the reference colours and named as what they are, legends beside the
+/// data, three or more labelled ticks on every log axis), every agent and every theorem's
+/// bound in a legend.
+#[test]
+fn the_run_plot_keeps_references_apart_from_data_and_legends_off_the_data() {
+    for (name, extra) in [("paper", vec![]), ("a1", vec!["--A1", "3"])] {
+        let dir = scratch_dir(&format!("style-{name}"));
+        let mut args = vec![
+            "run",
+            "--t-end",
+            "3",
+            "--quiet",
+            "--out",
+            dir.to_str().unwrap(),
+        ];
+        args.extend(extra);
+        let out = pdesync(&args);
+        assert!(
+            out.status.success(),
+            "{}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        let svg = std::fs::read_to_string(dir.join("trace.svg")).unwrap();
+        let panels = common::svg::check_style(&svg, 3, 320.0, &[0, 1, 2], bound_or_tol);
+        let labels: Vec<Vec<&str>> = panels
+            .iter()
+            .map(|p| p.iter().map(|e| e.label.as_str()).collect())
+            .collect();
+        for (p, theorem) in [(0, "Theorem 2 bound"), (1, "Theorem 1 bound")] {
+            assert!(
+                (1..=5).all(|i| labels[p].contains(&format!("agent {i}").as_str())),
+                "{name}: {labels:?}"
+            );
+            assert!(
+                labels[p].iter().any(|l| l.starts_with(theorem)),
+                "{name}: {labels:?}"
+            );
+            assert!(
+                labels[p].iter().any(|l| l.starts_with("tol")),
+                "{name}: {labels:?}"
+            );
+        }
+        for bound in ["Theorem 3 bound", "Theorem 4 bound", "tol"] {
+            assert!(
+                labels[2].iter().any(|l| l.starts_with(bound)),
+                "{name}: {labels:?}"
+            );
+        }
+        assert!(
+            !svg.contains("(log)"),
+            "an axis labelled by its scale alone"
+        );
+    }
 }
 
 #[test]

@@ -281,6 +281,19 @@ fn a_gains_sweep_writes_one_row_per_gain_vector_equal_to_compute_and_resumes() {
         assert_eq!(row[col("sync_bound")], r.synchronisation.bound);
     }
     assert!(out.join("plots/exact_gain_curve.png").exists());
+    // per family the largest exact gain and the conservatism, Theorem 2's constant and
+    // Theorem 3's bound as references, on log axes with labelled ticks
+    let svg = std::fs::read_to_string(out.join("plots/exact_gain_curve.svg")).unwrap();
+    let panels = common::svg::check_style(&svg, 3, 400.0, &[0, 1, 2], |l| {
+        l.contains("(Theorem 2)") || l == "min_i C~_i" || l.contains("bound per unit D")
+    });
+    let has = |p: usize, s: &str| panels[p].iter().any(|e| e.label.contains(s));
+    for fam in ["f", "d0", "d1"] {
+        assert!(has(0, &format!("gamma_i^{fam}")), "{panels:?}");
+        assert!(has(1, &format!("max_i C~_i / gamma_i^{fam}")), "{panels:?}");
+        assert!(has(1, &format!("min_i C~_i / gamma_i^{fam}")), "{panels:?}");
+    }
+    assert!(has(0, "(Theorem 2)") && has(2, "Theorem 3 bound") && has(2, "synchronisation gain"));
     // a lost part is recomputed on resume, to the same table
     std::fs::remove_file(out.join("chunks/part-000001.csv")).unwrap();
     let s = Sweep::new(SweepSpec::parse(text, &[], "spec").unwrap(), &out).unwrap();

@@ -64,6 +64,28 @@ fn results_do_not_depend_on_chunking_or_threads() {
             p.display()
         );
     }
+    // the tightness histograms reach past 1, where a labelled line marks a violation, and
+    // count the instances near it; the scatter's references are dashed, apart from the data
+    let plots = d.join("c7").join("plots");
+    let svg = std::fs::read_to_string(plots.join("tightness.svg")).unwrap();
+    let panels = common::svg::check_style(&svg, 4, 300.0, &[], |l| l.contains("violation"));
+    for p in &panels {
+        assert!(
+            p.iter().any(|e| e.label == "1 (a violation above)"),
+            "{panels:?}"
+        );
+    }
+    assert_eq!(svg.matches(" above 0.9)").count(), 4);
+    let svg = std::fs::read_to_string(plots.join("track_vs_D.svg")).unwrap();
+    let panels = common::svg::check_style(&svg, 1, 600.0, &[], |l| l.contains("·D"));
+    assert!(
+        panels[0].iter().any(|e| e.label.starts_with("C~")),
+        "{panels:?}"
+    );
+    assert!(
+        !svg.contains('\u{303}'),
+        "a combining tilde the font draws beside its letter"
+    );
     let o = Command::new(env!("CARGO_BIN_EXE_pdesync"))
         .args(["plot"])
         .arg(&d)

@@ -249,10 +249,12 @@ fn series_csv(
 fn lines(runs: &FigureRuns, cases: &[usize], f: &dyn Fn(&Snapshot) -> f64) -> Vec<Series> {
     cases
         .iter()
-        .map(|&c| Series {
-            label: CASES[c].name.to_string(),
-            x: runs.samples(c).iter().map(|s| s.t).collect(),
-            y: runs.samples(c).iter().map(f).collect(),
+        .map(|&c| {
+            Series::data(
+                CASES[c].name,
+                runs.samples(c).iter().map(|s| s.t).collect(),
+                runs.samples(c).iter().map(f).collect(),
+            )
         })
         .collect()
 }
@@ -366,10 +368,12 @@ pub fn write_paper_figures(dir: &Path, settings: FigureSettings) -> Result<Vec<F
             x_label: "t".into(),
             y_label: "estimation error".into(),
             series: (0..5)
-                .map(|i| Series {
-                    label: format!("i = {}", i + 1),
-                    x: runs.samples(c).iter().map(|s| s.t).collect(),
-                    y: runs.samples(c).iter().map(|s| s.est[i]).collect(),
+                .map(|i| {
+                    Series::data(
+                        format!("i = {}", i + 1),
+                        runs.samples(c).iter().map(|s| s.t).collect(),
+                        runs.samples(c).iter().map(|s| s.est[i]).collect(),
+                    )
                 })
                 .collect(),
         })

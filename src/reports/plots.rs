@@ -4,7 +4,6 @@
 
 use crate::error::{Error, Result};
 use plotters::coord::Shift;
-use plotters::coord::types::RangedCoordf64;
 use plotters::prelude::*;
 use plotters::style::colors::colormaps::ViridisRGB;
 use std::path::{Path, PathBuf};
@@ -20,12 +19,43 @@ fn register_font() {
     });
 }
 
+/// What a line shows. Data (the run's or the sweep's quantities) take the categorical palette;
+/// references the data are judged against (a theorem's bound, a tolerance, an exact gain, a
+/// diagonal) are dark and dashed and never take a data colour.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum Class {
+    #[default]
+    Data,
+    Reference,
+}
+
 /// One line of a line panel.
 #[derive(Clone, Debug)]
 pub struct Series {
     pub label: String,
     pub x: Vec<f64>,
     pub y: Vec<f64>,
+    pub class: Class,
+}
+
+impl Series {
+    /// A data line.
+    pub fn data(label: impl Into<String>, x: Vec<f64>, y: Vec<f64>) -> Series {
+        Series {
+            label: label.into(),
+            x,
+            y,
+            class: Class::Data,
+        }
+    }
+
+    /// A reference line (bound, tolerance, exact gain, diagonal).
+    pub fn reference(label: impl Into<String>, x: Vec<f64>, y: Vec<f64>) -> Series {
+        Series {
+            class: Class::Reference,
+            ..Series::data(label, x, y)
+        }
+    }
 }
 
 #[derive(Clone, Debug)]
@@ -66,23 +96,51 @@ pub enum Panel {
         marked: Vec<(f64, f64)>,
         marked_label: String,
     },
-    /// A histogram of values over [lo, hi] in `bins` bins.
+    /// A histogram of values over [lo, hi] in `bins` bins; with `violation_at`, over
+    /// [min(0, lo), max(1.05 violation_at, hi)] with a reference line there.
     Histogram {
         title: String,
         x_label: String,
         values: Vec<f64>,
         bins: usize,
+        violation_at: Option<f64>,
     },
 }
 
-const PALETTE: [RGBColor; 6] = [
+/// The data palette (Tableau 10 without its grey), in order; beyond it, hues spread by the
+/// golden angle (`data_colour`).
+pub const PALETTE: [RGBColor; 9] = [
     RGBColor(31, 119, 180),
     RGBColor(255, 127, 14),
     RGBColor(44, 160, 44),
     RGBColor(214, 39, 40),
     RGBColor(148, 103, 189),
     RGBColor(140, 86, 75),
+    RGBColor(227, 119, 194),
+    RGBColor(188, 189, 34),
+    RGBColor(23, 190, 207),
 ];
+
+/// The reference styles in order: a dark grey or black, and a dash (length, gap in pixels).
+/// None of these colours is a data colour.
+pub const REFERENCE: [(RGBColor, i32, i32); 4] = [
+    (RGBColor(0, 0, 0), 10, 5),
+    (RGBColor(105, 105, 105), 4, 4),
+    (RGBColor(150, 150, 150), 7, 4),
+    (RGBColor(55, 55, 55), 16, 5),
+];
+
+/// The colour of the k-th data series of a panel.
+pub fn data_colour(k: usize) -> RGBColor {
+    match PALETTE.get(k) {
+        Some(&c) => c,
+        None => {
+            let hue = (k as f64 * 0.618_033_988_75).fract();
+            let (r, g, b) = HSLColor(hue, 0.7, 0.45).rgb();
+            RGBColor(r, g, b)
+        }
+    }
+}
 
 fn range(v: impl Iterator<Item = f64>) -> (f64, f64) {
     let (mut lo, mut hi) = (f64::INFINITY, f64::NEG_INFINITY);
@@ -111,56 +169,338 @@ fn draw_err<E: std::fmt::Debug>(e: E) -> Error {
     }
 }
 
-type Chart<'a, DB> = ChartContext<'a, DB, Cartesian2d<RangedCoordf64, RangedCoordf64>>;
+/// How one line is drawn.
+#[derive(Clone, Copy, Debug, PartialEq)]
+struct Look {
+    colour: RGBColor,
+    /// Dash length and gap in pixels (references); None: solid.
+    dash: Option<(i32, i32)>,
+}
 
-/// Draws each series as a line with a legend entry, colours from `PALETTE` starting at `first`.
-fn draw_lines<DB: DrawingBackend>(
-    chart: &mut Chart<'_, DB>,
-    series: &[Series],
-    first: usize,
-) -> Result<()>
+/// The looks of a panel's lines: data in palette order, references in `REFERENCE` order.
+fn looks(series: &[Series]) -> Vec<Look> {
+    let (mut data, mut refs) = (0, 0);
+    series
+        .iter()
+        .map(|s| match s.class {
+            Class::Data => {
+                data += 1;
+                Look {
+                    colour: data_colour(data - 1),
+                    dash: None,
+                }
+            }
+            Class::Reference => {
+                refs += 1;
+                let (colour, on, off) = REFERENCE[(refs - 1) % REFERENCE.len()];
+                Look {
+                    colour,
+                    dash: Some((on, off)),
+                }
+            }
+        })
+        .collect()
+}
+
+/// Series with the same class and the same points (bit for bit) drawn once, under one legend
+/// entry that names them all ("Theorem 2 bound, max over agents = min over agents").
+pub fn merge_identical(series: &[Series]) -> Vec<Series> {
+    let same = |a: &Series, b: &Series| {
+        let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+        a.class == b.class && bits(&a.x) == bits(&b.x) && bits(&a.y) == bits(&b.y)
+    };
+    let mut out: Vec<Series> = Vec::new();
+    for s in series {
+        match out.iter_mut().find(|o| same(o, s)) {
+            Some(o) => o.label = join_labels(&o.label, &s.label),
+            None => out.push(s.clone()),
+        }
+    }
+    out
+}
+
+/// "p, a" and "p, b" as "p, a = b"; labels without a common leading part joined with " = ".
+fn join_labels(a: &str, b: &str) -> String {
+    let common = a
+        .char_indices()
+        .zip(b.chars())
+        .take_while(|((_, x), y)| x == y)
+        .map(|((i, x), _)| i + x.len_utf8())
+        .last()
+        .unwrap_or(0);
+    // back to the end of the last whole word the two share
+    let cut = a[..common].rfind([' ', ',']).map_or(0, |i| i + 1);
+    let cut = if a[..cut].trim().is_empty() { 0 } else { cut };
+    format!("{} = {}", a, b[cut..].trim_start())
+}
+
+/// Text as the bundled font can show it: a combining tilde (as in C̃) is spelt "~" after its
+/// letter, where the font would draw it beside the letter.
+pub fn plot_text(s: &str) -> String {
+    s.replace('\u{303}', "~")
+}
+
+/// The labelled ticks of a log axis over [lo, hi] and its minor ticks: every decade where the
+/// data span three or more (every second or third past ten), else 1, 2 and 5 times each
+/// decade, the range widened to the nearest such ticks until at least three are labelled.
+/// Returns the axis range and the two tick lists.
+pub fn log_ticks(lo: f64, hi: f64) -> (f64, f64, Vec<f64>, Vec<f64>) {
+    let (lo, hi) = if lo > 0.0 && hi >= lo && hi.is_finite() {
+        (lo, hi)
+    } else {
+        (1e-3, 1.0)
+    };
+    let value = |m: u32, k: i32| -> f64 { format!("{m}e{k}").parse().unwrap_or(f64::NAN) };
+    let (k0, k1) = (lo.log10().floor() as i32 - 1, hi.log10().ceil() as i32 + 1);
+    let within = |v: f64, a: f64, b: f64| v >= a * (1.0 - 1e-12) && v <= b * (1.0 + 1e-12);
+    let decades = (hi / lo).log10();
+    if decades >= 3.0 {
+        let every = (decades / 10.0).ceil().max(1.0) as i32;
+        let major: Vec<f64> = (k0..=k1)
+            .filter(|k| k.rem_euclid(every) == 0)
+            .map(|k| value(1, k))
+            .filter(|&v| within(v, lo, hi))
+            .collect();
+        let minor: Vec<f64> = (k0..=k1)
+            .flat_map(|k| {
+                let ms: &[u32] = if decades <= 6.0 {
+                    &[1, 2, 3, 4, 5, 6, 7, 8, 9]
+                } else {
+                    &[1]
+                };
+                ms.iter().map(move |&m| value(m, k))
+            })
+            .filter(|&v| within(v, lo, hi) && !major.contains(&v))
+            .collect();
+        return (lo, hi, major, minor);
+    }
+    let candidates: Vec<f64> = (k0 - 1..=k1 + 1)
+        .flat_map(|k| [1, 2, 5].map(|m| value(m, k)))
+        .collect();
+    let (mut a, mut b) = (lo, hi);
+    let labelled = |a: f64, b: f64| candidates.iter().filter(|&&v| within(v, a, b)).count();
+    while labelled(a, b) < 3 {
+        let below = candidates.iter().rev().find(|&&v| v < a * (1.0 - 1e-12));
+        let above = candidates.iter().find(|&&v| v > b * (1.0 + 1e-12));
+        match (below, above) {
+            (Some(&d), Some(&u)) if (a / d) <= (u / b) => a = d,
+            (_, Some(&u)) => b = u,
+            (Some(&d), None) => a = d,
+            (None, None) => break,
+        }
+    }
+    let major: Vec<f64> = candidates
+        .iter()
+        .copied()
+        .filter(|&v| within(v, a, b))
+        .collect();
+    let minor: Vec<f64> = (k0 - 1..=k1 + 1)
+        .flat_map(|k| (1..=9).map(move |m| value(m, k)))
+        .filter(|&v| within(v, a, b) && !major.contains(&v))
+        .collect();
+    (a, b, major, minor)
+}
+
+/// A tick label: plain decimals from 0.001 to 10^5, else "2e-7".
+pub fn tick_label(v: f64) -> String {
+    if v == 0.0 || (1e-3..1e5).contains(&v.abs()) {
+        let s = format!("{v}");
+        if s.len() <= 8 {
+            return s;
+        }
+        return format!("{v:.4}");
+    }
+    let s = format!("{v:e}");
+    s
+}
+
+/// One entry of a legend.
+struct Entry {
+    label: String,
+    marker: Marker,
+}
+
+enum Marker {
+    Line(Look),
+    Dot(RGBColor),
+    Ring,
+}
+
+/// Pixels per character of the legend's 13-pixel font, about (DejaVu Sans averages 0.55 em).
+const LEGEND_CHAR_PX: f64 = 7.4;
+const LEGEND_ROW_PX: i32 = 18;
+
+/// The panel's body split into the plot and, on its right, the legend (outside the data, as
+/// wide as its longest label needs, at most 45 % of the panel; longer labels wrap).
+fn split_for_legend<DB: DrawingBackend>(
+    body: &DrawingArea<DB, Shift>,
+    entries: &[Entry],
+    longest: usize,
+) -> (DrawingArea<DB, Shift>, Option<DrawingArea<DB, Shift>>) {
+    if entries.is_empty() {
+        return (body.clone(), None);
+    }
+    let w = body.dim_in_pixel().0 as f64;
+    let longest = longest as f64;
+    let legend_w = (56.0 + LEGEND_CHAR_PX * longest).clamp(140.0, 0.45 * w);
+    let (plot, legend) = body.split_horizontally((w - legend_w) as i32);
+    (plot, Some(legend))
+}
+
+/// Lines of at most `chars` characters, broken at spaces.
+fn wrap(label: &str, chars: usize) -> Vec<String> {
+    let mut lines: Vec<String> = Vec::new();
+    let mut cur = String::new();
+    for word in label.split(' ') {
+        if !cur.is_empty() && cur.chars().count() + 1 + word.chars().count() > chars {
+            lines.push(std::mem::take(&mut cur));
+        }
+        if !cur.is_empty() {
+            cur.push(' ');
+        }
+        cur.push_str(word);
+    }
+    lines.push(cur);
+    lines
+}
+
+/// The legend, top to bottom from the plot's top, each entry's sample on the left.
+fn draw_legend<DB: DrawingBackend>(area: &DrawingArea<DB, Shift>, entries: &[Entry]) -> Result<()>
 where
     DB::ErrorType: 'static,
 {
-    for (k, s) in series.iter().enumerate() {
-        let color = PALETTE[(k + first) % PALETTE.len()];
-        chart
-            .draw_series(LineSeries::new(
-                s.x.iter().copied().zip(s.y.iter().copied()),
-                color.stroke_width(2),
-            ))
-            .map_err(draw_err)?
-            .label(s.label.as_str())
-            .legend(move |(x, y)| {
-                PathElement::new(vec![(x, y), (x + 20, y)], color.stroke_width(2))
-            });
+    let chars = ((area.dim_in_pixel().0 as f64 - 56.0) / LEGEND_CHAR_PX).max(10.0) as usize;
+    let style = TextStyle::from(("sans-serif", 13).into_font()).color(&BLACK);
+    let mut y = 20;
+    for e in entries {
+        let mid = y + LEGEND_ROW_PX / 2;
+        match e.marker {
+            Marker::Line(look) => {
+                let stroke = look.colour.stroke_width(2);
+                match look.dash {
+                    None => area
+                        .draw(&PathElement::new(vec![(10, mid), (40, mid)], stroke))
+                        .map_err(draw_err)?,
+                    Some((on, off)) => {
+                        let mut x = 10;
+                        while x < 40 {
+                            let end = (x + on.min(8)).min(40);
+                            area.draw(&PathElement::new(vec![(x, mid), (end, mid)], stroke))
+                                .map_err(draw_err)?;
+                            x = end + off.min(5);
+                        }
+                    }
+                }
+            }
+            Marker::Dot(c) => area
+                .draw(&Circle::new((25, mid), 3, c.filled()))
+                .map_err(draw_err)?,
+            Marker::Ring => area
+                .draw(&Circle::new((25, mid), 5, BLACK.stroke_width(2)))
+                .map_err(draw_err)?,
+        }
+        for line in wrap(&e.label, chars) {
+            area.draw(&Text::new(line, (48, y + 2), style.clone()))
+                .map_err(draw_err)?;
+            y += LEGEND_ROW_PX;
+        }
+        y += 2;
     }
     Ok(())
 }
 
-/// The legend box.
-fn draw_legend<'a, DB: DrawingBackend + 'a>(
-    chart: &mut Chart<'a, DB>,
-    position: SeriesLabelPosition,
+/// Draws one line in its look (non-finite points left out).
+fn draw_line<DB: DrawingBackend, CT: CoordTranslate<From = (f64, f64)>>(
+    chart: &mut ChartContext<'_, DB, CT>,
+    points: Vec<(f64, f64)>,
+    look: Look,
 ) -> Result<()>
 where
     DB::ErrorType: 'static,
 {
-    chart
-        .configure_series_labels()
-        .background_style(WHITE.mix(0.85))
-        .border_style(BLACK)
-        .label_font(("sans-serif", 13))
-        .position(position)
-        .draw()
-        .map_err(draw_err)
+    let stroke = look.colour.stroke_width(2);
+    match look.dash {
+        None => chart
+            .draw_series(LineSeries::new(points, stroke))
+            .map(|_| ())
+            .map_err(draw_err),
+        Some((on, off)) => chart
+            .draw_series(DashedLineSeries::new(points, on, off, stroke))
+            .map(|_| ())
+            .map_err(draw_err),
+    }
 }
 
-fn draw_panel<DB: DrawingBackend>(area: &DrawingArea<DB, Shift>, panel: &Panel) -> Result<()>
+fn finite_points(s: &Series, positive: bool) -> Vec<(f64, f64)> {
+    s.x.iter()
+        .copied()
+        .zip(s.y.iter().copied())
+        .filter(|&(x, y)| x.is_finite() && y.is_finite() && (!positive || y > 0.0))
+        .collect()
+}
+
+/// The legend entries of merged lines with their looks.
+fn line_entries(series: &[Series], looks: &[Look]) -> Vec<Entry> {
+    series
+        .iter()
+        .zip(looks)
+        .map(|(s, &look)| Entry {
+            label: plot_text(&s.label),
+            marker: Marker::Line(look),
+        })
+        .collect()
+}
+
+const TITLE_FONT: (&str, u32) = ("sans-serif", 16);
+
+/// The longest legend label of a panel, in characters (every panel of a figure gets the
+/// legend width of the longest, so that their plots line up).
+fn longest_label(panel: &Panel) -> usize {
+    let chars = |s: &str| plot_text(s).chars().count();
+    let of = |series: &[Series]| {
+        merge_identical(series)
+            .iter()
+            .map(|s| chars(&s.label))
+            .max()
+    };
+    match panel {
+        Panel::Lines { series, .. } | Panel::LogLines { series, .. } => of(series).unwrap_or(0),
+        Panel::Scatter {
+            points_label,
+            lines,
+            marked,
+            marked_label,
+            ..
+        } => {
+            let marked = if marked.is_empty() {
+                0
+            } else {
+                chars(marked_label)
+            };
+            chars(points_label).max(of(lines).unwrap_or(0)).max(marked)
+        }
+        Panel::Histogram { violation_at, .. } => {
+            violation_at.map_or(0, |at| violation_label(at).chars().count())
+        }
+        Panel::Heat { .. } => 0,
+    }
+}
+
+fn violation_label(at: f64) -> String {
+    format!("{} (a violation above)", tick_label(at))
+}
+
+fn draw_panel<DB: DrawingBackend>(
+    area: &DrawingArea<DB, Shift>,
+    panel: &Panel,
+    longest: usize,
+) -> Result<()>
 where
     DB::ErrorType: 'static,
 {
-    let font = ("sans-serif", 16);
+    let titled = |title: &str| -> Result<DrawingArea<DB, Shift>> {
+        area.titled(&plot_text(title), TITLE_FONT).map_err(draw_err)
+    };
     match panel {
         Panel::Lines {
             title,
@@ -168,10 +508,14 @@ where
             y_label,
             series,
         } => {
+            let series = merge_identical(series);
+            let looks = looks(&series);
+            let entries = line_entries(&series, &looks);
+            let body = titled(title)?;
+            let (plot, legend) = split_for_legend(&body, &entries, longest);
             let (x0, x1) = range(series.iter().flat_map(|s| s.x.iter().copied()));
             let (y0, y1) = pad(range(series.iter().flat_map(|s| s.y.iter().copied())));
-            let mut chart = ChartBuilder::on(area)
-                .caption(title, font)
+            let mut chart = ChartBuilder::on(&plot)
                 .margin(10)
                 .x_label_area_size(40)
                 .y_label_area_size(70)
@@ -179,13 +523,17 @@ where
                 .map_err(draw_err)?;
             chart
                 .configure_mesh()
-                .x_desc(x_label.as_str())
-                .y_desc(y_label.as_str())
+                .x_desc(plot_text(x_label))
+                .y_desc(plot_text(y_label))
                 .label_style(("sans-serif", 13))
                 .draw()
                 .map_err(draw_err)?;
-            draw_lines(&mut chart, series, 0)?;
-            draw_legend(&mut chart, SeriesLabelPosition::UpperRight)?;
+            for (s, &look) in series.iter().zip(&looks) {
+                draw_line(&mut chart, finite_points(s, false), look)?;
+            }
+            if let Some(legend) = legend {
+                draw_legend(&legend, &entries)?;
+            }
         }
         Panel::LogLines {
             title,
@@ -193,61 +541,44 @@ where
             y_label,
             series,
         } => {
-            let positive = |s: &Series| -> Vec<(f64, f64)> {
-                s.x.iter()
-                    .copied()
-                    .zip(s.y.iter().copied())
-                    .filter(|&(x, y)| x.is_finite() && y.is_finite() && y > 0.0)
-                    .collect()
-            };
-            let (x0, x1) = range(
-                series
-                    .iter()
-                    .flat_map(|s| positive(s).into_iter().map(|p| p.0)),
-            );
-            let (y0, y1) = range(
-                series
-                    .iter()
-                    .flat_map(|s| positive(s).into_iter().map(|p| p.1)),
-            );
-            let (y0, y1) = if y0 > 0.0 && y1 > y0 {
-                (y0 / 1.25, y1 * 1.25)
+            let series = merge_identical(series);
+            let looks = looks(&series);
+            let entries = line_entries(&series, &looks);
+            let body = titled(title)?;
+            let (plot, legend) = split_for_legend(&body, &entries, longest);
+            let points: Vec<Vec<(f64, f64)>> =
+                series.iter().map(|s| finite_points(s, true)).collect();
+            let (x0, x1) = range(points.iter().flatten().map(|p| p.0));
+            let (lo, hi) = range(points.iter().flatten().map(|p| p.1));
+            let (y0, y1, major, minor) = if points.iter().any(|p| !p.is_empty()) {
+                log_ticks(lo / 1.15, hi * 1.15)
             } else {
-                (1e-3, 1.0)
+                log_ticks(1e-3, 1.0)
             };
-            let mut chart = ChartBuilder::on(area)
-                .caption(title, font)
+            let y_axis = (y0..y1)
+                .log_scale()
+                .with_key_points(major)
+                .with_light_points(minor);
+            let mut chart = ChartBuilder::on(&plot)
                 .margin(10)
                 .x_label_area_size(40)
                 .y_label_area_size(70)
-                .build_cartesian_2d(x0..x1, (y0..y1).log_scale())
+                .build_cartesian_2d(x0..x1, y_axis)
                 .map_err(draw_err)?;
             chart
                 .configure_mesh()
-                .x_desc(x_label.as_str())
-                .y_desc(y_label.as_str())
-                .y_label_formatter(&|v| format!("{v:.0e}"))
+                .x_desc(plot_text(x_label))
+                .y_desc(plot_text(y_label))
+                .y_label_formatter(&|v| tick_label(*v))
                 .label_style(("sans-serif", 13))
                 .draw()
                 .map_err(draw_err)?;
-            for (k, s) in series.iter().enumerate() {
-                let color = PALETTE[k % PALETTE.len()];
-                chart
-                    .draw_series(LineSeries::new(positive(s), color.stroke_width(2)))
-                    .map_err(draw_err)?
-                    .label(s.label.as_str())
-                    .legend(move |(x, y)| {
-                        PathElement::new(vec![(x, y), (x + 20, y)], color.stroke_width(2))
-                    });
+            for (p, &look) in points.into_iter().zip(&looks) {
+                draw_line(&mut chart, p, look)?;
             }
-            chart
-                .configure_series_labels()
-                .background_style(WHITE.mix(0.85))
-                .border_style(BLACK)
-                .label_font(("sans-serif", 13))
-                .position(SeriesLabelPosition::UpperLeft)
-                .draw()
-                .map_err(draw_err)?;
+            if let Some(legend) = legend {
+                draw_legend(&legend, &entries)?;
+            }
         }
         Panel::Heat {
             title,
@@ -258,12 +589,12 @@ where
             z,
             z_label,
         } => {
-            let (main, bar) = area.split_horizontally(area.dim_in_pixel().0.saturating_sub(110));
+            let body = titled(title)?;
+            let (main, bar) = body.split_horizontally(body.dim_in_pixel().0.saturating_sub(110));
             let (x0, x1) = range(xs.iter().copied());
             let (y0, y1) = range(ys.iter().copied());
             let (z0, z1) = range(z.iter().flat_map(|r| r.iter().copied()));
             let mut chart = ChartBuilder::on(&main)
-                .caption(title, font)
                 .margin(10)
                 .x_label_area_size(40)
                 .y_label_area_size(60)
@@ -272,8 +603,8 @@ where
             chart
                 .configure_mesh()
                 .disable_mesh()
-                .x_desc(x_label.as_str())
-                .y_desc(y_label.as_str())
+                .x_desc(plot_text(x_label))
+                .y_desc(plot_text(y_label))
                 .label_style(("sans-serif", 13))
                 .draw()
                 .map_err(draw_err)?;
@@ -298,7 +629,7 @@ where
                 }))
                 .map_err(draw_err)?;
             let mut cb = ChartBuilder::on(&bar)
-                .margin_top(40)
+                .margin_top(20)
                 .margin_bottom(50)
                 .margin_right(10)
                 .y_label_area_size(60)
@@ -307,7 +638,7 @@ where
             cb.configure_mesh()
                 .disable_mesh()
                 .disable_x_axis()
-                .y_desc(z_label.as_str())
+                .y_desc(plot_text(z_label))
                 .label_style(("sans-serif", 12))
                 .draw()
                 .map_err(draw_err)?;
@@ -332,6 +663,22 @@ where
             marked,
             marked_label,
         } => {
+            let lines = merge_identical(lines);
+            let looks = looks(&lines);
+            let c = data_colour(0);
+            let mut entries = vec![Entry {
+                label: plot_text(points_label),
+                marker: Marker::Dot(c),
+            }];
+            entries.extend(line_entries(&lines, &looks));
+            if !marked.is_empty() {
+                entries.push(Entry {
+                    label: plot_text(marked_label),
+                    marker: Marker::Ring,
+                });
+            }
+            let body = titled(title)?;
+            let (plot, legend) = split_for_legend(&body, &entries, longest);
             let (x0, x1) = pad(range(
                 points
                     .iter()
@@ -344,8 +691,7 @@ where
                     .map(|p| p.1)
                     .chain(lines.iter().flat_map(|s| s.y.iter().copied())),
             ));
-            let mut chart = ChartBuilder::on(area)
-                .caption(title, font)
+            let mut chart = ChartBuilder::on(&plot)
                 .margin(10)
                 .x_label_area_size(40)
                 .y_label_area_size(70)
@@ -353,22 +699,21 @@ where
                 .map_err(draw_err)?;
             chart
                 .configure_mesh()
-                .x_desc(x_label.as_str())
-                .y_desc(y_label.as_str())
+                .x_desc(plot_text(x_label))
+                .y_desc(plot_text(y_label))
                 .label_style(("sans-serif", 13))
                 .draw()
                 .map_err(draw_err)?;
-            let c = PALETTE[0];
             chart
                 .draw_series(
                     points
                         .iter()
                         .map(|&p| Circle::new(p, 2, c.mix(0.5).filled())),
                 )
-                .map_err(draw_err)?
-                .label(points_label.as_str())
-                .legend(move |(x, y)| Circle::new((x + 10, y), 3, c.filled()));
-            draw_lines(&mut chart, lines, 3)?;
+                .map_err(draw_err)?;
+            for (s, &look) in lines.iter().zip(&looks) {
+                draw_line(&mut chart, finite_points(s, false), look)?;
+            }
             if !marked.is_empty() {
                 chart
                     .draw_series(
@@ -376,28 +721,48 @@ where
                             .iter()
                             .map(|&p| Circle::new(p, 6, BLACK.stroke_width(2))),
                     )
-                    .map_err(draw_err)?
-                    .label(marked_label.as_str())
-                    .legend(|(x, y)| Circle::new((x + 10, y), 5, BLACK.stroke_width(2)));
+                    .map_err(draw_err)?;
             }
-            draw_legend(&mut chart, SeriesLabelPosition::UpperLeft)?;
+            if let Some(legend) = legend {
+                draw_legend(&legend, &entries)?;
+            }
         }
         Panel::Histogram {
             title,
             x_label,
             values,
             bins,
+            violation_at,
         } => {
-            let (lo, hi) = range(values.iter().copied());
+            let (mut lo, mut hi) = range(values.iter().copied());
+            // a tightness histogram spans [0, max(1.05, data)]: the margin to 1 is visible
+            if let Some(at) = *violation_at {
+                lo = lo.min(0.0);
+                hi = hi.max(1.05 * at);
+            }
             let bins = (*bins).max(1);
             let width = (hi - lo) / bins as f64;
             let mut counts = vec![0u32; bins];
             for &v in values.iter().filter(|v| v.is_finite()) {
-                counts[(((v - lo) / width) as usize).min(bins - 1)] += 1;
+                counts[(((v - lo) / width).max(0.0) as usize).min(bins - 1)] += 1;
             }
             let top = counts.iter().copied().max().unwrap_or(1).max(1);
-            let mut chart = ChartBuilder::on(area)
-                .caption(title, font)
+            let entries: Vec<Entry> = violation_at
+                .iter()
+                .map(|&at| {
+                    let (colour, on, off) = REFERENCE[0];
+                    Entry {
+                        label: violation_label(at),
+                        marker: Marker::Line(Look {
+                            colour,
+                            dash: Some((on, off)),
+                        }),
+                    }
+                })
+                .collect();
+            let body = titled(title)?;
+            let (plot, legend) = split_for_legend(&body, &entries, longest);
+            let mut chart = ChartBuilder::on(&plot)
                 .margin(10)
                 .x_label_area_size(40)
                 .y_label_area_size(60)
@@ -405,7 +770,7 @@ where
                 .map_err(draw_err)?;
             chart
                 .configure_mesh()
-                .x_desc(x_label.as_str())
+                .x_desc(plot_text(x_label))
                 .y_desc("instances")
                 .label_style(("sans-serif", 13))
                 .draw()
@@ -413,9 +778,23 @@ where
             chart
                 .draw_series(counts.iter().enumerate().map(|(k, &c)| {
                     let a = lo + width * k as f64;
-                    Rectangle::new([(a, 0), (a + width, c)], PALETTE[0].filled())
+                    Rectangle::new([(a, 0), (a + width, c)], data_colour(0).filled())
                 }))
                 .map_err(draw_err)?;
+            if let Some(at) = *violation_at {
+                let (colour, on, off) = REFERENCE[0];
+                chart
+                    .draw_series(DashedLineSeries::new(
+                        vec![(at, 0), (at, top + top / 10 + 1)],
+                        on,
+                        off,
+                        colour.stroke_width(2),
+                    ))
+                    .map_err(draw_err)?;
+            }
+            if let Some(legend) = legend {
+                draw_legend(&legend, &entries)?;
+            }
         }
     }
     Ok(())
@@ -427,8 +806,9 @@ where
 {
     root.fill(&WHITE).map_err(draw_err)?;
     let areas = root.split_evenly((panels.len().max(1), 1));
+    let longest = panels.iter().map(longest_label).max().unwrap_or(0);
     for (area, panel) in areas.iter().zip(panels) {
-        draw_panel(area, panel)?;
+        draw_panel(area, panel, longest)?;
     }
     root.present().map_err(draw_err)
 }
@@ -487,15 +867,15 @@ pub fn write_scaling_plot(
                 if pts.is_empty() {
                     continue;
                 }
-                series.push(Series {
-                    label: format!(
+                series.push(Series::data(
+                    format!(
                         "{precision}, theorem check {}",
                         if theorems { "on" } else { "off" }
                     ),
-                    x: pts.iter().map(|p| (p.value as f64).log10()).collect(),
+                    pts.iter().map(|p| (p.value as f64).log10()).collect(),
                     // in 10^9: the axis' labels stay short enough to be read
-                    y: pts.iter().map(|p| p.node_updates_per_s / 1e9).collect(),
-                });
+                    pts.iter().map(|p| p.node_updates_per_s / 1e9).collect(),
+                ));
             }
         }
         if !series.is_empty() {
@@ -508,4 +888,92 @@ pub fn write_scaling_plot(
         }
     }
     write_figure(stem, &panels, 900, 320)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Labelled ticks of the axis (the values), after `log_ticks`.
+    fn labelled(lo: f64, hi: f64) -> Vec<f64> {
+        let (a, b, major, minor) = log_ticks(lo, hi);
+        assert!(a <= lo && b >= hi, "the range only widens");
+        assert!(major.iter().all(|&v| v >= a && v <= b));
+        assert!(minor.iter().all(|v| !major.contains(v)));
+        major
+    }
+
+    #[test]
+    fn log_axes_label_every_decade_or_one_two_five_and_at_least_three_ticks() {
+        // five decades: one label per decade
+        assert_eq!(labelled(2e-4, 30.0), vec![1e-3, 1e-2, 1e-1, 1.0, 10.0]);
+        // less than three: 1, 2 and 5 per decade
+        assert_eq!(labelled(0.15, 12.0), vec![0.2, 0.5, 1.0, 2.0, 5.0, 10.0]);
+        // within one 1-2-5 interval (a constant gain of 1): widened to three labels
+        let one = labelled(0.95, 1.05);
+        assert!(one.len() >= 3 && one.contains(&1.0), "{one:?}");
+        // thirty decades: every third
+        let many = labelled(1e-20, 1e10);
+        assert!(many.len() >= 10 && many.len() <= 11, "{many:?}");
+        // no data: a default axis, still labelled
+        assert!(labelled(1e-3, 1.0).len() >= 3);
+        assert_eq!(log_ticks(-1.0, 0.0).2.len(), 4);
+    }
+
+    #[test]
+    fn tick_labels_are_short_decimals_or_exponents() {
+        assert_eq!(tick_label(0.001), "0.001");
+        assert_eq!(tick_label(20.0), "20");
+        assert_eq!(tick_label(5e-7), "5e-7");
+        assert_eq!(tick_label(1e12), "1e12");
+    }
+
+    #[test]
+    fn identical_series_merge_into_one_entry_naming_both() {
+        let x = vec![0.0, 1.0];
+        let series = [
+            Series::reference(
+                "Theorem 2 bound, max over agents",
+                x.clone(),
+                vec![1.0, 2.0],
+            ),
+            Series::reference(
+                "Theorem 2 bound, min over agents",
+                x.clone(),
+                vec![1.0, 2.0],
+            ),
+            Series::data("agent 1", x.clone(), vec![1.0, 2.0]),
+            Series::data("agent 2", x.clone(), vec![1.0, 2.5]),
+        ];
+        let merged = merge_identical(&series);
+        let labels: Vec<&str> = merged.iter().map(|s| s.label.as_str()).collect();
+        // a data line with a reference's values stays apart: it is another kind of thing
+        assert_eq!(
+            labels,
+            [
+                "Theorem 2 bound, max over agents = min over agents",
+                "agent 1",
+                "agent 2"
+            ]
+        );
+        assert_eq!(join_labels("sync", "J"), "sync = J");
+    }
+
+    #[test]
+    fn data_and_references_never_share_a_colour() {
+        let x = vec![0.0];
+        let mut series: Vec<Series> = (0..14)
+            .map(|i| Series::data(format!("{i}"), x.clone(), vec![i as f64]))
+            .collect();
+        series.extend((0..4).map(|i| Series::reference(format!("r{i}"), x.clone(), vec![0.0])));
+        let looks = looks(&series);
+        for (k, a) in looks.iter().enumerate() {
+            for b in &looks[k + 1..] {
+                assert_ne!(a.colour, b.colour);
+            }
+            let reference = REFERENCE.iter().any(|r| r.0 == a.colour);
+            assert_eq!(reference, a.dash.is_some());
+        }
+        assert_eq!(plot_text("max_i C\u{303}_i"), "max_i C~_i");
+    }
 }

@@ -20,11 +20,7 @@ pub fn write_run_plot(run_dir: &Path) -> Result<Vec<String>> {
     }
     let t = table.col("t")?;
     let series = |name: &str, label: &str| -> Result<Series> {
-        Ok(Series {
-            label: label.into(),
-            x: t.clone(),
-            y: table.col(name)?,
-        })
+        Ok(Series::data(label, t.clone(), table.col(name)?))
     };
     let per_agent = |prefix: &str| -> Result<Vec<Series>> {
         (1..)
@@ -34,17 +30,27 @@ pub fn write_run_plot(run_dir: &Path) -> Result<Vec<String>> {
             .map(|(i, name)| series(&name, &format!("agent {}", i + 1)))
             .collect()
     };
-    // each theorem's bound over the observed errors, when the run's check reported them (the
-    // envelope over agents: the largest and smallest per-agent bound)
-    // drawn as bound + tol, what the check compares with
-    let tol = table.col("tol").unwrap_or_else(|_| vec![0.0; t.len()]);
-    let plus_tol = |v: Vec<f64>| -> Vec<f64> { v.iter().zip(&tol).map(|(b, e)| b + e).collect() };
+    // each theorem's bound where the run's check reported it (the envelope over agents: the
+    // largest and smallest per-agent bound, one entry where they agree), and the check's
+    // tolerance as a line of its own: the check compares each error with bound + tol, and late
+    // in a run the bound decays below tol, which then decides alone
+    let tol = table.col("tol").ok().filter(|v| v.iter().any(|&e| e > 0.0));
+    let tol_line = || {
+        tol.iter()
+            .map(|v| {
+                Series::reference(
+                    "tol (the check: error <= bound + tol)",
+                    t.clone(),
+                    v.clone(),
+                )
+            })
+            .collect::<Vec<_>>()
+    };
     let bound_lines = |prefix: &str, theorem: &str| -> Vec<Series> {
         let cols: Vec<Vec<f64>> = (1..)
             .map(|i| format!("{prefix}_{i}"))
             .take_while(|name| table.has(name))
             .filter_map(|name| table.col(&name).ok())
-            .map(plus_tol)
             .collect();
         if cols.is_empty() {
             return Vec::new();
@@ -54,18 +60,19 @@ pub fn write_run_plot(run_dir: &Path) -> Result<Vec<String>> {
                 .map(|r| cols.iter().map(|c| c[r]).reduce(f).unwrap_or(f64::NAN))
                 .collect()
         };
-        let mut lines = vec![Series {
-            label: format!("{theorem} bound + tol, max over agents"),
-            x: t.clone(),
-            y: fold(f64::max),
-        }];
+        let mut lines = vec![Series::reference(
+            format!("{theorem} bound, max over agents"),
+            t.clone(),
+            fold(f64::max),
+        )];
         if cols.len() > 1 {
-            lines.push(Series {
-                label: format!("{theorem} bound + tol, min over agents"),
-                x: t.clone(),
-                y: fold(f64::min),
-            });
+            lines.push(Series::reference(
+                format!("{theorem} bound, min over agents"),
+                t.clone(),
+                fold(f64::min),
+            ));
         }
+        lines.extend(tol_line());
         lines
     };
     let with = |mut a: Vec<Series>, b: Vec<Series>| {
@@ -76,39 +83,45 @@ pub fn write_run_plot(run_dir: &Path) -> Result<Vec<String>> {
         series("sync", "sync = max_j (max_i u_i - min_i u_i)")?,
         series("J", "J = max_i (||u_i|| + ||u_ref|| + ||v_i|| + ||qh_i||)")?,
     ];
+    let mut sync_bounds = false;
     if table.has("t3_bound") {
-        sync_series.push(Series {
-            label: "Theorem 3 bound + tol (on sync)".into(),
-            x: t.clone(),
-            y: plus_tol(table.col("t3_bound")?),
-        });
+        sync_series.push(Series::reference(
+            "Theorem 3 bound (on sync)",
+            t.clone(),
+            table.col("t3_bound")?,
+        ));
+        sync_bounds = true;
     }
     if let Some(mut j) = bound_lines("t4_bound", "Theorem 4").into_iter().next() {
-        j.label = "Theorem 4 bound + tol (on J)".into();
+        j.label = "Theorem 4 bound (on J)".into();
         sync_series.push(j);
+        sync_bounds = true;
     }
-    // errors decay over decades: a log axis (the bounds, drawn where the check applies)
+    if sync_bounds {
+        sync_series.extend(tol_line());
+    }
+    // errors decay over decades: log axes (the bounds drawn where the check applies)
     let panels = [
         Panel::LogLines {
             title: "Tracking errors and Theorem 2's bound".into(),
             x_label: "t".into(),
-            y_label: "||u_i - u_ref|| (log)".into(),
+            y_label: "tracking error ||u_i - u_ref||".into(),
             series: with(per_agent("track")?, bound_lines("t2_bound", "Theorem 2")),
         },
         Panel::LogLines {
             title: "Estimation errors of the disturbance observers and Theorem 1's bound".into(),
             x_label: "t".into(),
-            y_label: "|q_i - qh_i(0)| (log)".into(),
+            y_label: "estimation error |q_i - qh_i(0)|".into(),
             series: with(per_agent("est")?, bound_lines("t1_bound", "Theorem 1")),
         },
         Panel::LogLines {
             title: "Synchronisation error and closed-loop functional, with Theorems 3 and 4".into(),
             x_label: "t".into(),
-            y_label: "(log)".into(),
+            y_label: "sync error, J".into(),
             series: sync_series,
         },
     ];
-    let files = write_figure(&run_dir.join("trace"), &panels, 1000, 300)?;
+    let files = write_figure(&run_dir.join("trace"), &panels, 1250, 320)?;
     Ok(files
         .iter()
         .filter_map(|p| p.file_name().map(|n| n.to_string_lossy().into_owned()))

@@ -85,7 +85,8 @@ pub fn write_sweep_plots(run_dir: &Path) -> Result<Vec<String>> {
     let gains = cols.has(&format!("{GAMMA_PREFIX}1"));
     if !cols.has(CELL) {
         return if gains {
-            write_gain_curve_plots(&cols, &table.display().to_string(), &out)
+            let system = sweep_system(run_dir);
+            write_gain_curve_plots(&cols, &table.display().to_string(), &out, system)
         } else {
             write_instance_plots(
                 &cols,
@@ -144,7 +145,8 @@ pub fn write_sweep_plots(run_dir: &Path) -> Result<Vec<String>> {
             cell_label(&part)?
         );
         let written = if gains {
-            write_gain_curve_plots(&part, &label, &dir)?
+            // the cell's lambda and l are columns of its rows
+            write_gain_curve_plots(&part, &label, &dir, None)?
         } else {
             write_instance_plots(&part, &label, &dir, None, &traced(run_dir))?
         };
@@ -189,21 +191,13 @@ fn write_cell_overview(cols: &Columns, cells: &[f64], out: &Path) -> Result<Vec<
             x_label: "cell (plots/index.md lists their parameters)".into(),
             y_label: "observed / (bound + tol)".into(),
             series: vec![
-                Series {
-                    label: "max over the cell's instances".into(),
-                    x: xs.clone(),
-                    y: max,
-                },
-                Series {
-                    label: "median".into(),
-                    x: xs.clone(),
-                    y: median,
-                },
-                Series {
-                    label: "1 (violation above)".into(),
-                    x: vec![xs[0], xs[xs.len() - 1]],
-                    y: vec![1.0, 1.0],
-                },
+                Series::data("max over the cell's instances", xs.clone(), max),
+                Series::data("median", xs.clone(), median),
+                Series::reference(
+                    "1 (violation above)",
+                    vec![xs[0], xs[xs.len() - 1]],
+                    vec![1.0, 1.0],
+                ),
             ],
         });
     }
@@ -289,20 +283,20 @@ fn write_instance_plots(
                 .iter()
                 .all(|l: &Series| (l.y[1] - c * dmax).abs() > 1e-9)
         {
-            lines.push(Series {
-                label: format!("C̃·D, {name} of max_i C̃_i = {c:.4}"),
-                x: vec![0.0, dmax],
-                y: vec![0.0, c * dmax],
-            });
+            lines.push(Series::reference(
+                format!("C̃·D, {name} of max_i C̃_i = {c:.4}"),
+                vec![0.0, dmax],
+                vec![0.0, c * dmax],
+            ));
         }
     }
     // the exact worst-case gain, when a `pdesync gains --out DIR` result is at hand
     if let Some((gamma, gains)) = &exact {
-        lines.push(Series {
-            label: format!("γ·D, exact gain γ = max_i γ_i = {gamma:.4} for k = {gains}"),
-            x: vec![0.0, dmax],
-            y: vec![0.0, gamma * dmax],
-        });
+        lines.push(Series::reference(
+            format!("γ·D, exact gain γ = max_i γ_i = {gamma:.4} for k = {gains}"),
+            vec![0.0, dmax],
+            vec![0.0, gamma * dmax],
+        ));
     }
     write_figure(
         &out.join("track_vs_D"),
@@ -338,11 +332,11 @@ fn write_instance_plots(
             y_label: "empirical gain sup max_i track_i / D".into(),
             points,
             points_label: "instances".into(),
-            lines: vec![Series {
-                label: "diagonal".into(),
-                x: vec![0.0, top],
-                y: vec![0.0, top],
-            }],
+            lines: vec![Series::reference(
+                "diagonal",
+                vec![0.0, top],
+                vec![0.0, top],
+            )],
             marked: {
                 let gain: Vec<f64> = track
                     .iter()
@@ -378,11 +372,15 @@ fn write_instance_plots(
             .into_iter()
             .filter(|v| v.is_finite())
             .collect();
+        let near = values.iter().filter(|&&v| v > 0.9).count();
         panels.push(Panel::Histogram {
-            title: format!("Theorem {name}: worst observed / (bound + tol) per instance"),
+            title: format!(
+                "Theorem {name}: worst observed / (bound + tol) per instance ({near} above 0.9)"
+            ),
             x_label: "observed / (bound + tol)   (> 1: violation)".into(),
             values,
             bins: 40,
+            violation_at: Some(1.0),
         });
     }
     write_figure(&out.join("tightness"), &panels, 900, 300)?;
@@ -405,9 +403,38 @@ fn write_instance_plots(
     Ok(files)
 }
 
-/// The plots of a gains table (`analysis = "gains"`): per agent, the exact gain gamma_i and C̃_i
-/// against the first gain k_1 (log y), and the conservatism ratio C̃_i / gamma_i.
-fn write_gain_curve_plots(cols: &Columns, table: &str, out: &Path) -> Result<Vec<String>> {
+/// One input family's name and its exact gains gamma_i^family, per agent (rows sorted by k_1).
+type Family = (&'static str, Vec<Vec<f64>>);
+
+/// lambda and l of a sweep without cells, from the spec in its manifest (None where the
+/// manifest or its scenario cannot be read: the gain curve then leaves the families out).
+fn sweep_system(run_dir: &Path) -> Option<(f64, f64)> {
+    let text = std::fs::read(run_dir.join("manifest.json")).ok()?;
+    let v: serde_json::Value = serde_json::from_slice(&text).ok()?;
+    let spec = &v["spec"];
+    let sc = crate::model::Scenario::with_overrides(
+        spec["scenario"].as_str()?,
+        spec["agents"].as_u64().map(|n| n as usize),
+        spec["alpha"].as_f64(),
+        spec["lambda"].as_f64(),
+        spec["l"].as_f64(),
+    )
+    .ok()?;
+    Some((sc.system.lambda, sc.system.l))
+}
+
+/// The plots of a gains table (`analysis = "gains"`) against the first gain k_1, on log axes:
+/// per family (f, d0, d1) the largest exact gain max_i gamma_i^family per unit of the input
+/// measure D (gamma_i^f = (lambda/2) G_i[f], gamma_i^d0 = G_i[d0], gamma_i^d1 = l G_i[d1];
+/// gamma_i is the largest of the three) with Theorem 2's C̃_i; the conservatism C̃_i /
+/// gamma_i^family per family; Theorem 3's pair bound against the exact synchronisation gain.
+/// `system`: (lambda, l) of a sweep without cells (a cell's rows carry theirs).
+fn write_gain_curve_plots(
+    cols: &Columns,
+    table: &str,
+    out: &Path,
+    system: Option<(f64, f64)>,
+) -> Result<Vec<String>> {
     let k = cols.col("k_1")?;
     let mut order: Vec<usize> = (0..k.len()).filter(|&r| k[r].is_finite()).collect();
     order.sort_by(|&a, &b| k[a].total_cmp(&k[b]));
@@ -426,56 +453,118 @@ fn write_gain_curve_plots(cols: &Columns, table: &str, out: &Path) -> Result<Vec
             .map(|r| v.iter().map(|a| a[r]).reduce(f).unwrap_or(f64::NAN))
             .collect()
     };
-    let line = |label: &str, y: Vec<f64>| Series {
-        label: label.into(),
-        x: xs.clone(),
-        y,
-    };
+    let line = |label: &str, y: Vec<f64>| Series::data(label, xs.clone(), y);
+    let reference = |label: &str, y: Vec<f64>| Series::reference(label, xs.clone(), y);
     let (ct, gamma, ratio) = (
         per_agent(C_TILDE_PREFIX)?,
         per_agent(GAMMA_PREFIX)?,
         per_agent(RATIO_PREFIX)?,
     );
-    let gains = vec![
-        line("max_i C̃_i (Theorem 2)", fold(&ct, f64::max)),
-        line("min_i C̃_i", fold(&ct, f64::min)),
-        line("max_i gamma_i (exact)", fold(&gamma, f64::max)),
-        line("min_i gamma_i", fold(&gamma, f64::min)),
+    // lambda and l per row: the cell's columns, else the sweep's
+    let per_row = |name: &str, fallback: Option<f64>| -> Option<Vec<f64>> {
+        if cols.has(name) {
+            cols.col(name).ok().map(|v| sorted(&v))
+        } else {
+            fallback.map(|x| vec![x; xs.len()])
+        }
+    };
+    let weights = per_row("lambda", system.map(|s| s.0)).zip(per_row("l", system.map(|s| s.1)));
+    // per family: gamma_i^family per agent, as the gains module forms gamma_i (the same
+    // products, so the family that attains gamma_i gives its bits)
+    let families: Option<Vec<Family>> = weights
+        .map(|(lambda, l)| -> Result<Vec<Family>> {
+            let scaled = |prefix: &str, w: &dyn Fn(usize) -> f64| -> Result<Vec<Vec<f64>>> {
+                Ok(per_agent(prefix)?
+                    .into_iter()
+                    .map(|g| g.iter().enumerate().map(|(r, &x)| w(r) * x).collect())
+                    .collect())
+            };
+            Ok(vec![
+                ("f", scaled("G_f_", &|r| lambda[r] / 2.0)?),
+                ("d0", scaled("G_d0_", &|_| 1.0)?),
+                ("d1", scaled("G_d1_", &|r| l[r])?),
+            ])
+        })
+        .transpose()?;
+    let mut gains = vec![
+        reference("max_i C̃_i (Theorem 2)", fold(&ct, f64::max)),
+        reference("min_i C̃_i", fold(&ct, f64::min)),
         line(
-            "sync: Theorem 3 bound per unit D",
+            "max_i gamma_i (exact, the largest family)",
+            fold(&gamma, f64::max),
+        ),
+    ];
+    let mut ratios = Vec::new();
+    match &families {
+        Some(families) => {
+            for (name, g) in families {
+                gains.push(line(&format!("max_i gamma_i^{name}"), fold(g, f64::max)));
+                let r: Vec<Vec<f64>> = ct
+                    .iter()
+                    .zip(g)
+                    .map(|(c, g)| c.iter().zip(g).map(|(c, g)| c / g).collect())
+                    .collect();
+                ratios.push(line(
+                    &format!("max_i C̃_i / gamma_i^{name}"),
+                    fold(&r, f64::max),
+                ));
+                ratios.push(line(
+                    &format!("min_i C̃_i / gamma_i^{name}"),
+                    fold(&r, f64::min),
+                ));
+            }
+        }
+        None => {
+            gains.push(line("min_i gamma_i", fold(&gamma, f64::min)));
+            ratios.push(line("max_i C̃_i / gamma_i", fold(&ratio, f64::max)));
+            ratios.push(line("min_i C̃_i / gamma_i", fold(&ratio, f64::min)));
+        }
+    }
+    let sync = vec![
+        reference(
+            "Theorem 3 bound per unit D",
             sorted(&cols.col("sync_bound")?),
         ),
-        line("sync: exact gamma", sorted(&cols.col("sync_gamma")?)),
-    ];
-    let ratios = vec![
-        line("max_i C̃_i / gamma_i", fold(&ratio, f64::max)),
-        line("min_i C̃_i / gamma_i", fold(&ratio, f64::min)),
-        line("sync: bound / gamma", sorted(&cols.col("sync_ratio")?)),
+        line(
+            "exact synchronisation gain",
+            sorted(&cols.col("sync_gamma")?),
+        ),
+        line("bound / exact gain", sorted(&cols.col("sync_ratio")?)),
     ];
     write_figure(
         &out.join("exact_gain_curve"),
         &[
             Panel::LogLines {
-                title: "Exact worst-case tracking gain against the theorem constant".into(),
+                title: "Exact worst-case tracking gains per family against Theorem 2's constant"
+                    .into(),
                 x_label: "gain k_1".into(),
-                y_label: "gain per unit D (log)".into(),
+                y_label: "gain per unit D".into(),
                 series: gains,
             },
             Panel::LogLines {
-                title: "Conservatism of Theorem 2: C̃_i / gamma_i".into(),
+                title: "Conservatism of Theorem 2 per family: C̃_i / gamma_i^family".into(),
                 x_label: "gain k_1".into(),
-                y_label: "C̃_i / gamma_i (log)".into(),
+                y_label: "C̃_i / gamma_i^family".into(),
                 series: ratios,
             },
+            Panel::LogLines {
+                title: "Synchronisation: Theorem 3's bound against the exact gain".into(),
+                x_label: "gain k_1".into(),
+                y_label: "gain per unit D".into(),
+                series: sync,
+            },
         ],
-        900,
-        450,
+        1000,
+        400,
     )?;
     let index = format!(
         "# Gain curve\n\nFrom `{}` ({} gain vectors).\n\n![](exact_gain_curve.png)\n\n\
-         Top: the exact worst-case gain gamma_i of |u_i - u_ref| per unit of the theorems' input \
-         measure D (sigma -> 0), computed from the discrete impulse responses, and Theorem 2's \
-         constant C̃_i. Bottom: their ratio, how conservative the theorem is.\n",
+         Top: the exact worst-case gain of |u_i - u_ref| per unit of the theorems' input \
+         measure D (sigma -> 0), computed from the discrete impulse responses, per input family \
+         (gamma_i^f = (lambda/2) G_i[f], gamma_i^d0 = G_i[d0], gamma_i^d1 = l G_i[d1]; gamma_i is \
+         the largest), and Theorem 2's constant C̃_i (dashed). Middle: C̃_i / gamma_i^family, how \
+         conservative the theorem is for each family alone. Bottom: Theorem 3's pair bound \
+         against the exact synchronisation gain.\n",
         table,
         cols.rows()
     );

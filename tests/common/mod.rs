@@ -1,6 +1,7 @@
 //! Problems shared by the integration tests.
 #![allow(dead_code)]
 
+pub mod svg;
 pub mod sweeps;
 
 use pdesync::model::PhaseShifts;
