@@ -230,6 +230,58 @@ fn the_cli_prints_and_writes_the_documented_json() {
     assert_eq!(printed["tracking"]["gamma"].as_array().unwrap().len(), 3);
     assert_eq!(printed["certificate"][0]["ok"], true);
     let _ = std::fs::remove_dir_all(&dir);
+
+    // the printout's table: a row per agent with each family's gain and Theorem 2's bound over
+    // it, the JSON's values to the printed digits
+    let out = std::process::Command::new(env!("CARGO_BIN_EXE_pdesync"))
+        .args([
+            "gains",
+            "--agents",
+            "3",
+            "--gains",
+            "0.2,0.5,0.8",
+            "--grid",
+            "16",
+        ])
+        .args(["--dt", "2e-3"])
+        .output()
+        .unwrap();
+    assert!(out.status.success());
+    let text = String::from_utf8(out.stdout).unwrap();
+    let header = text
+        .lines()
+        .find(|l| l.split_whitespace().next() == Some("i") && l.contains("C~/f"))
+        .expect("a per-family header");
+    let names: Vec<&str> = header.split_whitespace().collect();
+    for name in ["G[f]", "G[d0]", "G[d1]", "C~/f", "C~/d0", "C~/d1"] {
+        assert!(names.contains(&name), "{header}");
+    }
+    let t = &printed["tracking"];
+    for i in 0..3 {
+        let row: Vec<&str> = text
+            .lines()
+            .map(str::split_whitespace)
+            .map(|w| w.collect::<Vec<_>>())
+            .find(|w| w.first() == Some(&format!("{}", i + 1).as_str()) && w.len() >= 12)
+            .unwrap_or_else(|| panic!("no row for agent {}: {text}", i + 1));
+        let cell = |name: &str| -> f64 {
+            // "at" spans two words ("d0 x0"), so the columns after it shift by one
+            let k = names.iter().position(|n| *n == name).unwrap();
+            let at = names.iter().position(|n| *n == "at").unwrap();
+            row[if k > at { k + 1 } else { k }].parse().unwrap()
+        };
+        for (col, family) in [("G[f]", "f"), ("G[d0]", "d0"), ("G[d1]", "d1")] {
+            let v = t["G"][family][i].as_f64().unwrap();
+            assert!((cell(col) - v).abs() <= 1e-6 * v.abs(), "{col}, agent {i}");
+        }
+        for (col, family) in [("C~/f", "f"), ("C~/d0", "d0"), ("C~/d1", "d1")] {
+            let v = t["ratio_family"][family][i].as_f64().unwrap();
+            assert!(
+                (cell(col) - v).abs() <= 1e-4 * v.abs().max(1.0),
+                "{col}, agent {i}"
+            );
+        }
+    }
 }
 
 mod common;
@@ -329,5 +381,16 @@ fn a_sweep_plot_draws_the_exact_gain_beside_the_theorem_line() {
     assert!(
         svg.contains("(0.1, 0.2, 0.3, 0.4, 0.5)"),
         "the line names its gains"
+    );
+    // and the empirical-against-theorem scatter its level, a reference beside the diagonal
+    let svg = std::fs::read_to_string(out.join("plots/gain_empirical_vs_theorem.svg")).unwrap();
+    let panels = common::svg::check_style(&svg, 1, 600.0, &[], |l| {
+        l == "diagonal" || l.starts_with("exact gain")
+    });
+    assert!(
+        panels[0]
+            .iter()
+            .any(|e| e.label.starts_with("exact gain γ =")),
+        "{panels:?}"
     );
 }

@@ -76,6 +76,19 @@ fn results_do_not_depend_on_chunking_or_threads() {
         );
     }
     assert_eq!(svg.matches(" above 0.9)").count(), 4);
+    // the line at 1: vertical black dashes in every panel
+    let vertical_in = |p: usize| {
+        common::svg::lines(&svg).iter().any(|l| {
+            l.stroke == "#000000"
+                && l.points.len() == 2
+                && l.points[0].0 == l.points[1].0
+                && l.points.iter().all(|q| (q.1 / 300.0).floor() as usize == p)
+        })
+    };
+    assert!(
+        (0..4).all(vertical_in),
+        "a violation line in every histogram"
+    );
     let svg = std::fs::read_to_string(plots.join("track_vs_D.svg")).unwrap();
     let panels = common::svg::check_style(&svg, 1, 600.0, &[], |l| l.contains("·D"));
     assert!(

@@ -4,6 +4,7 @@
 
 use crate::error::{Error, Result};
 use plotters::coord::Shift;
+use plotters::coord::ranged1d::{AsRangedCoord, ValueFormatter};
 use plotters::prelude::*;
 use plotters::style::colors::colormaps::ViridisRGB;
 use std::path::{Path, PathBuf};
@@ -490,6 +491,137 @@ fn violation_label(at: f64) -> String {
     format!("{} (a violation above)", tick_label(at))
 }
 
+/// Whether every value is positive and they span at least `decades` decades.
+fn spans_decades(v: impl Iterator<Item = f64>, decades: f64) -> bool {
+    let (mut lo, mut hi, mut any) = (f64::INFINITY, 0.0f64, false);
+    for x in v.filter(|x| x.is_finite()) {
+        if x <= 0.0 {
+            return false;
+        }
+        (lo, hi, any) = (lo.min(x), hi.max(x), true);
+    }
+    any && hi / lo >= 10f64.powf(decades)
+}
+
+/// A scatter panel's contents, drawn on whichever axes (`on`).
+struct Scattered<'a> {
+    x_label: &'a str,
+    y_label: &'a str,
+    points: &'a [(f64, f64)],
+    lines: &'a [Series],
+    looks: &'a [Look],
+    marked: &'a [(f64, f64)],
+    colour: RGBColor,
+}
+
+impl Scattered<'_> {
+    /// Draws on axes `x` and `y` (linear ranges or log ranges with their ticks; `log` says
+    /// which). On a log axis the lines are sampled geometrically (straight lines of the data
+    /// plane, through the origin or not, drawn as the curves they are there) and values <= 0
+    /// are left out.
+    fn on<DB, X, Y>(
+        &self,
+        plot: &DrawingArea<DB, Shift>,
+        x: X,
+        y: Y,
+        log: (bool, bool),
+    ) -> Result<()>
+    where
+        DB: DrawingBackend,
+        DB::ErrorType: 'static,
+        X: AsRangedCoord<Value = f64>,
+        Y: AsRangedCoord<Value = f64>,
+        X::CoordDescType: ValueFormatter<f64>,
+        Y::CoordDescType: ValueFormatter<f64>,
+    {
+        let mut chart = ChartBuilder::on(plot)
+            .margin(10)
+            .x_label_area_size(40)
+            .y_label_area_size(70)
+            .build_cartesian_2d(x, y)
+            .map_err(draw_err)?;
+        let xr = chart.x_range();
+        let fmt = |v: &f64| tick_label(*v);
+        let mut mesh = chart.configure_mesh();
+        mesh.x_desc(plot_text(self.x_label))
+            .y_desc(plot_text(self.y_label))
+            .label_style(("sans-serif", 13));
+        if log.0 {
+            mesh.x_label_formatter(&fmt);
+        }
+        if log.1 {
+            mesh.y_label_formatter(&fmt);
+        }
+        mesh.draw().map_err(draw_err)?;
+        let keep = |&(a, b): &(f64, f64)| {
+            a.is_finite() && b.is_finite() && (!log.0 || a > 0.0) && (!log.1 || b > 0.0)
+        };
+        let c = self.colour;
+        chart
+            .draw_series(
+                self.points
+                    .iter()
+                    .copied()
+                    .filter(keep)
+                    .map(|p| Circle::new(p, 2, c.mix(0.5).filled())),
+            )
+            .map_err(draw_err)?;
+        for (s, &look) in self.lines.iter().zip(self.looks) {
+            let pts = if log.0 || log.1 {
+                sampled(s, (xr.start, xr.end), log.0)
+            } else {
+                finite_points(s, false)
+            };
+            draw_line(&mut chart, pts.into_iter().filter(keep).collect(), look)?;
+        }
+        if !self.marked.is_empty() {
+            chart
+                .draw_series(
+                    self.marked
+                        .iter()
+                        .copied()
+                        .filter(keep)
+                        .map(|p| Circle::new(p, 6, BLACK.stroke_width(2))),
+                )
+                .map_err(draw_err)?;
+        }
+        Ok(())
+    }
+}
+
+/// A polyline's segments at 64 points each, geometrically spaced in x on a log x axis (from
+/// the axis' left end where a segment starts at x <= 0), linearly otherwise.
+fn sampled(s: &Series, (lo, _hi): (f64, f64), log_x: bool) -> Vec<(f64, f64)> {
+    let mut out = Vec::new();
+    for k in 1..s.x.len().min(s.y.len()) {
+        let (x0, y0, x1, y1) = (s.x[k - 1], s.y[k - 1], s.x[k], s.y[k]);
+        if !(x0.is_finite() && y0.is_finite() && x1.is_finite() && y1.is_finite()) {
+            continue;
+        }
+        let at = |x: f64| {
+            if x1 == x0 {
+                y0
+            } else {
+                y0 + (y1 - y0) * (x - x0) / (x1 - x0)
+            }
+        };
+        for i in 0..64 {
+            let t = i as f64 / 63.0;
+            let x = if log_x {
+                let (a, b) = (x0.max(lo), x1.max(lo));
+                if a <= 0.0 || b <= 0.0 {
+                    continue;
+                }
+                a * (b / a).powf(t)
+            } else {
+                x0 + (x1 - x0) * t
+            };
+            out.push((x, at(x)));
+        }
+    }
+    out
+}
+
 fn draw_panel<DB: DrawingBackend>(
     area: &DrawingArea<DB, Shift>,
     panel: &Panel,
@@ -679,50 +811,50 @@ where
             }
             let body = titled(title)?;
             let (plot, legend) = split_for_legend(&body, &entries, longest);
-            let (x0, x1) = pad(range(
+            let xs = || {
                 points
                     .iter()
                     .map(|p| p.0)
-                    .chain(lines.iter().flat_map(|s| s.x.iter().copied())),
-            ));
-            let (y0, y1) = pad(range(
+                    .chain(lines.iter().flat_map(|s| s.x.iter().copied()))
+            };
+            let ys = || {
                 points
                     .iter()
                     .map(|p| p.1)
-                    .chain(lines.iter().flat_map(|s| s.y.iter().copied())),
-            ));
-            let mut chart = ChartBuilder::on(&plot)
-                .margin(10)
-                .x_label_area_size(40)
-                .y_label_area_size(70)
-                .build_cartesian_2d(x0..x1, y0..y1)
-                .map_err(draw_err)?;
-            chart
-                .configure_mesh()
-                .x_desc(plot_text(x_label))
-                .y_desc(plot_text(y_label))
-                .label_style(("sans-serif", 13))
-                .draw()
-                .map_err(draw_err)?;
-            chart
-                .draw_series(
-                    points
-                        .iter()
-                        .map(|&p| Circle::new(p, 2, c.mix(0.5).filled())),
-                )
-                .map_err(draw_err)?;
-            for (s, &look) in lines.iter().zip(&looks) {
-                draw_line(&mut chart, finite_points(s, false), look)?;
-            }
-            if !marked.is_empty() {
-                chart
-                    .draw_series(
-                        marked
-                            .iter()
-                            .map(|&p| Circle::new(p, 6, BLACK.stroke_width(2))),
-                    )
-                    .map_err(draw_err)?;
-            }
+                    .chain(lines.iter().flat_map(|s| s.y.iter().copied()))
+            };
+            // a log axis where the points span two decades or more (all positive)
+            let log_x = spans_decades(points.iter().map(|p| p.0), 2.0);
+            let log_y = spans_decades(points.iter().map(|p| p.1), 2.0);
+            let lin = |v: (f64, f64)| {
+                let (a, b) = pad(v);
+                a..b
+            };
+            let log = |v: &mut dyn Iterator<Item = f64>| {
+                let (lo, hi) = range(v.filter(|x| *x > 0.0));
+                let (a, b, major, minor) = log_ticks(lo / 1.15, hi * 1.15);
+                (a..b)
+                    .log_scale()
+                    .with_key_points(major)
+                    .with_light_points(minor)
+            };
+            let drawn = Scattered {
+                x_label,
+                y_label,
+                points,
+                lines: &lines,
+                looks: &looks,
+                marked,
+                colour: c,
+            };
+            match (log_x, log_y) {
+                (false, false) => {
+                    drawn.on(&plot, lin(range(xs())), lin(range(ys())), (false, false))
+                }
+                (true, false) => drawn.on(&plot, log(&mut xs()), lin(range(ys())), (true, false)),
+                (false, true) => drawn.on(&plot, lin(range(xs())), log(&mut ys()), (false, true)),
+                (true, true) => drawn.on(&plot, log(&mut xs()), log(&mut ys()), (true, true)),
+            }?;
             if let Some(legend) = legend {
                 draw_legend(&legend, &entries)?;
             }
@@ -975,5 +1107,51 @@ mod tests {
             assert_eq!(reference, a.dash.is_some());
         }
         assert_eq!(plot_text("max_i C\u{303}_i"), "max_i C~_i");
+    }
+
+    #[test]
+    fn scatters_spanning_two_decades_get_log_axes_with_their_lines_sampled() {
+        assert!(spans_decades([0.01, 0.5, 3.0].into_iter(), 2.0));
+        assert!(!spans_decades([0.1, 5.0].into_iter(), 2.0));
+        assert!(
+            !spans_decades([0.0, 0.01, 30.0].into_iter(), 2.0),
+            "a zero stays linear"
+        );
+        // y = 2x from the origin: on a log x axis from 0.01, sampled from there, on the line
+        let line = Series::reference("2x", vec![0.0, 10.0], vec![0.0, 20.0]);
+        let pts = sampled(&line, (0.01, 10.0), true);
+        assert_eq!(pts.len(), 64);
+        assert!((pts[0].0 - 0.01).abs() < 1e-15 && (pts[63].0 - 10.0).abs() < 1e-12);
+        assert!(
+            pts.iter()
+                .all(|&(x, y)| (y - 2.0 * x).abs() <= 1e-12 * y.max(1.0))
+        );
+        // drawn: the log axis labels its decades
+        let dir = std::env::temp_dir().join(format!("pdesync-scatter-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let points: Vec<(f64, f64)> = (0..40)
+            .map(|k| (0.01 * 1.2f64.powi(k), 1.0 + k as f64))
+            .collect();
+        let [_, svg] = write_figure(
+            &dir.join("s"),
+            &[Panel::Scatter {
+                title: "t".into(),
+                x_label: "x".into(),
+                y_label: "y".into(),
+                points,
+                points_label: "points".into(),
+                lines: vec![line],
+                marked: vec![],
+                marked_label: String::new(),
+            }],
+            800,
+            500,
+        )
+        .unwrap();
+        let svg = std::fs::read_to_string(svg).unwrap();
+        for tick in [">0.01<", ">0.1<", ">1<", ">10<"] {
+            assert!(svg.replace(['\n', ' '], "").contains(tick), "{tick}");
+        }
+        let _ = std::fs::remove_dir_all(&dir);
     }
 }

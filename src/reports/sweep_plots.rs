@@ -324,6 +324,7 @@ fn write_instance_plots(
             .collect(),
     );
     let top = points.iter().map(|p| p.0).fold(0.0, f64::max);
+    let left = points.iter().map(|p| p.0).fold(top, f64::min);
     write_figure(
         &out.join("gain_empirical_vs_theorem"),
         &[Panel::Scatter {
@@ -332,11 +333,22 @@ fn write_instance_plots(
             y_label: "empirical gain sup max_i track_i / D".into(),
             points,
             points_label: "instances".into(),
-            lines: vec![Series::reference(
-                "diagonal",
-                vec![0.0, top],
-                vec![0.0, top],
-            )],
+            lines: {
+                let mut lines = vec![Series::reference(
+                    "diagonal",
+                    vec![0.0, top],
+                    vec![0.0, top],
+                )];
+                // the exact gain of `gains --out DIR`'s gain vector, where it was computed
+                if let Some((gamma, gains)) = &exact {
+                    lines.push(Series::reference(
+                        format!("exact gain γ = {gamma:.4} for k = {gains}"),
+                        vec![left, top],
+                        vec![*gamma, *gamma],
+                    ));
+                }
+                lines
+            },
             marked: {
                 let gain: Vec<f64> = track
                     .iter()
