@@ -1,3 +1,9 @@
+// Stand-alone loop of the fused combination + forward walk (docs/BENCHMARKS.md, section "the
+// combination of step n fused with the forward sweep of step n + 1, tried and not kept").
+// Build: `cargo new walk && cp walk_microbench.rs walk/src/main.rs`, edition 2024, no
+// dependencies, `[profile.release] codegen-units = 1`; run `cargo run --release` on an AVX-512
+// x86-64 processor (`HUGE=1` asks for huge pages). Prints ns per instance-step of each variant
+// and whether the variants that must agree give the same bits.
 // micro-benchmark of the fused combine + forward walk layouts (f32, L = 64, N = 5, M = 100)
 use std::time::Instant;
 const L: usize = 64;
