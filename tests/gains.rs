@@ -181,17 +181,21 @@ fn bad_specs_are_refused_with_the_reason() {
 #[test]
 fn the_cli_prints_and_writes_the_documented_json() {
     let dir = std::env::temp_dir().join(format!("pdesync-gains-{}", std::process::id()));
+    // one problem for the JSON and for the printed table
+    let problem = [
+        "gains",
+        "--agents",
+        "3",
+        "--gains",
+        "0.2,0.5,0.8",
+        "--grid",
+        "16",
+        "--dt",
+        "2e-3",
+    ];
     let out = std::process::Command::new(env!("CARGO_BIN_EXE_pdesync"))
-        .args([
-            "gains",
-            "--agents",
-            "3",
-            "--gains",
-            "0.2,0.5,0.8",
-            "--grid",
-            "16",
-        ])
-        .args(["--dt", "2e-3", "--certify", "--json", "--out"])
+        .args(problem)
+        .args(["--certify", "--json", "--out"])
         .arg(&dir)
         .output()
         .unwrap();
@@ -234,16 +238,7 @@ fn the_cli_prints_and_writes_the_documented_json() {
     // the printout's table: a row per agent with each family's gain and Theorem 2's bound over
     // it, the JSON's values to the printed digits
     let out = std::process::Command::new(env!("CARGO_BIN_EXE_pdesync"))
-        .args([
-            "gains",
-            "--agents",
-            "3",
-            "--gains",
-            "0.2,0.5,0.8",
-            "--grid",
-            "16",
-        ])
-        .args(["--dt", "2e-3"])
+        .args(problem)
         .output()
         .unwrap();
     assert!(out.status.success());
