@@ -40,8 +40,8 @@ struct Dims {
     has_noise: u32,
     first_id_lo: u32,
     first_id_hi: u32,
+    bounds_step: u32,
     pad0: u32,
-    pad1: u32,
 }
 
 @group(0) @binding(0) var<uniform> d: Dims;
@@ -636,8 +636,16 @@ fn record(th: u32, observed: f32, b: f32, tol: f32, step: u32, agent: u32) {
     }
 }
 
-// Twin of `TheoremCheck::observe`.
+// Bound slot `s` (B_*) of this instance: in the accumulator buffer after the ACC_SLOTS, written
+// directly in both variants (the on-chip one keeps only the ACC_SLOTS in private memory).
+fn bound_out(s: u32, v: f32) {
+    acc[s * d.stride + lane] = v;
+}
+
+// Twin of `TheoremCheck::observe`; at `d.bounds_step` the bounds go to the bound slots (the
+// traces' bound columns, twin of `LaneCheck::last`).
 fn theorem_check(step: u32, row: u32) {
+    let keep = step == d.bounds_step;
     measures();
     decay_row = row + K;
     var tol = d.tol;
@@ -651,12 +659,18 @@ fn theorem_check(step: u32, row: u32) {
         let b = scale * descend(i, 0u, i);
         record(0u, o_est[i], b, tol, step, i + 1u);
         violated[0] = violated[0] || o_est[i] > b + tol;
+        if keep {
+            bound_out(B_EST + i, b);
+        }
     }
     let factor = descend(N, 1u, 0u);
     for (var i = 0u; i < N; i++) {
         let b = scale * cf(C_C_TILDE + i) * factor;
         record(1u, o_track[i], b, tol, step, i + 1u);
         violated[1] = violated[1] || o_track[i] > b + tol;
+        if keep {
+            bound_out(B_TRACK + i, b);
+        }
     }
     let b3 = scale * descend(N + 1u, 2u, 0u);
     record(2u, o_sync, b3, tol, step, 0u);
@@ -665,6 +679,13 @@ fn theorem_check(step: u32, row: u32) {
         let b = scale * descend(N + 2u + i, 3u, i);
         record(3u, o_closed_loop[i], b, tol, step, i + 1u);
         violated[3] = violated[3] || o_closed_loop[i] > b + tol;
+        if keep {
+            bound_out(B_CLOSED_LOOP + i, b);
+        }
+    }
+    if keep {
+        bound_out(B_SYNC, b3);
+        bound_out(B_TOL, tol);
     }
     for (var th = 0u; th < 4u; th++) {
         if violated[th] {

@@ -67,6 +67,7 @@ for_both_kernels!(
     gpu_agrees_with_cpu_on_random_instances,
     gpu_agrees_with_cpu_under_noise,
     gpu_traces_and_profiles_agree_with_cpu,
+    gpu_trace_bounds_agree_with_cpu,
     gpu_results_do_not_depend_on_chunks_or_dispatch_length,
     gpu_reports_a_non_finite_state_like_the_cpu,
     shrunken_bounds_are_violated_on_the_gpu_too,
@@ -209,7 +210,9 @@ fn both_kernels_give_the_same_results() {
         assert!(d <= TOL_F32, "onchip vs global differ by {d:e} at {w}");
     } else {
         assert_eq!(o.metrics, g.metrics);
-        assert_eq!(o.traces, g.traces);
+        // Debug text: the bounds are NaN before the check starts (NaN != NaN for `==`)
+        assert_eq!(format!("{:?}", o.traces), format!("{:?}", g.traces));
+        assert!(o.traces.iter().all(|t| t.bounds.len() == t.samples.len()));
     }
 }
 
@@ -250,8 +253,8 @@ fn dims_has_the_size_and_offsets_of_its_wgsl_twin() {
         ("has_noise", std::mem::offset_of!(Dims, has_noise)),
         ("first_id_lo", std::mem::offset_of!(Dims, first_id_lo)),
         ("first_id_hi", std::mem::offset_of!(Dims, first_id_hi)),
+        ("bounds_step", std::mem::offset_of!(Dims, bounds_step)),
         ("pad0", std::mem::offset_of!(Dims, pad0)),
-        ("pad1", std::mem::offset_of!(Dims, pad1)),
     ];
     assert_eq!(members.len(), rust.len());
     for (m, (name, offset)) in members.iter().zip(rust) {
@@ -477,6 +480,47 @@ fn gpu_traces_and_profiles_agree_with_cpu(kernel: GpuKernel) {
             "trace number {k}: {x} vs {y}"
         );
     }
+}
+
+fn gpu_trace_bounds_agree_with_cpu(kernel: GpuKernel) {
+    // issue 33: the GPU's trace carries the theorem bounds at its samples as the CPU's does
+    // (trace.csv's t1_bound_i .. tol): NaN before the check's first step at the same samples,
+    // the same bounds after it to f32 rounding of the measures they are formed from
+    let Some(gpu) = device() else { return };
+    let batch = random_batch(5, 8, 20, 0.5)
+        .with_trace(vec![1, 4], 0.05, false)
+        .unwrap();
+    let g = run_gpu(gpu, &batch, on(kernel));
+    let c = cpu_run(&batch, Precision::F32, None).unwrap();
+    let scale = c.metrics.iter().map(|m| m.sup.j).fold(1.0, f64::max);
+    let mut worst = 0.0f64;
+    for (tg, tc) in g.traces.iter().zip(&c.traces) {
+        assert_eq!(tc.bounds.len(), tc.samples.len());
+        assert_eq!(
+            tg.bounds.len(),
+            tg.samples.len(),
+            "instance {}",
+            tg.instance
+        );
+        let (hg, rg) = pdesync::reports::trace_table(tg, 5);
+        let (hc, rc) = pdesync::reports::trace_table(tc, 5);
+        assert_eq!(hg, hc, "the same columns");
+        assert!(hg.iter().any(|h| h == "t3_bound"));
+        let first_bound = hg.iter().position(|h| h == "t1_bound_1").unwrap();
+        for (k, (a, b)) in rg.iter().zip(&rc).enumerate() {
+            for (col, (x, y)) in a.iter().zip(b).enumerate().skip(first_bound) {
+                assert_eq!(x.is_nan(), y.is_nan(), "sample {k}, {}", hg[col]);
+                if !y.is_nan() {
+                    let d = (x - y).abs() / y.abs().max(scale);
+                    worst = worst.max(d);
+                    assert!(d <= TOL_F32, "sample {k}, {}: gpu {x} vs cpu {y}", hg[col]);
+                }
+            }
+        }
+        // the check starts within the run: some samples have bounds, the first has none
+        assert!(rg[0][first_bound].is_nan() && !rg.last().unwrap()[first_bound].is_nan());
+    }
+    eprintln!("trace bounds ({kernel:?}): worst relative difference {worst:e}");
 }
 
 fn gpu_results_do_not_depend_on_chunks_or_dispatch_length(kernel: GpuKernel) {

@@ -384,8 +384,8 @@ impl<'a> Plan<'a> {
             has_noise: has_noise as u32,
             first_id_lo: first_id as u32,
             first_id_hi: (first_id >> 32) as u32,
+            bounds_step: u32::MAX,
             pad0: 0,
-            pad1: 0,
         }
     }
 }
@@ -807,7 +807,7 @@ impl Runner<'_> {
             bytemuck::cast_slice(&plan.coefficients(first, count, stride, &constants)),
         );
         let base = plan.dims(stride, first, count);
-        let acc_words = l.get("ACC_SLOTS") as usize * stride;
+        let acc_words = l.get("ACC_WORDS") as usize * stride;
         let state_words = l.get("STATE_SLOTS") as usize * stride;
         let tr = &batch.trace;
         let traced: Vec<usize> = tr
@@ -823,9 +823,14 @@ impl Runner<'_> {
                 ..Trace::default()
             })
             .collect();
+        // the traced instances whose check runs: their samples carry the bounds (as the CPU's)
+        let with_bounds: Vec<bool> = traced
+            .iter()
+            .map(|&lane| constants[lane].is_some())
+            .collect();
         self.dispatch(self.init, base, 1, true)?;
         if !traced.is_empty() {
-            self.sample(&traced, &mut traces, 0)?;
+            self.sample(&traced, &with_bounds, &mut traces, 0)?;
         }
 
         let steps = batch.grid.steps;
@@ -857,9 +862,13 @@ impl Runner<'_> {
                 let next = step.next_multiple_of(tr.every);
                 rows = rows.min(next + 1 - step);
             }
+            let last = step + rows - 1;
+            let sampled = !traced.is_empty() && last % tr.every == 0;
             let dims = Dims {
                 first_step: step as u32,
                 steps: rows as u32,
+                // the bounds of a sampled step, which ends the dispatch
+                bounds_step: if sampled { last as u32 } else { u32::MAX },
                 ..base
             };
             self.dispatch(self.advance, dims, rows, true)?;
@@ -867,9 +876,8 @@ impl Runner<'_> {
             self.node_updates += per_step * rows as u64;
             self.max_rows = self.max_rows.max(rows);
             step += rows;
-            let last = step - 1;
-            if !traced.is_empty() && last % tr.every == 0 {
-                self.sample(&traced, &mut traces, last)?;
+            if sampled {
+                self.sample(&traced, &with_bounds, &mut traces, last)?;
             }
         }
         let acc: Vec<f32> = self.read(&self.bufs.acc, acc_words)?;
@@ -919,12 +927,19 @@ impl Runner<'_> {
         Ok((metrics, traces))
     }
 
-    /// Appends the traced instances' snapshot (and profiles) at `step`.
-    fn sample(&self, traced: &[usize], traces: &mut [Trace], step: usize) -> Result<()> {
+    /// Appends the traced instances' snapshot (and profiles) at `step`, and where
+    /// `with_bounds` their theorem bounds (NaN before the check's first step, as the CPU's).
+    fn sample(
+        &self,
+        traced: &[usize],
+        with_bounds: &[bool],
+        traces: &mut [Trace],
+        step: usize,
+    ) -> Result<()> {
         let plan = self.plan;
         let l = &plan.layout;
         let stride = self.stride;
-        let acc: Vec<f32> = self.read(&self.bufs.acc, l.get("ACC_SLOTS") as usize * stride)?;
+        let acc: Vec<f32> = self.read(&self.bufs.acc, l.get("ACC_WORDS") as usize * stride)?;
         let view = AccView {
             acc: &acc,
             state: &[],
@@ -935,6 +950,13 @@ impl Runner<'_> {
         let t = step as f64 * plan.sh.t0_dt;
         for (k, &lane) in traced.iter().enumerate() {
             traces[k].samples.push(view.snapshot(lane, t));
+            if with_bounds[k] {
+                traces[k].bounds.push(if step as u32 >= plan.check_from {
+                    view.bounds(lane)
+                } else {
+                    crate::theory::check::Bounds::none(plan.sh.n)
+                });
+            }
         }
         if plan.batch.trace.fields {
             let (n, nodes) = (plan.sh.n, l.nodes() as usize);
@@ -981,6 +1003,18 @@ impl AccView<'_> {
     }
     fn u(&self, slot: usize, k: usize, lane: usize) -> u32 {
         self.state[(slot + k) * self.stride + lane]
+    }
+
+    /// The bounds the check wrote at `Dims::bounds_step` (the bound slots).
+    fn bounds(&self, lane: usize) -> crate::theory::check::Bounds {
+        let b = &self.layout.bounds;
+        crate::theory::check::Bounds {
+            est: self.fv(b.b_est, lane),
+            track: self.fv(b.b_track, lane),
+            sync: self.f(b.b_sync, lane),
+            closed_loop: self.fv(b.b_closed_loop, lane),
+            tol: self.f(b.b_tol, lane),
+        }
     }
 
     fn snapshot(&self, lane: usize, t: f64) -> Snapshot {

@@ -47,8 +47,10 @@ pub struct Dims {
     /// Global id of the chunk's first instance (the noise counter).
     pub first_id_lo: u32,
     pub first_id_hi: u32,
+    /// The step whose theorem bounds the check writes to the bound slots (the traces' sample
+    /// steps; u32::MAX: none).
+    pub bounds_step: u32,
     pub pad0: u32,
-    pub pad1: u32,
 }
 
 /// Sizes and offsets for one (N, M, waves, sigma points, signal columns).
@@ -64,8 +66,10 @@ pub struct Layout {
     pub wg: u32,
     /// The kernel variant the source is generated for.
     pub kernel: Kernel,
-    /// The accumulator slots (f32) and the state words (u32) of an instance, typed.
+    /// The accumulator slots (f32), the bound slots after them in the same buffer, and the
+    /// state words (u32) of an instance, typed.
     pub acc: AccSlots,
+    pub bounds: BoundSlots,
     pub state: StateSlots,
     consts: Vec<(&'static str, u32)>,
     by_name: std::collections::HashMap<&'static str, u32>,
@@ -142,6 +146,18 @@ slot_table!(
         // the theorems' worst ratios (without, with the tolerance)
         o_worst = "O_WORST": 4,
         o_worst_tol = "O_WORST_TOL": 4,
+    }
+);
+
+slot_table!(
+    /// The theorem bounds of `Dims::bounds_step` (the CPU's `theory::check::Bounds`), in the
+    /// accumulator buffer after the `ACC_SLOTS`: written there directly, never kept on chip.
+    BoundSlots, |n| {
+        b_est = "B_EST": n,
+        b_track = "B_TRACK": n,
+        b_sync = "B_SYNC": 1,
+        b_closed_loop = "B_CLOSED_LOOP": n,
+        b_tol = "B_TOL": 1,
     }
 );
 
@@ -259,7 +275,10 @@ impl Layout {
         };
         let acc = AccSlots::push(&mut c, n);
         let acc_len = c.at;
-        consts.push(("ACC_SLOTS", acc_len));
+        c.out.push(("ACC_SLOTS", acc_len));
+        let bounds = BoundSlots::push(&mut c, n);
+        let acc_words = c.at;
+        consts.push(("ACC_WORDS", acc_words));
         let mut c = Cursor {
             at: 0,
             out: &mut consts,
@@ -295,6 +314,7 @@ impl Layout {
             wg: Self::WORKGROUP,
             kernel: Kernel::Global,
             acc,
+            bounds,
             state,
             by_name: consts.iter().copied().collect(),
             consts,
@@ -348,13 +368,14 @@ impl Layout {
         self.signal_cols + self.sigma_points
     }
 
-    /// 4-byte words per instance of each per-instance buffer: dr, qh, acc, state, coef.
+    /// 4-byte words per instance of each per-instance buffer: dr, qh, acc (with the bound
+    /// slots), state, coef.
     pub fn words_per_instance(&self) -> [u64; 5] {
         let nodes = self.nodes() as u64;
         [
             nodes * self.fields() as u64,
             nodes * self.n as u64,
-            self.get("ACC_SLOTS") as u64,
+            self.get("ACC_WORDS") as u64,
             self.get("STATE_SLOTS") as u64,
             self.get("COEF_COLS") as u64,
         ]
