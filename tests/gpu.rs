@@ -17,10 +17,7 @@ use std::sync::OnceLock;
 fn device() -> Option<&'static Gpu> {
     static GPU: OnceLock<Option<Gpu>> = OnceLock::new();
     let gpu = GPU
-        .get_or_init(|| {
-            let name = gpu::requested_name(None);
-            Gpu::open(name.as_deref(), true).expect("opening the adapter")
-        })
+        .get_or_init(|| Gpu::open(&gpu::requested(None), true).expect("opening the adapter"))
         .as_ref();
     if gpu.is_none() {
         if std::env::var("PDESYNC_REQUIRE_GPU").is_ok_and(|v| v == "1") {
@@ -786,4 +783,53 @@ fn gpu_an_instance_without_f_gives_the_same_bits_among_instances_with_f(kernel: 
     let m = run_gpu(gpu, &mixed, on(kernel));
     assert_eq!(a.metrics[0], m.metrics[0]);
     assert_eq!(a.traces[0].samples, m.traces[0].samples);
+}
+
+#[test]
+fn engines_share_one_device_per_adapter_and_process() {
+    // issue 33: repeated selections (a Python session's runs, a sweep's and a gains run's
+    // engines) reuse the device, its queue, its pipeline cache and its buffers
+    use pdesync::backend::{BackendChoice, Engine};
+    if device().is_none() {
+        return;
+    }
+    let select = || {
+        Engine::select(BackendChoice::Gpu, None, Precision::F32)
+            .unwrap()
+            .0
+    };
+    let (a, b) = (select(), select().with_gpu_kernel(GpuKernel::OnChip));
+    let (
+        Engine::Gpu {
+            gpu: ga,
+            kernel: ka,
+        },
+        Engine::Gpu {
+            gpu: gb,
+            kernel: kb,
+        },
+    ) = (&a, &b)
+    else {
+        panic!("--backend gpu gave the cpu")
+    };
+    assert!(
+        std::sync::Arc::ptr_eq(ga, gb),
+        "one device for both engines"
+    );
+    // the kernel variant belongs to the engine, not to the shared device
+    assert_eq!((*ka, *kb), (GpuKernel::Auto, GpuKernel::OnChip));
+    let batch = random_batch(3, 1, 8, 0.01);
+    a.simulate(&batch, Precision::F32, None).unwrap();
+    let (compiles, _) = a.shader_compiles().unwrap();
+    let again = select();
+    again.simulate(&batch, Precision::F32, None).unwrap();
+    assert_eq!(
+        again.shader_compiles().unwrap().0,
+        compiles,
+        "the shader compiled once"
+    );
+    let m = again.describe(BackendChoice::Gpu);
+    assert_eq!(m["adapter_selection"], "best adapter", "{m}");
+    assert!(m["device_creations"].as_u64().unwrap() >= 1, "{m}");
+    assert!(m["adapter"]["index"].is_u64(), "{m}");
 }

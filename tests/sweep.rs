@@ -439,6 +439,8 @@ fn a_gpu_sweep_matches_the_cpu_sweep() {
     assert_eq!(m5["gpu"]["shader_compiles"], 1, "{}", m5["gpu"]);
     // and one set of buffers (created for the first chunk, reused by the other seven)
     assert_eq!(m5["gpu"]["buffer_sets"], 1, "{}", m5["gpu"]);
+    // and one device (issue 33: the context is built once per process)
+    assert_eq!(m5["gpu"]["device_creations"], 1, "{}", m5["gpu"]);
     assert_eq!(m5["timings"]["chunk_s"].as_array().unwrap().len(), 8);
     eprintln!(
         "gpu sweep of 8 chunks: compile {} s, chunks {}",

@@ -157,19 +157,32 @@ impl BackendChoice {
 /// A resolved backend, ready to run batches (the GPU device is opened once and reused).
 pub enum Engine {
     Cpu,
-    Gpu(Box<gpu::Gpu>),
+    /// A device shared by every engine of the process on that adapter ([`gpu::Gpu::shared`]),
+    /// and the kernel variant this engine's runs use.
+    Gpu {
+        gpu: std::sync::Arc<gpu::Gpu>,
+        kernel: gpu::GpuKernel,
+    },
 }
 
 impl Engine {
     /// Resolves a choice. `auto` opens a hardware adapter only for f32 (the GPU computes in
     /// f32; the f64 reference always runs on the CPU) and falls back to the CPU with a notice
-    /// (returned) when there is none. `adapter` (or `WGPU_ADAPTER_NAME`) names the adapter.
+    /// (returned) when there is none. `adapter` is `--adapter` (`auto`, an index, a PCI bus id,
+    /// a UUID or a name; `gpu::select`), else `WGPU_ADAPTER_NAME`; under `auto` the card a
+    /// scheduler gave the process (`CUDA_VISIBLE_DEVICES`, `SLURM_STEP_GPUS`, …). The device
+    /// is opened once per process and adapter, and shared.
     pub fn select(
         choice: BackendChoice,
         adapter: Option<&str>,
         precision: Precision,
     ) -> crate::Result<(Engine, Option<String>)> {
-        let name = gpu::requested_name(adapter);
+        let request = gpu::requested(adapter);
+        let explicit = request != gpu::select::Request::Auto;
+        let engine = |g| Engine::Gpu {
+            gpu: g,
+            kernel: gpu::GpuKernel::Auto,
+        };
         match choice {
             BackendChoice::Cpu => Ok((Engine::Cpu, None)),
             BackendChoice::Gpu => {
@@ -178,9 +191,9 @@ impl Engine {
                         "the gpu backend computes in f32: use --precision f32, or --backend cpu for f64",
                     ));
                 }
-                match gpu::Gpu::open(name.as_deref(), true)? {
-                    Some(g) => Ok((Engine::Gpu(Box::new(g)), None)),
-                    None => Err(crate::Error::Gpu(
+                match gpu::Gpu::shared(&request, true)? {
+                    (Some(g), notice) => Ok((engine(g), notice)),
+                    (None, _) => Err(crate::Error::Gpu(
                         "wgpu finds no adapter (install a Vulkan, Metal or DX12 driver, e.g. \
                          Debian's mesa-vulkan-drivers), or use --backend cpu"
                             .into(),
@@ -188,13 +201,16 @@ impl Engine {
                 }
             }
             BackendChoice::Auto if precision == Precision::F64 => Ok((Engine::Cpu, None)),
-            BackendChoice::Auto => match gpu::Gpu::open(name.as_deref(), name.is_some()) {
-                Ok(Some(g)) => Ok((Engine::Gpu(Box::new(g)), None)),
-                Ok(None) => Ok((
+            BackendChoice::Auto => match gpu::Gpu::shared(&request, explicit) {
+                Ok((Some(g), notice)) => Ok((engine(g), notice)),
+                Ok((None, notice)) => Ok((
                     Engine::Cpu,
-                    Some("no hardware gpu adapter: running on the cpu backend".into()),
+                    Some(match notice {
+                        Some(n) => format!("{n}: running on the cpu backend"),
+                        None => "no hardware gpu adapter: running on the cpu backend".into(),
+                    }),
                 )),
-                Err(e) if name.is_none() => Ok((
+                Err(e) if !explicit => Ok((
                     Engine::Cpu,
                     Some(format!("{e}: running on the cpu backend")),
                 )),
@@ -206,24 +222,31 @@ impl Engine {
     pub fn name(&self) -> &'static str {
         match self {
             Engine::Cpu => "cpu",
-            Engine::Gpu(_) => "gpu",
+            Engine::Gpu { .. } => "gpu",
         }
     }
 
     /// The manifest's record of this backend and of the choice that resolved to it.
     pub fn describe(&self, requested: BackendChoice) -> serde_json::Value {
+        let gpu = match self {
+            Engine::Cpu => None,
+            Engine::Gpu { gpu, .. } => Some(gpu),
+        };
         serde_json::json!({
             "name": self.name(),
             "requested": requested.name(),
             "adapter": self.adapter(),
+            // how the adapter was chosen, and the devices this process opened in all
+            "adapter_selection": gpu.map(|g| g.selection.clone()),
+            "device_creations": gpu.map(|_| gpu::device_creations()),
             "cpu_isa": cpu::isa(),
         })
     }
 
     /// This engine with the GPU's kernel variant set (no effect on the CPU).
     pub fn with_gpu_kernel(mut self, kernel: gpu::GpuKernel) -> Engine {
-        if let Engine::Gpu(g) = &mut self {
-            g.kernel = kernel;
+        if let Engine::Gpu { kernel: k, .. } = &mut self {
+            *k = kernel;
         }
         self
     }
@@ -232,7 +255,7 @@ impl Engine {
     pub fn gpu_buffer_sets(&self) -> Option<u64> {
         match self {
             Engine::Cpu => None,
-            Engine::Gpu(g) => Some(g.buffer_sets()),
+            Engine::Gpu { gpu, .. } => Some(gpu.buffer_sets()),
         }
     }
 
@@ -240,7 +263,7 @@ impl Engine {
     pub fn gpu_kernel_run(&self) -> Option<gpu::KernelRun> {
         match self {
             Engine::Cpu => None,
-            Engine::Gpu(g) => g.last_run(),
+            Engine::Gpu { gpu, .. } => gpu.last_run(),
         }
     }
 
@@ -248,7 +271,7 @@ impl Engine {
     pub fn shader_compiles(&self) -> Option<(u64, f64)> {
         match self {
             Engine::Cpu => None,
-            Engine::Gpu(g) => Some(g.shader_compiles()),
+            Engine::Gpu { gpu, .. } => Some(gpu.shader_compiles()),
         }
     }
 
@@ -256,7 +279,7 @@ impl Engine {
     pub fn adapter(&self) -> Option<&gpu::AdapterSummary> {
         match self {
             Engine::Cpu => None,
-            Engine::Gpu(g) => Some(&g.adapter),
+            Engine::Gpu { gpu, .. } => Some(&gpu.adapter),
         }
     }
 
@@ -269,11 +292,15 @@ impl Engine {
     ) -> crate::Result<crate::BatchResult> {
         match self {
             Engine::Cpu => cpu::run(batch, precision, progress),
-            Engine::Gpu(g) => {
+            Engine::Gpu { gpu: g, kernel } => {
                 if precision == Precision::F64 {
                     return Err(crate::Error::input("the gpu backend computes in f32"));
                 }
-                gpu::run(g, batch, gpu::GpuOptions::default(), progress)
+                let options = gpu::GpuOptions {
+                    kernel: Some(*kernel),
+                    ..gpu::GpuOptions::default()
+                };
+                gpu::run(g, batch, options, progress)
             }
         }
     }

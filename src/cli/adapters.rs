@@ -1,4 +1,5 @@
-//! `pdesync adapters`: what wgpu sees, best first (the order `--backend gpu` picks from).
+//! `pdesync adapters`: what wgpu sees, best first (the order `--backend gpu` picks from, and
+//! the indices `--adapter INDEX` takes), with each adapter's PCI bus id and UUID.
 
 use crate::backend::gpu;
 use crate::error::Result;
@@ -23,13 +24,21 @@ pub fn adapters(a: &AdaptersArgs) -> Result<()> {
         );
         return Ok(());
     }
-    for (k, s) in all.iter().enumerate() {
+    for s in &all {
         println!(
-            "{k}: {} ({}, {}{})",
+            "{}: {} ({}, {}{})",
+            s.index,
             s.name,
             s.backend,
             s.device_type,
             if s.is_hardware() { "" } else { ", software" }
+        );
+        println!(
+            "   PCI bus id {}, UUID {}, vendor {:#06x}, device {:#06x}",
+            s.pci_bus_id.as_deref().unwrap_or("not reported"),
+            s.uuid.as_deref().unwrap_or("not reported"),
+            s.vendor,
+            s.device_id
         );
         println!("   driver: {} {}", s.driver, s.driver_info);
         println!(

@@ -66,9 +66,11 @@ pub struct BackendArgs {
     /// adapter, software ones (llvmpipe) included.
     #[arg(long, value_enum, default_value_t = BackendChoice::Auto)]
     pub backend: BackendChoice,
-    /// GPU adapter whose name contains NAME (case-insensitive; default WGPU_ADAPTER_NAME, else
-    /// the best one). `pdesync adapters` lists them.
-    #[arg(long, value_name = "NAME")]
+    /// GPU adapter: auto (the card a scheduler gave the process through CUDA_VISIBLE_DEVICES,
+    /// SLURM_STEP_GPUS or GPU_DEVICE_ORDINAL, else the best one), an index in `pdesync
+    /// adapters`' list, a PCI bus id, a UUID, or a name substring (default WGPU_ADAPTER_NAME,
+    /// else auto).
+    #[arg(long, value_name = "auto|INDEX|BUS_ID|UUID|NAME")]
     pub adapter: Option<String>,
     /// GPU kernel: onchip = each instance's fields in workgroup memory for a whole dispatch,
     /// global = in storage buffers; auto = onchip on hardware adapters where an instance fits

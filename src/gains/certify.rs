@@ -144,7 +144,7 @@ pub(crate) fn certify(
     batch.theorems = None;
     // f's worst case is per node: the cpu backend (in the requested precision) takes it
     let res = match (engine, family) {
-        (Engine::Gpu(_), Family::F) => crate::backend::cpu::run(&batch, spec.precision, None)?,
+        (Engine::Gpu { .. }, Family::F) => crate::backend::cpu::run(&batch, spec.precision, None)?,
         _ => engine.simulate(&batch, spec.precision, None)?,
     };
     let last = res.traces[0]

@@ -797,6 +797,8 @@ impl Sweep {
                 "compile_s": compile_s,
                 "kernel": engine.gpu_kernel_run(),
                 "buffer_sets": engine.gpu_buffer_sets(),
+                // devices this process opened (one, unless a device was lost and reopened)
+                "device_creations": crate::backend::gpu::device_creations(),
             });
         }
         reports::write_json(&manifest_path, &manifest)?;

@@ -36,7 +36,7 @@ pub struct GpuOptions {
     /// Skip the software adapters' dispatch cap (a test shows the step counter catches
     /// llvmpipe's silent loop limit).
     pub no_software_cap: bool,
-    /// The kernel variant (default: the device's `Gpu::kernel`, itself `auto` by default).
+    /// The kernel variant (default `auto`).
     pub kernel: Option<GpuKernel>,
     /// Keep wgpu's runtime checks (index clamps, loop bounds) in the shader; also
     /// `PDESYNC_GPU_RUNTIME_CHECKS=1`. Off by default: the validated shader runs as written.
@@ -477,7 +477,7 @@ pub fn run(
     )?;
     let mut plan = Plan::new(batch);
     plan.layout = kernel::resolve(
-        options.kernel.unwrap_or(gpu.kernel),
+        options.kernel.unwrap_or(super::GpuKernel::Auto),
         plan.layout.clone(),
         &gpu.limits,
         gpu.adapter.is_hardware(),

@@ -1,7 +1,9 @@
 //! GPU backend: `shaders/step.wgsl` through wgpu in f32, in two kernel variants (one invocation per
 //! instance with the state in storage buffers, or one per field with it on chip; [`kernel`]).
 //!
-//! - [`context`]: which adapters wgpu sees, and the device opened on the chosen one.
+//! - [`context`]: which adapters wgpu sees, and the device opened on the chosen one (once per
+//!   process).
+//! - [`select`]: which adapter `--adapter` or the scheduler's variables name.
 //! - [`kernel`]: the two step kernels (global memory, on chip) and the choice between them.
 //! - [`layout`]: the `#[repr(C)]` uniform and the offsets shared with the shader.
 //! - [`signals`]: the batch's input signals as per-step columns and per-instance coefficients.
@@ -13,8 +15,9 @@ pub mod driver;
 pub mod kernel;
 pub mod layout;
 pub mod philox;
+pub mod select;
 pub mod signals;
 
-pub use context::{AdapterSummary, Gpu, KernelRun, adapters, requested_name};
+pub use context::{AdapterSummary, Gpu, KernelRun, adapters, device_creations, requested};
 pub use driver::{GpuOptions, chunk_capacity, run};
 pub use kernel::GpuKernel;
