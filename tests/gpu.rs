@@ -593,7 +593,10 @@ fn a_million_instances_run_in_chunks_within_the_binding_limit() {
             ..Default::default()
         };
         let split = run_gpu(gpu, &batch, options);
-        assert_eq!(split.lanes, 300_032);
+        // chunks are whole workgroups: on a hardware adapter `auto` picks the on-chip kernel,
+        // whose workgroups hold several instances (e.g. 300 030 for groups of 5)
+        let group = gpu.last_run().unwrap().instances_per_workgroup as usize;
+        assert_eq!(split.lanes, 300_032 / group * group);
         for (b, (x, y)) in split.metrics.iter().zip(&res.metrics).enumerate() {
             assert_eq!(numbers(x), numbers(y), "instance {b}");
         }

@@ -51,15 +51,23 @@ impl GpuKernel {
     }
 }
 
+/// Invocations per on-chip workgroup the instances-per-workgroup choice stays within (unless
+/// one instance needs more). Small shapes (N = 2, M = 4) fit ~60 instances, ~1 000 invocations,
+/// in the workgroup memory; a workgroup of 1 024 leaves each thread 64 registers on NVIDIA's
+/// 64 K-register SMs and the lead phases spill; 256 leave 255. The grouping changes no result
+/// (each instance's operations are its own; tests/gpu.rs compares the variants bit for bit).
+pub const ONCHIP_MAX_INVOCATIONS: u64 = 256;
+
 /// Instances per workgroup the on-chip variant can hold on an adapter with `limits`, or why
 /// none fits.
 pub fn onchip_capacity(layout: &Layout, limits: &wgpu::Limits) -> std::result::Result<u32, String> {
     let per = layout.onchip_bytes_per_instance();
     let by_memory = limits.max_compute_workgroup_storage_size as u64 / per;
     let g = layout.get("G") as u64;
-    let by_threads = (limits.max_compute_invocations_per_workgroup as u64)
-        .min(limits.max_compute_workgroup_size_x as u64)
-        / g;
+    let allowed = (limits.max_compute_invocations_per_workgroup as u64)
+        .min(limits.max_compute_workgroup_size_x as u64);
+    // at least one instance where the adapter allows it, else within the register budget
+    let by_threads = allowed.min(ONCHIP_MAX_INVOCATIONS.max(g)) / g;
     let ipw = by_memory.min(by_threads);
     if ipw == 0 {
         return Err(if by_memory == 0 {
@@ -151,6 +159,14 @@ mod tests {
         assert_eq!(onchip_capacity(&l, &limits(49152, 1024)), Ok(7));
         // 16 invocations per instance: 256 allow 16 whatever the memory
         assert_eq!(onchip_capacity(&l, &limits(1 << 30, 256)), Ok(16));
+        // issue 33: a small shape that the memory would let fill 1 024 invocations stays
+        // within ONCHIP_MAX_INVOCATIONS (N = 2: 7 invocations per instance, 36 instances)
+        let small = Layout::new(2, 4, 0, 64, 9);
+        let ipw = onchip_capacity(&small, &limits(49152, 1024)).unwrap();
+        assert_eq!(ipw as u64, ONCHIP_MAX_INVOCATIONS / 7);
+        // one instance needing more than the budget still runs where the adapter allows it
+        let big = Layout::new(100, 4, 0, 64, 9);
+        assert_eq!(onchip_capacity(&big, &limits(1 << 30, 1024)), Ok(1));
         assert!(
             onchip_capacity(&l, &limits(4096, 256))
                 .unwrap_err()
