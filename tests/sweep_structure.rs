@@ -654,9 +654,21 @@ fn worst_cases_are_traced_as_pdesync_run_traces_them() {
         stderr(&o)
     );
     assert!(!d.join("never").exists());
-    // the traces may change on --resume (the parts do not depend on them)
+    // the traces may change on --resume (the parts do not depend on them); the directories of
+    // the instances no longer picked go, each with a warning (issue 29: no stale traces beside
+    // the summary's index)
     let out = d.join("plain");
-    ok(&sweep(
+    let traced_dirs = || {
+        let mut v: Vec<String> = std::fs::read_dir(out.join("traces"))
+            .unwrap()
+            .map(|e| e.unwrap().file_name().into_string().unwrap())
+            .collect();
+        v.sort();
+        v
+    };
+    let before = traced_dirs();
+    assert!(before.len() >= 3, "{before:?}");
+    let o = sweep(
         &write_named(&d, "plain.toml", TRACED),
         &out,
         &[
@@ -667,8 +679,48 @@ fn worst_cases_are_traced_as_pdesync_run_traces_them() {
             "trace.instances=[3]",
         ],
         None,
-    ));
+    );
+    ok(&o);
     let s = json(&out.join("summary.json"));
-    assert_eq!(s["traces"].as_array().unwrap().len(), 2);
+    let listed: Vec<String> = s["traces"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|t| {
+            t["dir"]
+                .as_str()
+                .unwrap()
+                .trim_start_matches("traces/")
+                .to_string()
+        })
+        .collect();
+    assert_eq!(listed.len(), 2);
     assert!(out.join("traces/instance-000003/trace.csv").exists());
+    let mut want = listed.clone();
+    want.sort();
+    assert_eq!(traced_dirs(), want, "only the listed traces remain");
+    let removed = before.iter().filter(|b| !listed.contains(b)).count();
+    assert!(removed >= 1);
+    assert_eq!(
+        stderr(&o)
+            .matches("warning: removed the trace of instance")
+            .count(),
+        removed,
+        "{}",
+        stderr(&o)
+    );
+    // a [trace] dropped from the spec leaves no trace behind
+    let o = sweep(
+        &write_named(&d, "untraced.toml", TRACED.split("[trace]").next().unwrap()),
+        &out,
+        &["--resume"],
+        None,
+    );
+    ok(&o);
+    assert!(traced_dirs().is_empty());
+    assert!(
+        json(&out.join("summary.json"))["traces"]
+            .as_array()
+            .is_none_or(|t| t.is_empty())
+    );
 }

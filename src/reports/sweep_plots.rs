@@ -5,7 +5,7 @@
 use super::gains_table::{GAMMA_PREFIX, RATIO_PREFIX};
 use super::plots::{Panel, Series, write_figure};
 use super::sweep_table::{
-    C_TILDE_PREFIX, CELL, CELL_KEYS, D_MEASURE, TRACK_MAX_SETTLED, theorem_column,
+    C_TILDE_PREFIX, CELL, CELL_KEYS, D_MEASURE, TRACK_MAX_SETTLED, cell_symbol, theorem_column,
 };
 use super::table::Columns;
 use super::write_atomic;
@@ -213,13 +213,7 @@ fn cell_label(part: &Columns) -> Result<String> {
     let mut p = Vec::new();
     for key in CELL_KEYS {
         let v = part.col(key)?.first().copied().unwrap_or(f64::NAN);
-        let name = match key {
-            "agents" => "N",
-            "grid" => "M",
-            "t_end" => "T",
-            other => other,
-        };
-        p.push(format!("{name} = {v}"));
+        p.push(format!("{} = {v}", cell_symbol(key)));
     }
     Ok(p.join(", "))
 }

@@ -14,6 +14,17 @@ pub const CELL: &str = "cell";
 /// The keys of `[structure]` and the cell's columns, in the order of the Cartesian product (the
 /// first varies fastest).
 pub const CELL_KEYS: [&str; 7] = ["agents", "alpha", "lambda", "l", "grid", "dt", "t_end"];
+
+/// The symbol a cell key is written with in labels and descriptions (the paper's N, M, T; the
+/// others as named).
+pub fn cell_symbol(key: &str) -> &str {
+    match key {
+        "agents" => "N",
+        "grid" => "M",
+        "t_end" => "T",
+        other => other,
+    }
+}
 /// The theorems' input measure D (σ → 0), see [`d_measure`].
 pub const D_MEASURE: &str = "D_measure";
 /// sup over [t_settle, T] of max_i ‖u_i − u_ref‖.

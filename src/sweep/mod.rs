@@ -864,9 +864,13 @@ impl Sweep {
         on: &(dyn Fn(Event) + Sync),
     ) -> Result<()> {
         let Some(spec) = &self.spec.trace else {
-            return Ok(());
+            // a [trace] dropped on --resume: the summary lists none, so none stays
+            return self.remove_stale_traces(&[], on);
         };
         let chosen = spec.select(&self.dir.join("instances.csv"))?;
+        // traces of an earlier selection (a changed [trace] on --resume, a grown sweep whose
+        // worst instances changed) would sit beside the summary's index unlisted
+        self.remove_stale_traces(&chosen, on)?;
         for t in &chosen {
             crate::batch::cancel::check(self.cancel.as_ref())?;
             let started = Instant::now();
@@ -900,6 +904,37 @@ impl Sweep {
         }
         summary.traces = chosen;
         reports::write_json(&self.dir.join("summary.json"), summary)?;
+        Ok(())
+    }
+
+    /// Removes the `traces/instance-IIIIII/` directories of instances not in `keep`, with a
+    /// warning each (they are pdesync's own output, rewritten by any run that traces them).
+    fn remove_stale_traces(
+        &self,
+        keep: &[TracedInstance],
+        on: &(dyn Fn(Event) + Sync),
+    ) -> Result<()> {
+        let root = self.dir.join("traces");
+        let Ok(entries) = std::fs::read_dir(&root) else {
+            return Ok(());
+        };
+        let mut stale: Vec<(u64, PathBuf)> = entries
+            .filter_map(|e| e.ok())
+            .filter_map(|e| {
+                let name = e.file_name().into_string().ok()?;
+                let id: u64 = name.strip_prefix("instance-")?.parse().ok()?;
+                (!keep.iter().any(|t| t.instance == id)).then(|| (id, e.path()))
+            })
+            .collect();
+        stale.sort();
+        for (id, path) in stale {
+            std::fs::remove_dir_all(&path).map_err(|e| Error::io(&path, e))?;
+            // a warning, not a notice: files go, and --quiet must not hide that
+            on(Event::Warning(&format!(
+                "removed the trace of instance {id} ({}): not among the instances [trace] picks now",
+                traces::trace_dir_name(id)
+            )));
+        }
         Ok(())
     }
 

@@ -128,15 +128,7 @@ impl CellParams {
         KEYS.iter()
             .zip(self.values())
             .filter(|(k, _)| keys.contains(k))
-            .map(|(k, v)| {
-                let name = match *k {
-                    "agents" => "N",
-                    "grid" => "M",
-                    "t_end" => "T",
-                    other => other,
-                };
-                format!("{name} = {v}")
-            })
+            .map(|(k, v)| format!("{} = {v}", crate::reports::sweep_table::cell_symbol(k)))
             .collect::<Vec<_>>()
             .join(", ")
     }
