@@ -41,6 +41,7 @@ fn paper_batch(b: usize) -> Batch {
         },
         phases: PhaseShifts::default(),
         noise: Default::default(),
+        inputs_scale: 1.0,
     };
     Batch::new(
         sc,

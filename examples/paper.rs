@@ -13,6 +13,7 @@ fn main() -> Result<(), pdesync::Error> {
         amplitudes: Amplitudes::default(),
         phases: PhaseShifts::default(),
         noise: Default::default(),
+        inputs_scale: 1.0,
     };
     let grid = Grid::new(100, 1e-3, 10.0)?;
     let batch =

@@ -106,6 +106,7 @@ fn figures_are_complete_and_hold_the_simulated_numbers() {
             amplitudes: CASES[c].amplitudes,
             phases: PhaseShifts::default(),
             noise: Default::default(),
+            inputs_scale: 1.0,
         };
         let grid = Grid::new(s.grid, s.dt, s.t_end).unwrap();
         let b = Batch::new(sc.clone(), grid, vec![inst], None, false)

@@ -725,6 +725,18 @@ fn gpu_agrees_with_cpu_under_tabulated_inputs(kernel: GpuKernel) {
     let a = run_gpu(gpu, &batch, options);
     let b = run_gpu(gpu, &batch, on(kernel));
     assert_eq!(a.metrics, b.metrics, "dispatch length changed the bits");
+    // issue 29: each instance's factor of the table (a sweep's `[amplitudes] inputs`): the
+    // GPU's coefficient of the table column, the CPU's per-lane product
+    let mut scaled = batch.clone();
+    for (k, inst) in scaled.instances.iter_mut().enumerate() {
+        inst.inputs_scale = 0.25 * (k % 9) as f64;
+    }
+    assert_parity(
+        gpu,
+        kernel,
+        &scaled,
+        "40 random instances with tabulated inputs scaled per instance",
+    );
     let per_node = InputTable::per_step(
         vec![(Channel::FNode(0, 3), vec![1.0; batch.grid.steps + 1])],
         "nodes.csv",

@@ -38,6 +38,7 @@ fn batch(amplitude: f64) -> Batch {
         },
         phases: Default::default(),
         noise: Default::default(),
+        inputs_scale: 1.0,
     };
     Batch::new(
         sc,

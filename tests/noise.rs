@@ -22,6 +22,7 @@ fn quiet_instance(sc: &Scenario, noise: NoiseAmplitudes) -> Instance {
         },
         phases: Default::default(),
         noise,
+        inputs_scale: 1.0,
     }
 }
 

@@ -724,3 +724,128 @@ fn worst_cases_are_traced_as_pdesync_run_traces_them() {
             .is_none_or(|t| t.is_empty())
     );
 }
+
+/// Issue 29 item 2: `inputs = "file.csv"` applies the `run --inputs` table to every instance,
+/// scaled by its `[amplitudes] inputs` draw. In f64 an instance with factor s runs bit for bit
+/// as `pdesync run --inputs` of the table with every value multiplied by s (the kernel forms
+/// x · s where the scaled table holds the rounded product x · s: the same number).
+#[test]
+fn tabulated_inputs_scaled_per_instance_run_as_pdesync_run_with_the_scaled_table() {
+    let d = dir("sweep-inputs");
+    let rows = [
+        (0.0, 0.5, -1.0, 2.0),
+        (0.1, -0.25, 1.5, 0.0),
+        (0.23, 1.0, -2.0, 1.0),
+    ];
+    let table = |s: f64| {
+        let mut t = String::from("t,d0_1,d1_2,f_3\n");
+        for (time, a, b, c) in rows {
+            t += &format!("{time},{},{},{}\n", a * s, b * s, c * s);
+        }
+        t
+    };
+    std::fs::write(d.join("recorded.csv"), table(1.0)).unwrap();
+    let spec = write_named(
+        &d,
+        "inputs.toml",
+        r#"scenario = "paper"
+instances = 4
+seed = 11
+grid = 20
+t_end = 0.4
+precision = "f64"
+backend = "cpu"
+inputs = "recorded.csv"
+
+[amplitudes]
+A = { dist = "uniform", low = 0, high = 2 }
+inputs = { dist = "uniform", low = 0, high = 3 }
+
+[trace]
+instances = [0, 1, 2, 3]
+sample_every = 0.02
+"#,
+    );
+    let out = d.join("out");
+    ok(&sweep(&spec, &out, &[], None));
+    let t = Table::read(&out);
+    let scales: Vec<f64> = (0..4).map(|b| t.num(b, "inputs_scale")).collect();
+    assert!(
+        scales.iter().all(|&s| (0.0..3.0).contains(&s)),
+        "{scales:?}"
+    );
+    assert!(
+        scales.windows(2).all(|w| w[0] != w[1]),
+        "drawn per instance"
+    );
+    let manifest = json(&out.join("manifest.json"));
+    assert_eq!(
+        manifest["spec"]["inputs_crc32"].as_str().unwrap().len(),
+        8,
+        "the table's checksum joins the spec"
+    );
+    for b in 0..4 {
+        let scaled = d.join(format!("scaled-{b}.csv"));
+        std::fs::write(&scaled, table(scales[b])).unwrap();
+        let run = d.join(format!("run-{b}"));
+        let mut cmd = pdesync();
+        cmd.arg("run")
+            .arg("--out")
+            .arg(&run)
+            .args(["--quiet", "--no-plot"]);
+        cmd.args([
+            "--grid",
+            "20",
+            "--t-end",
+            "0.4",
+            "--precision",
+            "f64",
+            "--backend",
+            "cpu",
+        ]);
+        cmd.args(["--sample-every", "0.02", "--A", t.get(b, "A")]);
+        cmd.arg("--inputs").arg(&scaled);
+        ok(&cmd.output().unwrap());
+        let traced = out.join(format!("traces/instance-{b:06}"));
+        assert_eq!(
+            std::fs::read(traced.join("trace.csv")).unwrap(),
+            std::fs::read(run.join("trace.csv")).unwrap(),
+            "instance {b} (factor {}): the sweep's trace differs from the run's",
+            scales[b]
+        );
+        assert_eq!(
+            json(&traced.join("summary.json")),
+            json(&run.join("summary.json"))
+        );
+        assert_eq!(
+            json(&traced.join("manifest.json"))["parameters"]["inputs_scale"].as_f64(),
+            Some(scales[b])
+        );
+    }
+    // a changed table is refused on --resume, naming the checksum
+    std::fs::write(d.join("recorded.csv"), table(2.0)).unwrap();
+    let o = sweep(&spec, &out, &["--resume"], None);
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert!(stderr(&o).contains("inputs_crc32"), "{}", stderr(&o));
+    // a factor without a table, and a table the grid cannot take, are refused
+    let o = sweep(
+        &write_named(
+            &d,
+            "no-table.toml",
+            "instances = 2\n[amplitudes]\ninputs = { dist = \"fixed\", value = 2 }\n",
+        ),
+        &d.join("never"),
+        &[],
+        None,
+    );
+    assert_eq!(o.status.code(), Some(2));
+    assert!(stderr(&o).contains("amplitudes.inputs"), "{}", stderr(&o));
+    let o = sweep(
+        &spec,
+        &d.join("missing"),
+        &["--set", "inputs=\"nowhere.csv\""],
+        None,
+    );
+    assert_eq!(o.status.code(), Some(2));
+    assert!(stderr(&o).contains("nowhere.csv"), "{}", stderr(&o));
+}

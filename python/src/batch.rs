@@ -251,6 +251,7 @@ pub fn simulate_batch<'py>(
                 d1: nz[1][k],
                 f: nz[2][k],
             },
+            inputs_scale: 1.0,
         })
         .collect();
     let noise_key = Noise {
@@ -268,11 +269,11 @@ pub fn simulate_batch<'py>(
             let (engine, notice) = be.engine(&batch)?;
             let res = engine.simulate(&batch, be.precision, None)?;
             let sys = &batch.scenario.system;
-            let columns = sweep_table::columns(n);
+            let columns = sweep_table::columns(n, false);
             // column-major: column j of the table is row j here, contiguous for NumPy views
             let mut table = vec![0.0; columns.len() * b];
             for (k, (m, inst)) in res.metrics.iter().zip(&batch.instances).enumerate() {
-                let row = sweep_table::row(k as u64, inst, m, sys.lambda, sys.l);
+                let row = sweep_table::row(k as u64, inst, m, sys.lambda, sys.l, false);
                 for (j, v) in row.into_iter().enumerate() {
                     table[j * b + k] = v;
                 }
@@ -372,6 +373,7 @@ pub fn run(
                 amplitudes: amplitudes_of(amplitudes),
                 phases: PhaseShifts::default(),
                 noise: noise_of(noise),
+                inputs_scale: 1.0,
             };
             let mut batch = batch_of(&model, &check, noise_key, vec![inst])?
                 .with_trace(vec![0], sample_every, false)?
@@ -467,6 +469,7 @@ pub fn alike_batch(
         amplitudes,
         phases: PhaseShifts::default(),
         noise: noise_amplitudes,
+        inputs_scale: 1.0,
     };
     batch_of(model, check, noise, vec![inst; copies])
 }

@@ -294,6 +294,7 @@ fn scaling_batch(
         amplitudes: spec.amplitudes,
         phases: PhaseShifts::default(),
         noise: Default::default(),
+        inputs_scale: 1.0,
     };
     let grid = Grid::new(m, spec.dt, steps as f64 * spec.dt)?;
     let mut batch = Batch::new(sc, grid, vec![inst; b], None, false)?;
@@ -325,6 +326,7 @@ mod tests {
             },
             phases: PhaseShifts::default(),
             noise: Default::default(),
+            inputs_scale: 1.0,
         };
         let alike = vec![base.clone(); 200];
         let vary = |phases, amplitudes, seed| {

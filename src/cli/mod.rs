@@ -240,6 +240,7 @@ impl SystemArgs {
                 d1: self.noise_d1,
                 f: self.noise_f,
             },
+            inputs_scale: 1.0,
         }
     }
 

@@ -129,6 +129,7 @@ pub(crate) fn certify(
         amplitudes: Amplitudes::ZERO,
         phases: Default::default(),
         noise: Default::default(),
+        inputs_scale: 1.0,
     };
     let t_end = steps as f64 * spec.dt;
     let grid = Grid::new(spec.grid, spec.dt, t_end)?;

@@ -167,6 +167,14 @@ pub struct Instance {
     /// The bounded random disturbance term (zero in the paper).
     #[serde(default)]
     pub noise: NoiseAmplitudes,
+    /// The factor of the batch's tabulated inputs (`Batch::inputs`) for this instance: 1 runs
+    /// them as tabulated; a sweep draws it from `[amplitudes] inputs` (issue 29).
+    #[serde(default = "one")]
+    pub inputs_scale: f64,
+}
+
+fn one() -> f64 {
+    1.0
 }
 
 impl Instance {
@@ -193,6 +201,13 @@ impl Instance {
         }
         self.amplitudes.validate()?;
         self.noise.validate()?;
+        finite("inputs scale", self.inputs_scale)?;
+        if self.inputs_scale < 0.0 {
+            return Err(Error::input(format!(
+                "the inputs scale must be >= 0, got {}",
+                self.inputs_scale
+            )));
+        }
         for (name, value) in [
             ("phase r", self.phases.r),
             ("phase q", self.phases.q),

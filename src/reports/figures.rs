@@ -142,6 +142,7 @@ fn batch(cases: &[usize], s: &FigureSettings, every: f64, fields: bool) -> Resul
             amplitudes: CASES[c].amplitudes,
             phases: PhaseShifts::default(),
             noise: Default::default(),
+            inputs_scale: 1.0,
         })
         .collect();
     let n = instances.len();

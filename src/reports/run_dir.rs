@@ -80,6 +80,8 @@ impl RunRecord {
                 "t_settle": t_settle,
                 "sample_every": s.sample_every,
                 "inputs": s.inputs,
+                // the instance's factor of the tabulated inputs (a sweep's draw; 1 in a run)
+                "inputs_scale": batch.inputs.as_ref().map(|_| inst.inputs_scale),
                 "precision": s.precision.name(),
                 "allow_unproven": s.allow_unproven,
                 "theorem_check": batch.theorems.as_ref().map(|c| json!({

@@ -25,6 +25,8 @@ pub fn cell_symbol(key: &str) -> &str {
         other => other,
     }
 }
+/// The column of an instance's factor of the sweep's tabulated inputs.
+pub const INPUTS_SCALE: &str = "inputs_scale";
 /// The theorems' input measure D (σ → 0), see [`d_measure`].
 pub const D_MEASURE: &str = "D_measure";
 /// sup over [t_settle, T] of max_i ‖u_i − u_ref‖.
@@ -54,14 +56,18 @@ pub fn d_measure(f: f64, d0: f64, d1: f64, lambda: f64, l: f64) -> f64 {
     2.0 / lambda * f + d0 + d1 / l
 }
 
-/// The table's columns for N agents, in order.
-pub fn columns(n: usize) -> Vec<String> {
+/// The table's columns for N agents, in order; `inputs`: the sweep has tabulated inputs, whose
+/// factor per instance follows the noise amplitudes (`inputs_scale`).
+pub fn columns(n: usize, inputs: bool) -> Vec<String> {
     let mut c: Vec<String> = [INSTANCE, "D0", "D1", "A", "A0", "A1"]
         .map(String::from)
         .to_vec();
     c.extend((1..=n).map(|i| format!("k_{i}")));
     c.extend(["phase_r", "phase_q", "phase_f", "phase_d0", "phase_d1"].map(String::from));
     c.extend(["noise_d0", "noise_d1", "noise_f"].map(String::from));
+    if inputs {
+        c.push(INPUTS_SCALE.into());
+    }
     c.extend((1..=n).map(|i| format!("{C_TILDE_PREFIX}{i}")));
     for w in ["sup", "settled", "final"] {
         c.extend(["track_max", "est_max", "sync", "J"].map(|m| format!("{m}_{w}")));
@@ -76,8 +82,15 @@ pub fn columns(n: usize) -> Vec<String> {
 }
 
 /// One row of the table for global instance `b` (NaN where a value does not exist, written as
-/// an empty CSV field, null in JSONL and Parquet). Its length is `columns(n).len()`.
-pub fn row(b: u64, inst: &Instance, m: &InstanceMetrics, lambda: f64, l: f64) -> Vec<f64> {
+/// an empty CSV field, null in JSONL and Parquet). Its length is `columns(n, inputs).len()`.
+pub fn row(
+    b: u64,
+    inst: &Instance,
+    m: &InstanceMetrics,
+    lambda: f64,
+    l: f64,
+    inputs: bool,
+) -> Vec<f64> {
     let mut r = vec![b as f64];
     let a = &inst.amplitudes;
     r.extend([a.D0, a.D1, a.A, a.A0, a.A1]);
@@ -86,6 +99,9 @@ pub fn row(b: u64, inst: &Instance, m: &InstanceMetrics, lambda: f64, l: f64) ->
     r.extend([p.r, p.q, p.f, p.d0, p.d1]);
     let z = &inst.noise;
     r.extend([z.d0, z.d1, z.f]);
+    if inputs {
+        r.push(inst.inputs_scale);
+    }
     let n = inst.gains.len();
     match &m.theorems {
         Some(th) => r.extend(th.asymptotic[1].theorem_gain.clone().unwrap_or_default()),
@@ -141,7 +157,15 @@ mod tests {
 
     #[test]
     fn the_named_columns_exist_once() {
-        let cols = columns(3);
+        let cols = columns(3, false);
+        assert!(!cols.iter().any(|c| c == INPUTS_SCALE));
+        assert_eq!(
+            columns(3, true)
+                .iter()
+                .filter(|c| *c == INPUTS_SCALE)
+                .count(),
+            1
+        );
         for name in [INSTANCE, D_MEASURE, TRACK_MAX_SETTLED] {
             assert_eq!(cols.iter().filter(|c| *c == name).count(), 1, "{name}");
         }

@@ -36,6 +36,7 @@ use crate::error::{Error, Result};
 use crate::gains::GainsSpec;
 use crate::model::{Instance, Scenario};
 use crate::reports::{self, gains_table, sweep_table};
+use crate::signals::table::InputTable;
 use crate::theory::SigmaGrid;
 use crate::theory::check::CheckSpec;
 use parts::{Expected, PartState};
@@ -161,14 +162,16 @@ struct Cell {
     scenario: Scenario,
     grid: Grid,
     check: Option<CheckSpec>,
+    /// The spec's tabulated inputs on the cell's grid (resolved once; every chunk shares it).
+    inputs: Option<std::sync::Arc<crate::signals::table::StepInputs>>,
     /// Where each column of the cell's own table goes in the sweep's header.
     columns: Vec<usize>,
 }
 
 impl Cell {
-    /// Validates a cell's plain spec (every distribution, the grid, the theorem check, a batch
-    /// of its first instance).
-    fn new(params: CellParams, spec: SweepSpec) -> Result<Cell> {
+    /// Validates a cell's plain spec (every distribution, the grid, the theorem check, the
+    /// tabulated inputs on its grid, a batch of its first instance).
+    fn new(params: CellParams, spec: SweepSpec, table: Option<&InputTable>) -> Result<Cell> {
         let scenario = spec.scenario()?;
         let grid = Grid::new(spec.grid, spec.dt, spec.t_end)?;
         let check = spec
@@ -183,16 +186,21 @@ impl Cell {
                 Ok(c)
             })
             .transpose()?;
-        let cell = Cell {
+        let mut cell = Cell {
             params,
             spec,
             scenario,
             grid,
             check,
+            inputs: None,
             columns: Vec::new(),
         };
-        // t_settle and the fixed parts of the instances, once, on instance 0
-        cell.batch(vec![cell.spec.instance(&cell.scenario, 0)], 0)?;
+        // t_settle and the fixed parts of the instances, once, on instance 0; the table
+        // checked against N, M and the steps
+        let first = cell.batch(vec![cell.spec.instance(&cell.scenario, 0)], 0)?;
+        if let Some(t) = table {
+            cell.inputs = first.with_inputs(t)?.inputs;
+        }
         Ok(cell)
     }
 
@@ -209,13 +217,16 @@ impl Cell {
         )?
         .with_noise(s.seed, s.noise_hold(), first_draw)?;
         batch.theorems = self.check.clone();
+        batch.inputs = self.inputs.clone();
         Ok(batch)
     }
 
     /// The columns of the cell's own table (`sweep_table` or `gains_table` for its N).
     fn own_columns(&self) -> Vec<String> {
         match self.spec.analysis {
-            Analysis::Simulate => sweep_table::columns(self.scenario.system.n_agents),
+            Analysis::Simulate => {
+                sweep_table::columns(self.scenario.system.n_agents, self.inputs.is_some())
+            }
             Analysis::Gains => gains_table::columns(self.scenario.system.n_agents),
         }
     }
@@ -261,10 +272,28 @@ impl Sweep {
     /// Validates the spec (every distribution, the grid, the theorem check, a batch of its
     /// first instance) for a run in `dir`.
     /// A structure sweep validates every cell and names the cell in its errors.
-    pub fn new(spec: SweepSpec, dir: impl Into<PathBuf>) -> Result<Sweep> {
+    pub fn new(mut spec: SweepSpec, dir: impl Into<PathBuf>) -> Result<Sweep> {
+        // the tabulated inputs, read once; their bytes' checksum joins the spec (so its
+        // fingerprint and --resume's comparison cover the table itself)
+        let table = match &spec.inputs {
+            None => None,
+            Some(p) => {
+                let path = Path::new(p);
+                let bytes = std::fs::read(path)
+                    .map_err(|e| Error::input(format!("inputs: cannot read '{p}': {e}")))?;
+                if spec.analysis != Analysis::Simulate {
+                    return Err(Error::input(
+                        "inputs: apply to simulations (analysis = \"gains\" computes the worst inputs itself)",
+                    ));
+                }
+                spec.inputs_crc32 = Some(parts::checksum(&bytes));
+                Some(InputTable::from_csv_reader(&bytes[..], p)?)
+            }
+        };
+        let table = table.as_ref();
         let mut cells = if spec.structure.is_empty() {
             let params = CellParams::of(&spec.scenario()?, &spec);
-            vec![Cell::new(params, spec.clone())?]
+            vec![Cell::new(params, spec.clone(), table)?]
         } else {
             let sc = Scenario::with_overrides(
                 &spec.scenario,
@@ -277,7 +306,7 @@ impl Sweep {
                 .into_iter()
                 .enumerate()
                 .map(|(c, p)| {
-                    Cell::new(p, structure::cell_spec(&spec, &p)).map_err(|e| match e {
+                    Cell::new(p, structure::cell_spec(&spec, &p), table).map_err(|e| match e {
                         Error::Input(m) => {
                             Error::input(format!("cell {c} ({}): {m}", p.describe()))
                         }
@@ -843,7 +872,14 @@ impl Sweep {
             .zip(&batch.instances)
             .enumerate()
             .map(|(i, (m, inst))| {
-                let own = sweep_table::row(first + i as u64, inst, m, sys.lambda, sys.l);
+                let own = sweep_table::row(
+                    first + i as u64,
+                    inst,
+                    m,
+                    sys.lambda,
+                    sys.l,
+                    cell.inputs.is_some(),
+                );
                 self.full_row(k, own)
             })
             .collect();
@@ -884,7 +920,7 @@ impl Sweep {
             let res = engine.simulate(&batch, self.spec.precision, None)?;
             let settings = crate::reports::run_dir::RunSettings {
                 sample_every: spec.sample_every,
-                inputs: None,
+                inputs: self.spec.inputs.clone(),
                 precision: self.spec.precision,
                 allow_unproven: cell.spec.allow_unproven,
                 backend: engine.describe(choice),

@@ -174,6 +174,10 @@ pub struct AmplitudeSpec {
     pub A0: Dist,
     #[serde(default = "zero")]
     pub A1: Dist,
+    /// The factor of the tabulated inputs (`inputs = "file.csv"`) per instance (default 1: as
+    /// tabulated); not written when 1, so that specs without inputs keep their fingerprint.
+    #[serde(default = "one", skip_serializing_if = "is_one")]
+    pub inputs: Dist,
 }
 
 fn one() -> Dist {
@@ -181,6 +185,9 @@ fn one() -> Dist {
 }
 fn zero() -> Dist {
     Dist::fixed(0.0)
+}
+fn is_one(d: &Dist) -> bool {
+    *d == one()
 }
 
 impl Default for AmplitudeSpec {
@@ -191,6 +198,7 @@ impl Default for AmplitudeSpec {
             A: zero(),
             A0: zero(),
             A1: zero(),
+            inputs: one(),
         }
     }
 }
@@ -297,6 +305,15 @@ pub struct SweepSpec {
     pub chunk: u64,
     #[serde(default)]
     pub amplitudes: AmplitudeSpec,
+    /// Tabulated inputs (the `run --inputs` CSV format) added to every instance's signals,
+    /// scaled by its `[amplitudes] inputs` draw; a relative path is taken from the spec file's
+    /// directory (`SweepSpec::parse` resolves it).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub inputs: Option<String>,
+    /// The CRC-32 of the inputs file's bytes, set by the sweep when it reads the file (not a key
+    /// to write): the spec's fingerprint and `--resume`'s comparison include the table itself.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub inputs_crc32: Option<String>,
     #[serde(default)]
     pub gains: GainSpec,
     #[serde(default)]
@@ -371,7 +388,7 @@ fn chunk() -> u64 {
 }
 
 /// Streams of the counter (third word): which parameter a draw is for.
-const STREAM_AMPLITUDE: u32 = 0; // + family 0..5
+const STREAM_AMPLITUDE: u32 = 0; // + family 0..5 (5: the tabulated inputs' factor)
 const STREAM_GAIN: u32 = 16; // + agent
 const STREAM_PHASE: u32 = 1 << 16; // + family 0..5
 const STREAM_NOISE_AMPLITUDE: u32 = 8; // + d0, d1, f
@@ -413,12 +430,26 @@ impl SweepSpec {
                 }
             }
         }
-        let spec: SweepSpec =
+        let mut spec: SweepSpec =
             toml::Value::Table(table)
                 .try_into()
                 .map_err(|e: toml::de::Error| {
                     Error::input(format!("{origin}: {}", one_line(&e.to_string())))
                 })?;
+        if spec.inputs_crc32.is_some() {
+            return Err(Error::input(format!(
+                "{origin}: inputs_crc32 is set by the sweep from the inputs file; remove it"
+            )));
+        }
+        // a relative inputs path names a file beside the spec
+        if let Some(p) = &spec.inputs {
+            let path = std::path::Path::new(p);
+            if path.is_relative()
+                && let Some(dir) = std::path::Path::new(origin).parent()
+            {
+                spec.inputs = Some(dir.join(path).to_string_lossy().into_owned());
+            }
+        }
         Ok(spec)
     }
 
@@ -454,8 +485,14 @@ impl SweepSpec {
             ("A", &a.A),
             ("A0", &a.A0),
             ("A1", &a.A1),
+            ("inputs", &a.inputs),
         ] {
             d.validate(&format!("amplitudes.{name}"), 0.0, f64::MAX, false, false)?;
+        }
+        if self.inputs.is_none() && !is_one(&a.inputs) {
+            return Err(Error::input(
+                "amplitudes.inputs scales tabulated inputs: give the table with inputs = \"file.csv\"",
+            ));
         }
         let z = &self.noise;
         for (name, d) in [("d0", &z.d0), ("d1", &z.d1), ("f", &z.f)] {
@@ -530,14 +567,15 @@ impl SweepSpec {
             (None, None, Some(d)) => vec![d],
             (None, None, None) => vec![],
         };
-        // grid strides, in the order D0, D1, A, A0, A1, k_1..k_N, noise d0, d1, f
+        // grid strides, in the order D0, D1, A, A0, A1, k_1..k_N, noise d0, d1, f, inputs
         let z = &self.noise;
+        // (the inputs' factor last, so that every earlier spec keeps its grid strides)
         let dists: Vec<&Dist> = [&a.D0, &a.D1, &a.A, &a.A0, &a.A1]
             .into_iter()
             .chain(gain_dists.iter().copied())
-            .chain([&z.d0, &z.d1, &z.f])
+            .chain([&z.d0, &z.d1, &z.f, &a.inputs])
             .collect();
-        let nz = dists.len() - 3;
+        let nz = dists.len() - 4;
         let mut stride = 1u64;
         let grid_index: Vec<usize> = dists
             .iter()
@@ -598,6 +636,7 @@ impl SweepSpec {
                 d1: noise(1),
                 f: noise(2),
             },
+            inputs_scale: draw(STREAM_AMPLITUDE + 5, dists[nz + 3], grid_index[nz + 3]),
         }
     }
 

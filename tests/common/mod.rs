@@ -15,6 +15,7 @@ pub fn paper_batch(amps: Amplitudes, m: usize, dt: f64, t_end: f64, sample_every
         amplitudes: amps,
         phases: PhaseShifts::default(),
         noise: Default::default(),
+        inputs_scale: 1.0,
     };
     Batch::new(
         sc,
@@ -90,6 +91,7 @@ pub fn unit_instance(sc: &Scenario) -> Instance {
         },
         phases: PhaseShifts::default(),
         noise: Default::default(),
+        inputs_scale: 1.0,
     }
 }
 
@@ -145,6 +147,7 @@ pub fn random_batch(b: usize, seed: u64, m: usize, t_end: f64) -> Batch {
                 d1: rng.range(0.0, 6.3),
             },
             noise: Default::default(),
+            inputs_scale: 1.0,
         })
         .collect();
     Batch::new(

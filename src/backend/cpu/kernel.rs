@@ -301,6 +301,9 @@ struct Chunk<'a, R: Real, const L: usize> {
     has_f: bool,
     /// The row of the tabulated inputs the current step uses.
     tab_row: usize,
+    /// Each lane's factor of the tabulated inputs (`Instance::inputs_scale`; 1 keeps the
+    /// tabulated values' bits: x · 1 = x).
+    tab_scale: Lanes<R>,
     // controls and the boundary cycle
     u0: Lanes<R>,
     u1: Lanes<R>,
@@ -697,6 +700,10 @@ impl<'a, R: Real, const L: usize> Chunk<'a, R, L> {
             values: aligned_zeros(3 * n * L),
         });
         let lane_signals = LaneSignals::new(sh, batch, &lanes);
+        let mut tab_scale = zeros(1);
+        for (lane, inst) in lanes.iter().enumerate() {
+            tab_scale[lane] = R::of(inst.inputs_scale);
+        }
         Chunk {
             sh,
             count,
@@ -717,6 +724,7 @@ impl<'a, R: Real, const L: usize> Chunk<'a, R, L> {
             f_max: zeros(n),
             has_f,
             tab_row: 0,
+            tab_scale,
             u0: zeros(n),
             u1: zeros(n),
             z: zeros(n),
@@ -781,12 +789,13 @@ impl<'a, R: Real, const L: usize> Chunk<'a, R, L> {
         if let Some(tab) = sh.inputs.as_deref() {
             let row = tab.row_of_step[step] as usize;
             self.tab_row = row;
+            let scale = &self.tab_scale;
             let add = |dst: &mut [R], values: &Option<Vec<f64>>| {
                 if let Some(v) = values {
                     for i in 0..n {
                         let x = R::of(v[row * n + i]);
                         for lane in 0..L {
-                            dst[i * L + lane] += x;
+                            dst[i * L + lane] += x * scale[lane];
                         }
                     }
                 }
@@ -846,7 +855,7 @@ impl<'a, R: Real, const L: usize> Chunk<'a, R, L> {
             if let Some((v, nodes)) = f_node {
                 let x = R::of(v[(self.tab_row * self.sh.n + i) * nodes + j]);
                 for lane in 0..L {
-                    acc[lane] += x;
+                    acc[lane] += x * self.tab_scale[lane];
                 }
             }
             src[i * L..(i + 1) * L].copy_from_slice(&acc);
@@ -915,8 +924,9 @@ impl<'a, R: Real, const L: usize> Chunk<'a, R, L> {
                     let slot: &mut [R; V] = (&mut node[k..][..V]).try_into().expect("one block");
                     if let Some(x) = tabulated {
                         let x = R::of(x[j]);
-                        for f in slot.iter_mut() {
-                            *f += x;
+                        let scale = pack(&self.tab_scale, lb);
+                        for v in 0..V {
+                            slot[v] += x * scale[v];
                         }
                     }
                     for v in 0..V {
@@ -1007,6 +1017,7 @@ impl<'a, R: Real, const L: usize> Chunk<'a, R, L> {
             _ => (&[][..], 0),
         };
         let tab_row = self.tab_row;
+        let tab_scale = &self.tab_scale[..];
         let pack = |v: &[R], at: usize| -> [R; V] { v[at..at + V].try_into().expect("one block") };
         let dt = sh.dt;
         let (f_const, f_sin, f_cos) = (&self.f_const[..nl], &self.f_sin[..], &self.f_cos[..]);
@@ -1039,8 +1050,9 @@ impl<'a, R: Real, const L: usize> Chunk<'a, R, L> {
                     }
                     if TAB {
                         let x = R::of(f_node[(tab_row * n + i) * nodes + j]);
-                        for f in f.iter_mut() {
-                            *f += x;
+                        let scale = pack(tab_scale, lb);
+                        for v in 0..V {
+                            f[v] += x * scale[v];
                         }
                     }
                     // on a copy: in place, the f64 loop was left scalar
@@ -1913,6 +1925,7 @@ mod tests {
                     ..Default::default()
                 },
                 noise: Default::default(),
+                inputs_scale: 1.0,
             })
             .collect()
     }
@@ -2005,6 +2018,7 @@ mod tests {
                     ..Default::default()
                 },
                 noise: Default::default(),
+                inputs_scale: 1.0,
             })
             .collect();
         let grid = Grid::new(m, 1e-3, 0.01).unwrap();
@@ -2294,6 +2308,7 @@ mod speed {
                 amplitudes,
                 phases: Default::default(),
                 noise: Default::default(),
+                inputs_scale: 1.0,
             })
             .collect();
         let grid = Grid::new(100, 1e-3, 0.4).unwrap();

@@ -249,7 +249,8 @@ impl SignalProgram {
                         }
                     }
                     if *tabulated {
-                        out.push(1.0);
+                        // the instance's factor of the tabulated inputs (issue 29)
+                        out.push(inst.inputs_scale);
                     }
                 }
                 Output::WaveSin { amp, phase } | Output::WaveCos { amp, phase } => {
@@ -311,6 +312,7 @@ mod tests {
                 d1: 0.9,
             },
             noise: Default::default(),
+            inputs_scale: 1.0,
         };
         inst.gains[0] = 0.15;
         let grid = Grid::new(20, 1e-2, 0.1).unwrap();
