@@ -784,9 +784,9 @@ sample_every = 0.02
         8,
         "the table's checksum joins the spec"
     );
-    for b in 0..4 {
+    for (b, &s) in scales.iter().enumerate() {
         let scaled = d.join(format!("scaled-{b}.csv"));
-        std::fs::write(&scaled, table(scales[b])).unwrap();
+        std::fs::write(&scaled, table(s)).unwrap();
         let run = d.join(format!("run-{b}"));
         let mut cmd = pdesync();
         cmd.arg("run")
@@ -810,8 +810,7 @@ sample_every = 0.02
         assert_eq!(
             std::fs::read(traced.join("trace.csv")).unwrap(),
             std::fs::read(run.join("trace.csv")).unwrap(),
-            "instance {b} (factor {}): the sweep's trace differs from the run's",
-            scales[b]
+            "instance {b} (factor {s}): the sweep's trace differs from the run's"
         );
         assert_eq!(
             json(&traced.join("summary.json")),
@@ -819,7 +818,7 @@ sample_every = 0.02
         );
         assert_eq!(
             json(&traced.join("manifest.json"))["parameters"]["inputs_scale"].as_f64(),
-            Some(scales[b])
+            Some(s)
         );
     }
     // a changed table is refused on --resume, naming the checksum

@@ -187,6 +187,10 @@ fn open_devices() -> &'static Mutex<HashMap<usize, Arc<Gpu>>> {
     OPEN.get_or_init(Default::default)
 }
 
+/// What [`Gpu::pick`] found: the adapter's index and how it was chosen (None when none
+/// qualifies), and a notice.
+type Picked = (Option<(usize, String)>, Option<String>);
+
 /// An open device and what the driver must know of it.
 pub struct Gpu {
     pub device: wgpu::Device,
@@ -281,10 +285,7 @@ impl Gpu {
     }
 
     /// The adapter's index and how it was chosen (None when none qualifies), and a notice.
-    fn pick(
-        request: &Request,
-        software: bool,
-    ) -> Result<(Option<(usize, String)>, Option<String>)> {
+    fn pick(request: &Request, software: bool) -> Result<Picked> {
         let env = |k: &str| std::env::var(k).ok();
         match select::choose(&enumerated().summaries, request, &env, software)? {
             Outcome::Open(c) => Ok((Some((c.index, c.by)), c.notice)),

@@ -863,7 +863,7 @@ impl Runner<'_> {
                 rows = rows.min(next + 1 - step);
             }
             let last = step + rows - 1;
-            let sampled = !traced.is_empty() && last % tr.every == 0;
+            let sampled = !traced.is_empty() && last.is_multiple_of(tr.every);
             let dims = Dims {
                 first_step: step as u32,
                 steps: rows as u32,

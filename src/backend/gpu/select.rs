@@ -592,9 +592,9 @@ mod tests {
         let by_bus = [1, 3, 2, 0];
         for var in SCHEDULER_VARS {
             let mut seen = Vec::new();
-            for k in 0..4 {
+            for (k, &want) in by_bus.iter().enumerate() {
                 let got = opened(&all, &Request::Auto, &[(var, &k.to_string())]);
-                assert_eq!(got, by_bus[k], "{var}={k}");
+                assert_eq!(got, want, "{var}={k}");
                 seen.push(got);
             }
             seen.sort();
