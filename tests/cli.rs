@@ -692,6 +692,28 @@ fn a_dry_run_prints_the_memory_of_a_chunk() {
     );
 }
 
+/// Every example spec parses and validates (its tables, its cells, a recorded inputs file
+/// beside it), from the repository root as the README runs them.
+#[test]
+fn every_example_sweep_spec_passes_its_dry_run() {
+    let mut specs: Vec<_> = std::fs::read_dir("examples/sweeps")
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .filter(|p| p.extension().is_some_and(|x| x == "toml"))
+        .collect();
+    specs.sort();
+    assert!(specs.len() >= 8, "{specs:?}");
+    for spec in specs {
+        let out = pdesync(&["sweep", spec.to_str().unwrap(), "--dry-run"]);
+        assert!(
+            out.status.success(),
+            "{}: {}",
+            spec.display(),
+            String::from_utf8_lossy(&out.stderr)
+        );
+    }
+}
+
 #[test]
 fn threads_is_a_flag_of_every_command_and_is_recorded() {
     // before the subcommand or after it; the run's manifest says what it ran on
