@@ -27,18 +27,17 @@ use super::InitialNorms;
 use super::check::{Bounds, CheckSpec, FLOOR_MARGIN, TheoremCheck, TheoremOutcome, floor_decay};
 use crate::aligned::{Aligned, filled};
 
-/// Lanes advanced together by one descent: a descent iterates until no lane of its group
-/// moved, so narrower groups waste fewer evaluations on lanes that have settled; 8 f64 lanes are
-/// two 256-bit or one 512-bit vector. Every chunk width (8, 16, 32, 64) is a multiple.
-/// Measured (`speed::lanes_speed`, AVX2, 64 lanes): 150, 145 and 173 ns per lane and step for
-/// groups of 4, 8 and 16.
+/// Lanes whose quick tests and floors are evaluated together (`open_groups`,
+/// `LaneOutcomes::may_count_group`): 8 f64 lanes are two 256-bit or one 512-bit vector, and a
+/// group of alike lanes is decided by one test. Every chunk width (8, 16, 32, 64) is a multiple.
 const GROUP: usize = 8;
 
 /// A lane's flag, 0 or 1, as wide as the check's f64 (the lanes' loops then stay vector loops:
 /// `[bool; L]` costs a pack of every comparison's mask, measured 30 % of the check).
 type Mask = u64;
+// Windows of grid points the descents evaluated (`descend_lane`).
 #[cfg(test)]
-thread_local!(static ITER: std::cell::Cell<u64> = const { std::cell::Cell::new(0) });
+thread_local!(static WINDOWS: std::cell::Cell<u64> = const { std::cell::Cell::new(0) });
 // Groups of lanes whose comparisons the skip thresholds decided (`Thresholds`).
 #[cfg(test)]
 thread_local!(static QUICK: std::cell::Cell<u64> = const { std::cell::Cell::new(0) });
@@ -144,7 +143,9 @@ pub(crate) struct LaneCheck<const L: usize> {
     // per-step scratch
     tol: Aligned<f64>,
     scratch: Aligned<f64>,
-    /// e^{-sigma_k (t - t0)} of the step, where a descent needs them ([`StepDecays`]).
+    /// The sigma grid's g_k and the step's e^{-sigma_k (t - t0)}, where a descent needs them,
+    /// padded for the descents' windows ([`StepDecays`], [`Grid`]).
+    grid_g: Aligned<f64>,
     decay: Aligned<f64>,
     /// Per bound (T1 per agent, T2, T3, T4 per agent): the groups of lanes the thresholds
     /// left open at this step (bit k: lanes k GROUP..), found before the inputs are needed.
@@ -218,7 +219,8 @@ impl<const L: usize> LaneCheck<L> {
             last_tol: zeros(1),
             tol: zeros(1),
             scratch: zeros(1),
-            decay: filled(spec.sigma.sigma.len(), 0.0),
+            grid_g: filled(Grid::padded(spec.sigma.sigma.len()), 0.0),
+            decay: filled(Grid::padded(spec.sigma.sigma.len()), 0.0),
             open: vec![0; 2 * n + 2],
             idle: filled(L, 1),
             inputs: LaneMeasures::zeros(n, L),
@@ -285,7 +287,8 @@ impl<const L: usize> LaneCheck<L> {
     ) {
         let n = self.n;
         let g = &spec.sigma.inv_gap[..];
-        assert!(!g.is_empty() && spec.sigma.sigma.len() == g.len() && self.decay.len() == g.len());
+        let padded = Grid::padded(g.len());
+        assert!(!g.is_empty() && spec.sigma.sigma.len() == g.len() && self.decay.len() == padded);
         assert!(
             obs.est.len() == n * L
                 && obs.track.len() == n * L
@@ -341,7 +344,9 @@ impl<const L: usize> LaneCheck<L> {
         let g_min = g.iter().copied().fold(f64::INFINITY, f64::min);
         let mut decays = StepDecays {
             sigma: &spec.sigma.sigma,
+            g,
             elapsed: t - t0,
+            g_padded: &mut self.grid_g,
             values: &mut self.decay,
             ready: false,
         };
@@ -393,7 +398,6 @@ impl<const L: usize> LaneCheck<L> {
             results: &mut self.results,
             best,
             violated: &mut violated,
-            g,
             g_min,
             decays: &mut decays,
             tol,
@@ -455,10 +459,7 @@ impl<const L: usize> LaneCheck<L> {
         let want = or(&count, &wanted);
         if any(&want) {
             let best = &mut *lanes.best;
-            let grid = Grid {
-                g,
-                decay: lanes.decays.values(),
-            };
+            let grid = lanes.decays.grid();
             descend_lanes::<L, _>(&mut self.argmin2, best, grid, &t2, &want, &count);
             keep_floors(&mut self.floor2, best, &count);
             for i in 0..n {
@@ -589,8 +590,7 @@ struct CheckedLanes<'a, const L: usize> {
     results: &'a mut LaneOutcomes<L>,
     best: &'a mut [f64],
     violated: &'a mut [[Mask; L]; 4],
-    /// The sigma grid's g_k = 1 / (lambda - sigma_k), their smallest and the step's decays.
-    g: &'a [f64],
+    /// The smallest of the sigma grid's g_k = 1 / (lambda - sigma_k), and the grid of the step.
     g_min: f64,
     decays: &'a mut StepDecays<'a>,
     tol: &'a [f64; L],
@@ -648,10 +648,7 @@ impl<const L: usize> CheckedLanes<'_, L> {
         if !any(&want) {
             return;
         }
-        let grid = Grid {
-            g: self.g,
-            decay: self.decays.values(),
-        };
+        let grid = self.decays.grid();
         descend_lanes::<L, _>(argmin, self.best, grid, bound, &want, &count);
         keep_floors(floor, self.best, &count);
         Thresholds::forget(thr, &count);
@@ -915,6 +912,21 @@ trait LaneBound {
             out[w] = self.at(g0 + w, g[w], decay[w]);
         }
     }
+
+    /// The bound of `lane` at WINDOW grid points: the loop the compiler turns into vector
+    /// instructions across the points.
+    #[inline(always)]
+    fn eval_points(
+        &self,
+        lane: usize,
+        g: &[f64; WINDOW],
+        decay: &[f64; WINDOW],
+        out: &mut [f64; WINDOW],
+    ) {
+        for w in 0..WINDOW {
+            out[w] = self.at(lane, g[w], decay[w]);
+        }
+    }
 }
 
 /// e^{-sigma_k (t - t0)} on the sigma grid at one step, evaluated when a descent first needs
@@ -923,41 +935,74 @@ trait LaneBound {
 /// use, so the bits are theirs.
 struct StepDecays<'a> {
     sigma: &'a [f64],
+    /// g_k = 1 / (lambda - sigma_k)
+    g: &'a [f64],
     /// t - t0
     elapsed: f64,
+    /// g and the decays as [`Grid`] pads them (`Grid::padded(len)` each)
+    g_padded: &'a mut [f64],
     values: &'a mut [f64],
     ready: bool,
 }
 
 impl StepDecays<'_> {
     #[inline(always)]
-    fn values(&mut self) -> &[f64] {
+    fn grid(&mut self) -> Grid<'_> {
         if !self.ready {
-            for (d, &sigma) in self.values.iter_mut().zip(self.sigma) {
+            let decay = &mut self.values[Grid::PAD..][..self.sigma.len()];
+            for (d, &sigma) in decay.iter_mut().zip(self.sigma) {
                 *d = (-sigma * self.elapsed).exp();
             }
+            Grid::pad(self.values);
+            self.g_padded[Grid::PAD..][..self.g.len()].copy_from_slice(self.g);
+            Grid::pad(self.g_padded);
             self.ready = true;
         }
-        self.values
+        Grid {
+            g: self.g_padded,
+            decay: self.values,
+            last: self.sigma.len() - 1,
+        }
     }
 }
 
-/// The sigma grid at this step: g_k = 1 / (lambda - sigma_k), decay_k = e^{-sigma_k (t - t0)}.
+/// The sigma grid at this step: g_k = 1 / (lambda - sigma_k), decay_k = e^{-sigma_k (t - t0)},
+/// k in 0..=last, at positions PAD + k of both arrays, which repeat their end values PAD times
+/// on either side: a window of WINDOW points next to any grid point is then in the arrays, and
+/// its points beyond an end have the end's value, as the scalar descent's neighbour of an end is
+/// the end itself (never smaller: the descent stops there).
 #[derive(Clone, Copy)]
 struct Grid<'a> {
     g: &'a [f64],
     decay: &'a [f64],
+    last: usize,
 }
 
+/// The grid points a descent evaluates at once ([`descend_lane`]).
+const WINDOW: usize = 8;
+
 impl Grid<'_> {
-    /// Both arrays at grid point k, unchecked: [`descend_lanes`] (the only caller of the
-    /// bounds) keeps every k in 0..=last, last = len - 1 of both arrays (asserted in
-    /// `LaneCheck::observe`). A bounds check here would keep the lanes' loop scalar.
+    const PAD: usize = WINDOW;
+
+    /// The padded length of a grid of `len` points.
+    fn padded(len: usize) -> usize {
+        len + 2 * Self::PAD
+    }
+
+    /// Fills the padding of `v` (grid values at PAD..len - PAD) with the end values.
+    fn pad(v: &mut [f64]) {
+        let end = v.len() - Self::PAD;
+        let (first, last) = (v[Self::PAD], v[end - 1]);
+        v[..Self::PAD].fill(first);
+        v[end..].fill(last);
+    }
+
+    /// g and decay at WINDOW consecutive positions from `at` (PAD + k is grid point k).
     #[inline(always)]
-    fn at(&self, k: usize) -> (f64, f64) {
-        debug_assert!(k < self.g.len() && k < self.decay.len());
-        // SAFETY: k < len of both arrays, see above.
-        unsafe { (*self.g.get_unchecked(k), *self.decay.get_unchecked(k)) }
+    fn window(&self, at: usize) -> (&[f64; WINDOW], &[f64; WINDOW]) {
+        let g = self.g[at..at + WINDOW].try_into().expect("a window");
+        let decay = self.decay[at..at + WINDOW].try_into().expect("a window");
+        (g, decay)
     }
 }
 
@@ -1054,6 +1099,29 @@ impl<const L: usize> LaneBound for Theorem3<'_, L> {
             }
         }
     }
+
+    /// `at` with the loop over the pairs outside the loop over the points.
+    #[inline(always)]
+    fn eval_points(
+        &self,
+        lane: usize,
+        g: &[f64; WINDOW],
+        decay: &[f64; WINDOW],
+        out: &mut [f64; WINDOW],
+    ) {
+        let (mut a, mut b) = ([0.0; WINDOW], [0.0; WINDOW]);
+        for w in 0..WINDOW {
+            a[w] = self.d_tilde.at(lane, g[w]) + decay[w] * self.initial[lane];
+            b[w] = self.t2.at(lane, g[w], decay[w]);
+            out[w] = 0.0;
+        }
+        for p in 0..self.pairs {
+            let (pa, pb) = (self.pair_a[p * L + lane], self.pair_b[p * L + lane]);
+            for w in 0..WINDOW {
+                out[w] = f64::max(out[w], pa * a[w] + pb * b[w]);
+            }
+        }
+    }
 }
 
 /// `BoundData::theorem4`: (1 + 2C~_i) e^{-sigma t}(2 max ||u0|| + ||uref0||) + (4 + 2C~_i)
@@ -1080,19 +1148,9 @@ impl<const L: usize> LaneBound for Theorem4<'_, L> {
 }
 
 /// [`TheoremCheck`](super::check)'s local descent to the grid minimum of a convex function, for
-/// every lane: `k[lane]` is the lane's minimiser from the previous step, `best[lane]` receives
-/// the minimum, `bound` evaluates the lanes' functions at their grid points.
-///
-/// The scalar descent moves left while the left value is smaller, else right while the right one
-/// is, and stops where neither is. Here every lane of a group evaluates both neighbours at once
-/// and moves left if left < best, else right if right < best (the scalar order: it tries the
-/// left first); a lane at an end evaluates its own point again, which is never smaller. The
-/// group repeats until no lane moved, so each lane makes exactly the scalar descent's moves and
-/// ends on the same point with the same value (a settled lane's repeated evaluation gives the
-/// same value again, and no move).
-///
-/// Only the groups with a lane in `want` descend (`best` of the others is left as it was), and
-/// the minimisers `k` move only in the lanes of `keep`.
+/// the lanes of `want`: `k[lane]` is the lane's minimiser from the previous step, `best[lane]`
+/// receives the minimum, `bound` evaluates the lanes' functions at grid points. The minimisers
+/// move only in the lanes of `keep`; the other lanes' `best` is left as it was.
 #[inline(always)]
 fn descend_lanes<const L: usize, B: LaneBound>(
     k: &mut [u32],
@@ -1102,71 +1160,86 @@ fn descend_lanes<const L: usize, B: LaneBound>(
     want: &[Mask; L],
     keep: &[Mask; L],
 ) {
-    let len = grid.g.len();
-    debug_assert!(L % GROUP == 0 && len > 0 && grid.decay.len() == len);
-    let last = len - 1;
-    let mut g = [0.0; GROUP];
-    let mut decay = [0.0; GROUP];
-    for g0 in (0..L).step_by(GROUP) {
-        if want[g0..g0 + GROUP].iter().all(|&w| w == 0) {
-            continue;
+    for lane in (0..L).filter(|&lane| want[lane] != 0) {
+        let (to, min) = descend_lane(bound, lane, grid, k[lane]);
+        if keep[lane] != 0 {
+            k[lane] = to;
         }
-        let k = &mut k[g0..g0 + GROUP];
-        let best = &mut best[g0..g0 + GROUP];
-        let keep = &keep[g0..g0 + GROUP];
-        let mut at = [0usize; GROUP];
-        for w in 0..GROUP {
-            // every grid point evaluated below stays in 0..=last (`Grid::at` is unchecked)
-            at[w] = (k[w] as usize).min(last);
-            (g[w], decay[w]) = grid.at(at[w]);
+        best[lane] = min;
+    }
+}
+
+/// The descent's test for a move: false where either value is NaN (the scalar's `<`).
+#[inline(always)]
+fn smaller(value: f64, than: f64) -> bool {
+    value < than
+}
+
+/// One lane's descent from grid point `from` (clamped to the grid): the scalar descent moves
+/// left while the left value is smaller, else right while the right one is, and stops where
+/// neither is — having moved left, its right neighbour is the larger point it came from, so it
+/// walks in one direction while the values fall strictly. Here the values come WINDOW points
+/// at a time (one vector across the points: the first window around `from`, then the next
+/// ones in the walk's direction), and are walked in the scalar order, so the descent ends on
+/// the scalar's point with its value (each point's value is the same expression of the same
+/// operands). Returns the minimiser and the minimum.
+///
+/// Across points, not across lanes: the lanes that want a descent at a step are few and
+/// scattered where they differ (random phases), and their walks are of different lengths
+/// (measured about 10 points where a lane's last descent was many steps ago); a group of lanes
+/// descending together loops as long as its longest walk.
+#[inline(always)]
+fn descend_lane<B: LaneBound>(bound: &B, lane: usize, grid: Grid, from: u32) -> (u32, f64) {
+    const MID: usize = WINDOW / 2;
+    let here = Grid::PAD + (from as usize).min(grid.last);
+    let mut v = [0.0; WINDOW];
+    // the window around `from`: v[MID] is its value, v[MID - 1] and v[MID + 1] its neighbours
+    let (g, decay) = grid.window(here - MID);
+    bound.eval_points(lane, g, decay, &mut v);
+    #[cfg(test)]
+    WINDOWS.with(|c| c.set(c.get() + 1));
+    let (mut at, mut min) = (here, v[MID]);
+    let left = smaller(v[MID - 1], min);
+    if left {
+        for w in (0..MID).rev() {
+            if !smaller(v[w], min) {
+                return (at as u32 - Grid::PAD as u32, min);
+            }
+            (at, min) = (at - 1, v[w]);
         }
-        let mut b = [0.0; GROUP];
-        bound.eval_group(g0, &g, &decay, &mut b);
-        loop {
-            // both neighbours of every lane, then the moves, branch-free across the lanes
-            let (mut left_k, mut right_k) = ([0usize; GROUP], [0usize; GROUP]);
-            let (mut left, mut right) = ([0.0; GROUP], [0.0; GROUP]);
-            for w in 0..GROUP {
-                left_k[w] = at[w].saturating_sub(1);
-                (g[w], decay[w]) = grid.at(left_k[w]);
+    } else {
+        for &value in &v[MID + 1..] {
+            if !smaller(value, min) {
+                return (at as u32 - Grid::PAD as u32, min);
             }
-            bound.eval_group(g0, &g, &decay, &mut left);
-            for w in 0..GROUP {
-                right_k[w] = (at[w] + 1).min(last);
-                (g[w], decay[w]) = grid.at(right_k[w]);
-            }
-            bound.eval_group(g0, &g, &decay, &mut right);
-            let mut moved = false;
-            for w in 0..GROUP {
-                let go_left = left[w] < b[w];
-                let go_right = !go_left & (right[w] < b[w]);
-                b[w] = if go_left {
-                    left[w]
-                } else if go_right {
-                    right[w]
-                } else {
-                    b[w]
-                };
-                at[w] = if go_left {
-                    left_k[w]
-                } else if go_right {
-                    right_k[w]
-                } else {
-                    at[w]
-                };
-                moved |= go_left | go_right;
-            }
+            (at, min) = (at + 1, value);
+        }
+    }
+    // the walk goes on past the window: the next WINDOW points in its direction (beyond an end
+    // they repeat the end's value, so it stops there)
+    loop {
+        if left {
+            let (g, decay) = grid.window(at - WINDOW);
+            bound.eval_points(lane, g, decay, &mut v);
             #[cfg(test)]
-            ITER.with(|c| c.set(c.get() + 1));
-            if !moved {
-                break;
+            WINDOWS.with(|c| c.set(c.get() + 1));
+            for w in (0..WINDOW).rev() {
+                if !smaller(v[w], min) {
+                    return (at as u32 - Grid::PAD as u32, min);
+                }
+                (at, min) = (at - 1, v[w]);
             }
-        }
-        for w in 0..GROUP {
-            if keep[w] != 0 {
-                k[w] = at[w] as u32;
+        } else {
+            let (g, decay) = grid.window(at + 1);
+            bound.eval_points(lane, g, decay, &mut v);
+            #[cfg(test)]
+            WINDOWS.with(|c| c.set(c.get() + 1));
+            for &value in &v {
+                if !smaller(value, min) {
+                    return (at as u32 - Grid::PAD as u32, min);
+                }
+                (at, min) = (at + 1, value);
             }
-            best[w] = b[w];
         }
     }
 }
@@ -1273,6 +1346,156 @@ mod tests {
     /// Uniform in [0, 1), one stream per (case, what, index).
     fn u(case: u64, what: u32, index: u32) -> f64 {
         crate::rng::uniform(0x1A7E, case, what, index)
+    }
+
+    /// One lane's descent as the scalar check makes it (`TheoremCheck`'s `descend`), on the
+    /// unpadded grid `(g, decay)`: from its point, left while the left value is smaller, else
+    /// right while the right one is; an end's missing neighbour is the end itself.
+    fn descent_of<B: LaneBound>(
+        bound: &B,
+        lane: usize,
+        g: &[f64],
+        decay: &[f64],
+        from: u32,
+    ) -> (u32, f64) {
+        let last = g.len() - 1;
+        let value = |k: usize| bound.at(lane, g[k], decay[k]);
+        let mut k = (from as usize).min(last);
+        let mut b = value(k);
+        loop {
+            let (left, right) = (value(k.saturating_sub(1)), value((k + 1).min(last)));
+            if left < b {
+                (k, b) = (k - 1, left);
+            } else if right < b {
+                (k, b) = (k + 1, right);
+            } else {
+                return (k as u32, b);
+            }
+        }
+    }
+
+    /// `descend_lanes` gives every wanted lane the scalar descent's point and minimum, bit for
+    /// bit: walks within the first window and past it (several windows), to either end of the
+    /// grid (and from beyond its end), on grids of 1, 2, 5 and 40 points, with every lane,
+    /// none or a few wanted; Theorem 4's bound and Theorem 3's (the pairs' maximum), and a
+    /// bound that is NaN at some points (no move onto or off them). The other lanes' minimisers
+    /// and minima stay as they were, and the minimisers move only in the lanes of `keep`.
+    #[test]
+    fn windowed_descents_give_the_scalar_descents() {
+        const L: usize = 4 * GROUP;
+        let col = |what: u32, scale: f64| -> [f64; L] {
+            std::array::from_fn(|lane| scale * u(7, what, lane as u32))
+        };
+        let (f, d0, d1_l) = (col(0, 1.0), col(1, 1.0), col(2, 1.0));
+        let (c1, c2, x, y) = (col(3, 4.0), col(4, 4.0), col(5, 30.0), col(6, 30.0));
+        let (three_r, two_q) = (col(7, 3.0), col(8, 2.0));
+        let (initial, t_initial) = (col(9, 5.0), col(10, 5.0));
+        let (tf, td0, td1_l) = (col(11, 1.0), col(12, 1.0), col(13, 1.0));
+        let mut nan_f = f;
+        nan_f[3] = f64::NAN;
+        let d = Disturbance {
+            f: &f,
+            d0: &d0,
+            d1_l: &d1_l,
+        };
+        let t4 = Theorem4 {
+            d,
+            c1: &c1,
+            c2: &c2,
+            x: &x,
+            y: &y,
+            three_r: &three_r,
+            two_q: &two_q,
+        };
+        let with_nan = Theorem4 {
+            d: Disturbance { f: &nan_f, ..d },
+            ..t4
+        };
+        let pairs = 3;
+        let pair =
+            |what: u32| -> Vec<f64> { (0..pairs * L).map(|i| u(7, what, i as u32)).collect() };
+        let (pair_a, pair_b) = (pair(14), pair(15));
+        let t3 = Theorem3 {
+            t2: Theorem2Factor {
+                d,
+                initial: &initial,
+            },
+            d_tilde: Disturbance {
+                f: &tf,
+                d0: &td0,
+                d1_l: &td1_l,
+            },
+            initial: &t_initial,
+            pair_a: &pair_a,
+            pair_b: &pair_b,
+            pairs,
+        };
+        let mut far = 0;
+        for (case, points) in [40usize, 5, 2, 1].into_iter().cycle().take(32).enumerate() {
+            let case = case as u64;
+            // sigma in (0, 2): g increasing, the decays falling (faster at later times), so the
+            // bounds have their minima inside the grid or at either end
+            let elapsed = 0.05 + 3.0 * u(case, 30, 0);
+            let (mut g, mut decay) = (vec![0.0; points], vec![0.0; points]);
+            for k in 0..points {
+                let sigma = 2.0 * (k as f64 + 0.5) / points as f64;
+                g[k] = 1.0 / (2.0 - sigma);
+                decay[k] = (-sigma * elapsed).exp();
+            }
+            let (mut g_padded, mut decay_padded) = (
+                vec![0.0; Grid::padded(points)],
+                vec![0.0; Grid::padded(points)],
+            );
+            g_padded[Grid::PAD..][..points].copy_from_slice(&g);
+            decay_padded[Grid::PAD..][..points].copy_from_slice(&decay);
+            Grid::pad(&mut g_padded);
+            Grid::pad(&mut decay_padded);
+            let grid = Grid {
+                g: &g_padded,
+                decay: &decay_padded,
+                last: points - 1,
+            };
+            let mask = |what: u32, density: f64| -> [Mask; L] {
+                std::array::from_fn(|lane| (u(case, what, lane as u32) < density) as Mask)
+            };
+            // every lane, none, a few, about half: each with each grid size
+            let density = [1.0, 0.0, 0.15, 0.5][(case / 4) as usize % 4];
+            let want = mask(20, density);
+            let keep: [Mask; L] = std::array::from_fn(|lane| want[lane] & mask(21, 0.7)[lane]);
+            let start: [u32; L] =
+                std::array::from_fn(|lane| (u(case, 22, lane as u32) * 1.2 * points as f64) as u32);
+            let bounds: [&dyn Fn(&mut [u32], &mut [f64]); 3] = [
+                &|k, best| descend_lanes::<L, _>(k, best, grid, &t4, &want, &keep),
+                &|k, best| descend_lanes::<L, _>(k, best, grid, &t3, &want, &keep),
+                &|k, best| descend_lanes::<L, _>(k, best, grid, &with_nan, &want, &keep),
+            ];
+            for (which, descend) in bounds.iter().enumerate() {
+                let (mut k, mut best) = (start.to_vec(), vec![-1.0; L]);
+                descend(&mut k, &mut best);
+                for lane in 0..L {
+                    let at = format!("case {case} bound {which} lane {lane}");
+                    if want[lane] == 0 {
+                        assert_eq!((k[lane], best[lane]), (start[lane], -1.0), "{at}");
+                        continue;
+                    }
+                    let (to, min) = match which {
+                        0 => descent_of(&t4, lane, &g, &decay, start[lane]),
+                        1 => descent_of(&t3, lane, &g, &decay, start[lane]),
+                        _ => descent_of(&with_nan, lane, &g, &decay, start[lane]),
+                    };
+                    far += usize::from(to.abs_diff(start[lane].min(points as u32 - 1)) >= 4);
+                    assert_eq!(best[lane].to_bits(), min.to_bits(), "{at}");
+                    assert_eq!(
+                        k[lane],
+                        if keep[lane] != 0 { to } else { start[lane] },
+                        "{at}"
+                    );
+                }
+            }
+        }
+        // walks past the first window happened (4 points or more), or the test would not see
+        // a wrong continuation
+        assert!(far > 20, "{far}");
     }
 
     /// Every lane of a `LaneCheck` gives the bits of its own `TheoremCheck::observe`, step by
@@ -1651,8 +1874,8 @@ mod speed {
         }
         let ns = start.elapsed().as_secs_f64() * 1e9 / (steps * L) as f64;
         println!(
-            "observe: {ns:.1} ns per lane-step, {:.2} iterations per group and descent",
-            ITER.with(|c| c.get()) as f64 / (steps * (L / GROUP) * (2 * n + 2)) as f64
+            "observe: {ns:.1} ns per lane-step, {:.3} windows per lane and bound",
+            WINDOWS.with(|c| c.get()) as f64 / (steps * L * (2 * n + 2)) as f64
         );
     }
 }
