@@ -1,0 +1,251 @@
+//! The combination u_i = uhat_i + U0_i phi + U1_i psi with the step's norms and errors folded
+//! along x (`combine_and_observe`), and the running sups of a step (`absorb`).
+
+use super::*;
+
+/// est_i = |q_i - qh_i(0)| and J_i = ||u_i|| + ||u_ref|| + ||v_i|| + ||qh_i||, J = max_i J_i.
+#[inline(always)]
+pub(super) fn errors_and_closed_loop<R: Real, const L: usize>(
+    o: &mut Observed<R>,
+    q: &[R],
+    qh0: &[R],
+) {
+    for ((e, &a), &b) in o.est.iter_mut().zip(q).zip(qh0) {
+        *e = (a - b).abs();
+    }
+    let nuref: &[R; L] = o.norm_uref[..].try_into().expect("one pack");
+    let j: &mut [R; L] = (&mut o.j[..]).try_into().expect("one pack");
+    *j = [R::ZERO; L];
+    for (((cl, nu), nv), nq) in o
+        .closed_loop
+        .chunks_exact_mut(L)
+        .zip(o.norm_u.chunks_exact(L))
+        .zip(o.norm_v.chunks_exact(L))
+        .zip(o.norm_qh.chunks_exact(L))
+    {
+        for lane in 0..L {
+            cl[lane] = nu[lane] + nuref[lane] + nv[lane] + nq[lane];
+            j[lane] = max(j[lane], cl[lane]);
+        }
+    }
+}
+
+/// `u += U0 phi_j + U1 psi_j`.
+#[cfg(test)]
+#[inline(always)]
+pub(super) fn apply_controls<R: Real>(u: &mut [R], u0: &[R], u1: &[R], phi: R, psi: R) {
+    for ((u, &a), &b) in u.iter_mut().zip(u0).zip(u1) {
+        *u = a.mul_add(phi, b.mul_add(psi, *u));
+    }
+}
+
+/// Running norms of u_i, v_i = u_i - w_i and qh_i at one node.
+#[cfg(test)]
+#[inline(always)]
+pub(super) fn fold_norms<R: Real>(
+    nu: &mut [R],
+    nv: &mut [R],
+    nq: &mut [R],
+    u: &[R],
+    w: &[R],
+    qh: &[R],
+) {
+    for (((((nu, nv), nq), &u), &w), &q) in nu
+        .iter_mut()
+        .zip(nv.iter_mut())
+        .zip(nq.iter_mut())
+        .zip(u)
+        .zip(w)
+        .zip(qh)
+    {
+        *nu = max(*nu, u.abs());
+        *nv = max(*nv, (u - w).abs());
+        *nq = max(*nq, q.abs());
+    }
+}
+
+/// Tracking errors and the spread max_i u_i - min_i u_i at one node; updates sync and the
+/// reference norm.
+#[cfg(test)]
+#[inline(always)]
+pub(super) fn fold_track_sync<R: Real, const L: usize>(
+    track: &mut [R],
+    sync: &mut [R],
+    norm_uref: &mut [R],
+    u: &[R],
+    uref: &[R],
+) {
+    let uref: &[R; L] = uref.try_into().expect("one pack");
+    let mut umax: [R; L] = u[..L].try_into().expect("one pack");
+    let mut umin = umax;
+    for (tr, ui) in track.chunks_exact_mut(L).zip(u.chunks_exact(L)) {
+        let tr: &mut [R; L] = tr.try_into().expect("one pack");
+        let ui: &[R; L] = ui.try_into().expect("one pack");
+        for lane in 0..L {
+            tr[lane] = max(tr[lane], (ui[lane] - uref[lane]).abs());
+            umax[lane] = max(umax[lane], ui[lane]);
+            umin[lane] = min(umin[lane], ui[lane]);
+        }
+    }
+    for lane in 0..L {
+        norm_uref[lane] = max(norm_uref[lane], uref[lane].abs());
+        sync[lane] = max(sync[lane], umax[lane] - umin[lane]);
+    }
+}
+
+impl<'a, R: Real, const L: usize> Chunk<'a, R, L> {
+    /// Step 6 and the metrics in one pass: u_i = uhat_i + U0_i phi + U1_i psi (phi_0 = 1 and
+    /// psi_0 = 0 give u_i(0) = q_i + U0_i), then the max norms over j = 0..M.
+    /// Without controls it only observes (used at t = 0).
+    /// Lane blocks (`combine_and_observe_blocks`) of 256 bytes in f32 (a wide chunk's 64 lanes)
+    /// and 128 bytes in f64 (16 lanes), else of the whole narrow chunk: each walk along x then
+    /// has 4 (f32) or 2 (f64) 512-bit vectors per running norm, independent operations to
+    /// overlap, where one vector per norm left the walk waiting on each maximum in turn.
+    /// Measured (`kernel_stages_speed`, one thread, 64 f32 or 32 f64 lanes, aligned arrays,
+    /// ns per instance-step; docs/BENCHMARKS.md): AVX-512 f32 239–312 (16 lanes) → 156–166
+    /// (64), f64 464–511 (8) → 313–361 (16; 32 lanes: 318–334); the AVX2 path f32 209–260 for
+    /// 16 and 215–238 for 64 lanes, f64 408–531 (8) → 410–414 (16).
+    #[inline(always)]
+    pub(super) fn combine_and_observe<const DQ: bool>(&mut self, apply_controls: bool) {
+        if size_of::<R>() == 4 && L.is_multiple_of(64) {
+            self.combine_and_observe_blocks::<64, DQ>(apply_controls)
+        } else if L.is_multiple_of(16) {
+            self.combine_and_observe_blocks::<16, DQ>(apply_controls)
+        } else {
+            self.combine_and_observe_blocks::<8, DQ>(apply_controls)
+        }
+    }
+
+    /// `combine_and_observe` node by node, over whole rows (the reference the lane blocks are
+    /// tested against).
+    #[cfg(test)]
+    #[inline(always)]
+    pub(super) fn combine_and_observe_nodes(&mut self, apply_controls: bool) {
+        let (n, m) = (self.sh.n, self.sh.m);
+        let row = (2 * n + 1) * L;
+        let nl = n * L;
+        let o = &mut self.obs;
+        for v in [
+            &mut o.track,
+            &mut o.norm_u,
+            &mut o.norm_v,
+            &mut o.norm_qh,
+            &mut o.norm_uref,
+            &mut o.sync,
+        ] {
+            v.fill(R::ZERO);
+        }
+        for j in 0..=m {
+            let (phi, psi) = (self.sh.phi[j], self.sh.psi[j]);
+            let (uref, rest) = self.dr[j * row..(j + 1) * row].split_at_mut(L);
+            let (u, w) = rest.split_at_mut(nl);
+            if apply_controls {
+                self::apply_controls(u, &self.u0, &self.u1, phi, psi);
+            }
+            let qh = &self.qh[j * nl..(j + 1) * nl];
+            fold_norms(&mut o.norm_u, &mut o.norm_v, &mut o.norm_qh, u, w, qh);
+            fold_track_sync::<R, L>(&mut o.track, &mut o.sync, &mut o.norm_uref, u, uref);
+        }
+        errors_and_closed_loop::<R, L>(o, &self.q, &self.qh[..nl]);
+    }
+
+    /// `combine_and_observe` lane block by lane block: for V lanes and one agent the
+    /// walk along x keeps the control coefficients and the four running norms in registers and
+    /// touches u_i, w_i, qh_i and u_ref once per node (the node-major walk loads and stores every
+    /// accumulator at every node). The same operations on the same values; a max is exact in
+    /// any order, so the bits are those of the node-major walk.
+    #[inline(always)]
+    pub(super) fn combine_and_observe_blocks<const V: usize, const DQ: bool>(
+        &mut self,
+        apply_controls: bool,
+    ) {
+        assert!(L % V == 0, "lane blocks tile the chunk");
+        let (n, m) = (self.sh.n, self.sh.m);
+        let row = (2 * n + 1) * L;
+        let nl = n * L;
+        let (phi, psi) = (&self.sh.phi[..=m], &self.sh.psi[..=m]);
+        let dr = &mut self.dr[..(m + 1) * row];
+        let qh = &self.qh[..(m + 1) * nl];
+        let o = &mut self.obs;
+        let pack = |v: &[R], at: usize| -> [R; V] { v[at..at + V].try_into().expect("one block") };
+        for lb in (0..L).step_by(V) {
+            for i in 0..n {
+                let k = i * L + lb;
+                let (u0, u1) = (pack(&self.u0, k), pack(&self.u1, k));
+                let (mut nu, mut nv, mut nq, mut tr) =
+                    ([R::ZERO; V], [R::ZERO; V], [R::ZERO; V], [R::ZERO; V]);
+                // node by node, rows and coefficients as iterators (no index arithmetic or
+                // bounds checks on the state in the loop)
+                let (at_w, at_u) = ((1 + n + i) * L + lb, (1 + i) * L + lb);
+                for ((node, qh_node), (&phi, &psi)) in dr
+                    .chunks_exact_mut(row)
+                    .zip(qh.chunks_exact(nl))
+                    .zip(phi.iter().zip(psi))
+                {
+                    let uref: [R; V] = node[lb..][..V].try_into().expect("one block");
+                    let w: [R; V] = node[at_w..][..V].try_into().expect("one block");
+                    let q: [R; V] = qh_node[k..][..V].try_into().expect("one block");
+                    let slot: &mut [R; V] = (&mut node[at_u..][..V]).try_into().expect("one block");
+                    let mut u = *slot;
+                    if apply_controls {
+                        for v in 0..V {
+                            u[v] = u0[v].mul_add(phi, u1[v].mul_add(psi, u[v]));
+                        }
+                    }
+                    let (mut v_i, mut e_i) = ([R::ZERO; V], [R::ZERO; V]);
+                    for v in 0..V {
+                        (v_i[v], e_i[v]) = (u[v] - w[v], u[v] - uref[v]);
+                    }
+                    raise_abs::<R, V, DQ>(&mut nu, u);
+                    raise_abs::<R, V, DQ>(&mut nv, v_i);
+                    raise_abs::<R, V, DQ>(&mut nq, q);
+                    raise_abs::<R, V, DQ>(&mut tr, e_i);
+                    *slot = u;
+                }
+                o.norm_u[k..k + V].copy_from_slice(&nu);
+                o.norm_v[k..k + V].copy_from_slice(&nv);
+                o.norm_qh[k..k + V].copy_from_slice(&nq);
+                o.track[k..k + V].copy_from_slice(&tr);
+            }
+            let (mut sync, mut nuref) = ([R::ZERO; V], [R::ZERO; V]);
+            for j in 0..=m {
+                let base = j * row;
+                let uref = pack(dr, base + lb);
+                let mut hi = pack(dr, base + L + lb);
+                let mut lo = hi;
+                for i in 1..n {
+                    let u = pack(dr, base + (1 + i) * L + lb);
+                    for v in 0..V {
+                        hi[v] = raise(hi[v], u[v]);
+                        lo[v] = lower(lo[v], u[v]);
+                    }
+                }
+                for v in 0..V {
+                    nuref[v] = raise(nuref[v], uref[v].abs());
+                    sync[v] = raise(sync[v], hi[v] - lo[v]);
+                }
+            }
+            o.sync[lb..lb + V].copy_from_slice(&sync);
+            o.norm_uref[lb..lb + V].copy_from_slice(&nuref);
+        }
+        errors_and_closed_loop::<R, L>(o, &self.q, &self.qh[..nl]);
+    }
+
+    /// Folds this step's observations and inputs into the running sups.
+    #[inline(always)]
+    pub(super) fn absorb(&mut self, settled: bool) {
+        self.sup.absorb(&self.obs);
+        if settled {
+            self.settled.absorb(&self.obs);
+        }
+        let inp = &mut self.inputs;
+        fold_abs(&mut inp.r, &self.r);
+        fold_abs(&mut inp.q, &self.q);
+        fold_max(&mut inp.f, &self.f_max);
+        fold_abs(&mut inp.d0, &self.d0);
+        fold_abs(&mut inp.d1, &self.d1);
+        fold_max(&mut inp.f_spread, &self.f_spread);
+        fold_max(&mut inp.d0_spread, &spread::<R, L>(&self.d0));
+        fold_max(&mut inp.d1_spread, &spread::<R, L>(&self.d1));
+    }
+}

@@ -1,0 +1,116 @@
+//! The Dirichlet-Robin sweeps (DESIGN.md §2): the forward Thomas elimination of u_ref, u_i
+//! and w_i without a source and the back substitution of the whole group.
+
+use super::*;
+
+/// Forward step of u_i and w_i with the source: `cu = (cu + dt src) + m pu`, the same for w,
+/// as `fma(m, pu, fma(dt, src, cu))`: with src = 0 the no-source step's `fma(m, pu, cu)`, so
+/// that a lane whose f is 0 gets the same bits in a chunk with f as in one without (the GPU
+/// twin keeps `(cu + m pu) + dt src`, where this also holds under any contraction). The
+/// previous node's value enters the last operation only: one fused latency per node.
+#[cfg(test)]
+pub(super) fn forward_with_source<R: Real>(
+    cu: &mut [R],
+    cw: &mut [R],
+    pu: &[R],
+    pw: &[R],
+    src: &[R],
+    dt: R,
+    m: R,
+) {
+    for ((((cu, cw), &pu), &pw), &f) in cu.iter_mut().zip(cw.iter_mut()).zip(pu).zip(pw).zip(src) {
+        *cu = m.mul_add(pu, dt.mul_add(f, *cu));
+        *cw = m.mul_add(pw, dt.mul_add(f, *cw));
+    }
+}
+
+impl<'a, R: Real, const L: usize> Chunk<'a, R, L> {
+    /// The Dirichlet values of the particular parts in row 0 (r for u_ref, q_i for u_i and w_i)
+    /// and this step's source maxima reset, before a forward sweep.
+    #[inline(always)]
+    pub(super) fn start_forward(&mut self) {
+        let nl = self.sh.n * L;
+        self.dr[..L].copy_from_slice(&self.r);
+        self.dr[L..L + nl].copy_from_slice(&self.q);
+        self.dr[L + nl..L + 2 * nl].copy_from_slice(&self.q);
+        self.f_max.fill(R::ZERO);
+        self.f_spread.fill(R::ZERO);
+    }
+
+    /// Steps 1-2: forward sweep of u_ref (Dirichlet r), u_i and w_i (Dirichlet q_i, source f_i);
+    /// the Robin fluxes of these particular parts are zero.
+    #[inline(always)]
+    pub(super) fn forward_dirichlet_robin<const DQ: bool>(&mut self) {
+        let (n, m) = (self.sh.n, self.sh.m);
+        let row = (2 * n + 1) * L;
+        self.start_forward();
+        if self.has_f {
+            let tabulated = self
+                .sh
+                .inputs
+                .as_deref()
+                .is_some_and(|t| t.f_node.is_some());
+            if tabulated {
+                self.sources::<true, DQ>();
+            } else {
+                self.forward_walks::<DQ>();
+            }
+            return;
+        }
+        for j in 1..=m {
+            let mj = self.sh.dr_m[j];
+            let (before, after) = self.dr.split_at_mut(j * row);
+            add_scaled(&mut after[..row], &before[(j - 1) * row..], mj);
+        }
+    }
+
+    /// `forward_dirichlet_robin` through the table of f on the grid (`source_table`, then the
+    /// sweep reads it): the reference the sweeps that form f as they go (`forward_walks`,
+    /// `sources`) are tested against.
+    #[cfg(test)]
+    pub(super) fn forward_dirichlet_robin_table(&mut self) {
+        let (n, m) = (self.sh.n, self.sh.m);
+        let row = (2 * n + 1) * L;
+        let nl = n * L;
+        self.start_forward();
+        if self.has_f {
+            self.source_table();
+        }
+        let dt = self.sh.dt;
+        for j in 1..=m {
+            let mj = self.sh.dr_m[j];
+            let (before, after) = self.dr.split_at_mut(j * row);
+            let prev = &before[(j - 1) * row..];
+            let cur = &mut after[..row];
+            if self.has_f {
+                add_scaled(&mut cur[..L], &prev[..L], mj);
+                let (cu, cw) = cur[L..].split_at_mut(nl);
+                let (pu, pw) = prev[L..].split_at(nl);
+                let src = &self.source[j * nl..(j + 1) * nl];
+                forward_with_source(cu, cw, pu, pw, src, dt, mj);
+            } else {
+                add_scaled(cur, prev, mj);
+            }
+        }
+    }
+
+    /// Backward sweep of the whole Dirichlet-Robin group.
+    #[inline(always)]
+    pub(super) fn backward_dirichlet_robin(&mut self) {
+        let (n, m) = (self.sh.n, self.sh.m);
+        let row = (2 * n + 1) * L;
+        let pm = self.sh.dr_p[m];
+        for c in &mut self.dr[m * row..(m + 1) * row] {
+            *c *= pm;
+        }
+        for j in (1..m).rev() {
+            let (before, after) = self.dr.split_at_mut((j + 1) * row);
+            back_substitute(
+                &mut before[j * row..],
+                &after[..row],
+                self.sh.dr_p[j],
+                self.sh.dr_s[j],
+            );
+        }
+    }
+}

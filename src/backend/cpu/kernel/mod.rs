@@ -1,0 +1,364 @@
+//! The closed-loop step of DESIGN.md §2 for a chunk of L instances at once (SIMD lanes =
+//! instances). Every field value is a pack `[R; L]`; the layout is node-major, then field, then
+//! lane, so each sweep advances all fields of all lanes of one node together: the recurrences
+//! along x are independent across fields and lanes, which hides their latency and vectorises.
+//! The combination with the metrics folds running maxima along x and goes lane block by lane
+//! block instead (64 bytes of lanes, one agent at a time), so the maxima stay in registers along
+//! x (`combine_and_observe_blocks`). The source f is formed node by node inside the forward
+//! sweep (`sources`), never stored on the grid.
+//!
+//! Fields of the Dirichlet-Robin group (F = 2N + 1 per node): 0 = u_ref, 1..=N = u_i,
+//! N+1..=2N = w_i. Deviation from DESIGN.md, same mathematics: instead of v_i the kernel carries
+//! w_i = u_i - v_i (the paper's eq. `w=u-v`), which satisfies w_t = alpha w_xx - lambda w + f,
+//! w(0) = q, w_x(1) = -l w(1) and so needs no control terms. The observer input
+//! y_i - yv_i = w_x(0) is then read off w directly (no cancellation between two large fields,
+//! which matters in f32), and only the N plants need the phi/psi combination; v_i = u_i - w_i
+//! enters the metrics only. The observer group holds qh_i, N per node.
+//!
+//! One file per stage of the step, in its order, each an `impl Chunk` block: `signals` (the
+//! signals at t), `source` (f formed inside the forward sweep of u_i and w_i), `dirichlet_robin`
+//! (the other forward eliminations and the back substitution), `observer` (qh_i and the
+//! boundary controls), `combine` (u_i from the controls, the norms and errors along x),
+//! `metrics` (the running sups, the input measures, snapshots, the initial norms). `driver`
+//! runs a chunk from its initial state to its results; the state and the helpers every stage
+//! uses are here.
+
+use super::super::Real;
+use super::super::shared::{Shared, Wave};
+use super::lane_signals::{LaneSignal, LaneWave};
+use crate::aligned::{self, Aligned};
+use crate::batch::{Batch, Cancel, cancel};
+use crate::error::{Error, Result};
+use crate::metrics::{FieldSample, Inputs, InstanceMetrics, Snapshot, Sups, Trace};
+use crate::model::Instance;
+use crate::signals::Signal;
+use crate::signals::noise::{NoiseSpec, unit_signed};
+use crate::theory::check::{CheckSpec, TheoremCheck};
+use crate::theory::lanes::{LaneCheck, LaneMeasures, LaneObservation};
+use crate::theory::{BoundData, Constants, InitialNorms, InputMeasures};
+
+mod combine;
+mod dirichlet_robin;
+mod driver;
+mod metrics;
+mod observer;
+mod signals;
+mod source;
+#[cfg(all(test, target_arch = "x86_64"))]
+mod speed;
+#[cfg(test)]
+mod tests;
+
+pub(crate) use driver::run_chunk;
+use metrics::*;
+use signals::*;
+use source::*;
+
+/// Results of one chunk.
+pub(crate) struct ChunkOutput {
+    pub metrics: Vec<InstanceMetrics>,
+    pub traces: Vec<Trace>,
+}
+
+/// The kernel's arrays, aligned to cache lines (`crate::aligned`).
+type Lanes<R> = Aligned<R>;
+
+/// `len` zeros, aligned.
+fn aligned_zeros<R: Real>(len: usize) -> Lanes<R> {
+    aligned::filled(len, R::ZERO)
+}
+
+/// Running maxima of one observation pass; per agent and lane (index i * L + lane) or per lane.
+struct Observed<R> {
+    track: Lanes<R>,
+    norm_u: Lanes<R>,
+    norm_v: Lanes<R>,
+    norm_qh: Lanes<R>,
+    norm_uref: Lanes<R>,
+    sync: Lanes<R>,
+    est: Lanes<R>,
+    closed_loop: Lanes<R>,
+    j: Lanes<R>,
+}
+
+/// Running sups of the observables, per agent and lane or per lane, kept in the kernel's
+/// precision (a max is exact in any precision) and converted once at the end.
+struct LaneSups<R> {
+    track: Lanes<R>,
+    est: Lanes<R>,
+    closed_loop: Lanes<R>,
+    sync: Lanes<R>,
+    j: Lanes<R>,
+}
+
+/// Running sups of the inputs |r|, |q_i|, max_j |f_i|, |d0_i|, |d1_i|.
+struct LaneInputs<R> {
+    r: Lanes<R>,
+    q: Lanes<R>,
+    f: Lanes<R>,
+    d0: Lanes<R>,
+    d1: Lanes<R>,
+    /// max_{i,j} of |f_i - f_j| (over nodes), |d0_i - d0_j|, |d1_i - d1_j|, per lane
+    f_spread: Lanes<R>,
+    d0_spread: Lanes<R>,
+    d1_spread: Lanes<R>,
+}
+
+/// The random disturbance term of L lanes (see `crate::signals::noise`).
+struct LaneNoise<R, const L: usize> {
+    spec: NoiseSpec,
+    /// Global instance ids (the counter's first two words).
+    ids: [u64; L],
+    d0: [f64; L],
+    d1: [f64; L],
+    f: [f64; L],
+    /// The hold interval whose values `values` holds.
+    interval: Option<u32>,
+    /// a e of d0, d1, f (3 blocks of N L, lane-fastest), drawn once per hold interval.
+    values: Lanes<R>,
+}
+
+/// The state and scratch of L instances. Every array is flat and lane-fastest: a per-agent
+/// quantity is indexed `i * L + lane`, a field value `(j * F + field) * L + lane`. All hot loops
+/// run over contiguous ranges of such arrays, which the compiler turns into full-width vector
+/// instructions (loops over `[R; L]` packs were vectorised across packs, with gathers).
+struct Chunk<'a, R: Real, const L: usize> {
+    sh: &'a Shared<R>,
+    count: usize,
+    /// Dirichlet-Robin group: F = 2N + 1 fields per node (u_ref, u_1..u_N, w_1..w_N).
+    dr: Lanes<R>,
+    /// Observer group: N fields per node.
+    qh: Lanes<R>,
+    gains: Lanes<R>,
+    lane_signals: LaneSignals<L>,
+    /// The bounded random disturbance term, when some lane has one.
+    noise: Option<LaneNoise<R, L>>,
+    // signals at the current time (f: x-independent part and wave coefficients)
+    r: Lanes<R>,
+    q: Lanes<R>,
+    d0: Lanes<R>,
+    d1: Lanes<R>,
+    f_const: Lanes<R>,
+    f_sin: Lanes<R>,
+    f_cos: Lanes<R>,
+    /// f_i on the whole grid at the current time (node-major as the state: index
+    /// `j * N * L + i * L + lane`; empty where no lane has a source), for the reference
+    /// `source_table` only: the steps form f node by node inside the sweep (`sources`).
+    #[cfg(test)]
+    source: Lanes<R>,
+    /// max_j |f_i| in this step, per agent and lane.
+    f_max: Lanes<R>,
+    /// max over nodes of max_i f_i - min_i f_i in this step, per lane.
+    f_spread: Lanes<R>,
+    /// The max and min over agents of f at every node for one lane block (`forward_walks`).
+    f_hi: Lanes<R>,
+    f_lo: Lanes<R>,
+    has_f: bool,
+    /// The row of the tabulated inputs the current step uses.
+    tab_row: usize,
+    /// Each lane's factor of the tabulated inputs (`Instance::inputs_scale`; 1 keeps the
+    /// tabulated values' bits: x · 1 = x).
+    tab_scale: Lanes<R>,
+    // controls and the boundary cycle
+    u0: Lanes<R>,
+    u1: Lanes<R>,
+    z: Lanes<R>,
+    cyc_b: Lanes<R>,
+    obs: Observed<R>,
+    sup: LaneSups<R>,
+    settled: LaneSups<R>,
+    inputs: LaneInputs<R>,
+    snap: Snapshot,
+}
+
+#[inline(always)]
+fn max<R: Real>(a: R, b: R) -> R {
+    a.max(b)
+}
+
+#[inline(always)]
+fn min<R: Real>(a: R, b: R) -> R {
+    a.min(b)
+}
+
+/// `acc` raised to `x` where `x` is larger. Where `acc` is not NaN, the value of IEEE maxNum
+/// (`max`): a NaN `x` is ignored, and a tie keeps `acc` (so a running sup started at +0 never
+/// turns -0); but one vector instruction (x86 `max` has these semantics) where `max` costs
+/// three. A NaN state never gets this far unreported (`non_finite_lane`).
+/// (Used in the lane-block loops over `[R; V]` registers; in loops over slices the compiler
+/// did not vectorise this form.)
+#[inline(always)]
+fn raise<R: Real>(acc: R, x: R) -> R {
+    if x > acc { x } else { acc }
+}
+
+/// `acc` lowered to `x` where `x` is smaller (see `raise`).
+#[inline(always)]
+fn lower<R: Real>(acc: R, x: R) -> R {
+    if x < acc { x } else { acc }
+}
+
+/// `acc = max(acc, |x|)` lane by lane, for accumulators that are never negative (`raise` of
+/// the absolute value). With `DQ` (the AVX-512 path) one AVX-512DQ instruction per vector does
+/// both (`Real::raise_abs_dq`), where abs and max were two: the same bits for finite x. Blocks
+/// of less than a vector (f32 blocks of 8, never run on that path) take the two.
+#[inline(always)]
+fn raise_abs<R: Real, const V: usize, const DQ: bool>(acc: &mut [R; V], x: [R; V]) {
+    #[cfg(target_arch = "x86_64")]
+    if DQ && (V * size_of::<R>()).is_multiple_of(64) {
+        // SAFETY: DQ is set on the AVX-512 path only (`backend::cpu::isa`), which runs where
+        // the processor has AVX-512DQ; the tests set it only where the processor has it
+        unsafe { R::raise_abs_dq(acc, &x) };
+        return;
+    }
+    for v in 0..V {
+        acc[v] = raise(acc[v], x[v].abs());
+    }
+}
+
+/// `cur += a * prev`, element by element, fused (one rounding).
+#[inline(always)]
+fn add_scaled<R: Real>(cur: &mut [R], prev: &[R], a: R) {
+    for (c, &p) in cur.iter_mut().zip(prev) {
+        *c = a.mul_add(p, *c);
+    }
+}
+
+/// `cur = p * cur + s * next`, element by element (one backward Thomas step), the first
+/// product fused into the sum.
+#[inline(always)]
+fn back_substitute<R: Real>(cur: &mut [R], next: &[R], p: R, s: R) {
+    let n = cur.len().min(next.len());
+    let (cur, next) = (&mut cur[..n], &next[..n]);
+    for k in 0..n {
+        cur[k] = p.mul_add(cur[k], s * next[k]);
+    }
+}
+
+/// `acc = max(acc, |v|)`, element by element.
+#[inline(always)]
+fn fold_abs<R: Real>(acc: &mut [R], v: &[R]) {
+    for (a, &x) in acc.iter_mut().zip(v) {
+        *a = max(*a, x.abs());
+    }
+}
+
+/// `acc = max(acc, v)`, element by element.
+#[inline(always)]
+fn fold_max<R: Real>(acc: &mut [R], v: &[R]) {
+    for (a, &x) in acc.iter_mut().zip(v) {
+        *a = max(*a, x);
+    }
+}
+
+impl<'a, R: Real, const L: usize> Chunk<'a, R, L> {
+    fn new(sh: &'a Shared<R>, batch: &'a Batch, first: usize, count: usize) -> Self {
+        let (n, m) = (sh.n, sh.m);
+        let nf = 2 * n + 1;
+        let zeros = |k: usize| aligned_zeros::<R>(k * L);
+        let mut dr = zeros((m + 1) * nf);
+        let mut qh = zeros((m + 1) * n);
+        let fill = |v: &mut [R], at: usize, x: f64| v[at * L..(at + 1) * L].fill(R::of(x));
+        for j in 0..=m {
+            fill(&mut dr, j * nf, sh.init_uref[j]);
+            for i in 0..n {
+                fill(&mut dr, j * nf + 1 + i, sh.init_u[i][j]);
+                fill(&mut dr, j * nf + 1 + n + i, sh.init_w[i][j]);
+                fill(&mut qh, j * n + i, sh.init_qh[i][j]);
+            }
+        }
+        let mut gains = zeros(n);
+        for lane in 0..L {
+            let inst = &batch.instances[first + lane.min(count - 1)];
+            for i in 0..n {
+                gains[i * L + lane] = R::of(inst.gains[i]);
+            }
+        }
+        let f_terms = !sh.waves.is_empty() || sh.f_time.iter().any(|s| !s.terms.is_empty());
+        let in_chunk = || (first..first + count).map(|b| &batch.instances[b]);
+        let has_f = (f_terms && in_chunk().any(|i| i.amplitudes.A != 0.0))
+            || in_chunk().any(|i| i.noise.f != 0.0)
+            || sh.inputs.as_ref().is_some_and(|t| t.has_f());
+        let nw = sh.waves.len();
+        let lane_of = |lane: usize| first + lane.min(count - 1);
+        let lanes: [&Instance; L] = std::array::from_fn(|lane| &batch.instances[lane_of(lane)]);
+        let noise = in_chunk().any(|i| !i.noise.is_zero()).then(|| LaneNoise {
+            spec: batch.noise,
+            ids: std::array::from_fn(|lane| batch.first_id + lane_of(lane) as u64),
+            d0: std::array::from_fn(|lane| lanes[lane].noise.d0),
+            d1: std::array::from_fn(|lane| lanes[lane].noise.d1),
+            f: std::array::from_fn(|lane| lanes[lane].noise.f),
+            interval: None,
+            values: aligned_zeros(3 * n * L),
+        });
+        let lane_signals = LaneSignals::new(sh, batch, &lanes);
+        let mut tab_scale = zeros(1);
+        for (lane, inst) in lanes.iter().enumerate() {
+            tab_scale[lane] = R::of(inst.inputs_scale);
+        }
+        Chunk {
+            sh,
+            count,
+            dr,
+            qh,
+            gains,
+            lane_signals,
+            noise,
+            r: zeros(1),
+            q: zeros(n),
+            d0: zeros(n),
+            d1: zeros(n),
+            f_const: zeros(n),
+            f_sin: zeros(nw),
+            f_cos: zeros(nw),
+            #[cfg(test)]
+            source: if has_f { zeros((m + 1) * n) } else { zeros(0) },
+            f_max: zeros(n),
+            has_f,
+            tab_row: 0,
+            tab_scale,
+            u0: zeros(n),
+            u1: zeros(n),
+            z: zeros(n),
+            cyc_b: zeros(n),
+            obs: Observed {
+                track: zeros(n),
+                norm_u: zeros(n),
+                norm_v: zeros(n),
+                norm_qh: zeros(n),
+                norm_uref: zeros(1),
+                sync: zeros(1),
+                est: zeros(n),
+                closed_loop: zeros(n),
+                j: zeros(1),
+            },
+            sup: LaneSups::new(n, L),
+            settled: LaneSups::new(n, L),
+            inputs: LaneInputs {
+                r: zeros(1),
+                q: zeros(n),
+                f: zeros(n),
+                d0: zeros(n),
+                d1: zeros(n),
+                f_spread: zeros(1),
+                d0_spread: zeros(1),
+                d1_spread: zeros(1),
+            },
+            f_spread: zeros(1),
+            f_hi: aligned_zeros(if has_f { (m + 1) * WALK_BLOCK } else { 0 }),
+            f_lo: aligned_zeros(if has_f { (m + 1) * WALK_BLOCK } else { 0 }),
+            snap: Snapshot::zeros(n),
+        }
+    }
+
+    /// One step n -> n+1 at t' = t_{n+1}.
+    #[inline(always)]
+    fn step<const DQ: bool>(&mut self, t: f64, step: usize) {
+        self.eval_signals(t, step);
+        self.forward_dirichlet_robin::<DQ>();
+        self.backward_dirichlet_robin();
+        self.observer();
+        self.controls();
+        self.combine_and_observe::<DQ>(true);
+    }
+}

@@ -1,0 +1,325 @@
+use super::*;
+use crate::discretisation::Grid;
+use crate::model::Scenario;
+use crate::model::{Amplitudes, PhaseShifts};
+
+/// `$on::<R, L, DQ>(args)` with the generic abs-max (DQ off), then with AVX-512DQ's
+/// (`raise_abs`) where the processor has it.
+macro_rules! both_abs_max {
+    ($on:ident::<$r:ty, $l:literal>($($a:expr),*)) => {{
+        $on::<$r, $l, false>($($a),*);
+        if crate::backend::cpu::isa() == "avx512" {
+            $on::<$r, $l, true>($($a),*);
+        }
+    }};
+}
+
+/// `count` paper instances that differ lane by lane: gains, amplitudes and phases.
+fn differing_instances(sc: &Scenario, count: usize) -> Vec<crate::model::Instance> {
+    (0..count)
+        .map(|b| crate::model::Instance {
+            // factors 0.5 to 1.4: the paper's gains stay in (0, l)
+            gains: sc
+                .gains
+                .iter()
+                .map(|k| k * (0.5 + 0.9 * b as f64 / count as f64))
+                .collect(),
+            amplitudes: Amplitudes {
+                D0: 0.1 * b as f64,
+                D1: 1.0,
+                A: 0.2 * b as f64,
+                A0: (3.0 - 0.05 * b as f64).abs(),
+                A1: 0.7,
+            },
+            phases: PhaseShifts {
+                f: 0.4 * b as f64,
+                d0: 0.1 * b as f64,
+                ..Default::default()
+            },
+            noise: Default::default(),
+            inputs_scale: 1.0,
+        })
+        .collect()
+}
+
+/// The lane-block combination and observation gives the node-by-node walk's bits: the
+/// state after the controls and every observation, after steps with different amplitudes,
+/// gains and phases per lane (f32 and f64, narrow and wide chunks, with and without the
+/// controls, N = 2, 5 and 7, grids of 7 and 40 intervals).
+#[test]
+fn lane_blocks_combine_and_observe_as_the_node_walk() {
+    fn on<R: Real, const L: usize, const DQ: bool>(n: usize, m: usize) {
+        let sc = Scenario::paper(n).unwrap();
+        let instances = differing_instances(&sc, L);
+        let grid = Grid::new(m, 1e-3, 0.05).unwrap();
+        let batch = Batch::new(sc, grid, instances, None, false).unwrap();
+        let sh = Shared::<R>::new(&batch);
+        let mut chunk = Chunk::<R, L>::new(&sh, &batch, 0, L);
+        chunk.eval_signals(0.0, 0);
+        for step in 1..=9 {
+            let t = step as f64 * sh.t0_dt;
+            chunk.eval_signals(t, step);
+            chunk.forward_dirichlet_robin::<DQ>();
+            chunk.backward_dirichlet_robin();
+            chunk.observer();
+            chunk.controls();
+            for apply in [false, true] {
+                let before = chunk.dr.clone();
+                chunk.combine_and_observe_nodes(apply);
+                let (dr, o) = (chunk.dr.clone(), observed(&chunk.obs));
+                chunk.dr = before;
+                chunk.combine_and_observe::<DQ>(apply);
+                assert!(bits(&dr) == bits(&chunk.dr), "state, step {step}");
+                assert!(o == observed(&chunk.obs), "observations, step {step}");
+                assert!(o[0].iter().any(|&x| x != o[0][0]), "the lanes differ");
+                if !apply {
+                    chunk.dr = dr;
+                }
+            }
+        }
+    }
+    fn bits<R: Real>(v: &[R]) -> Vec<u64> {
+        v.iter().map(|x| x.f64().to_bits()).collect()
+    }
+    fn observed<R: Real>(o: &Observed<R>) -> Vec<Vec<u64>> {
+        [
+            &o.track,
+            &o.norm_u,
+            &o.norm_v,
+            &o.norm_qh,
+            &o.norm_uref,
+            &o.sync,
+            &o.est,
+            &o.closed_loop,
+            &o.j,
+        ]
+        .map(|v| bits(v))
+        .to_vec()
+    }
+    both_abs_max!(on::<f32, 16>(5, 40));
+    both_abs_max!(on::<f32, 64>(2, 7));
+    both_abs_max!(on::<f64, 8>(5, 40));
+    both_abs_max!(on::<f64, 32>(7, 40));
+}
+
+/// Three agents with two waves, one and none (a constant only) in f, lanes with different
+/// amplitudes and phases, and with `tabulated` f at nodes and uniform f on top.
+fn sources_batch(lanes: usize, tabulated: bool) -> Batch {
+    use crate::signals::table::{Channel, InputTable};
+    use crate::signals::{Signal, Term};
+    let (n, m) = (3, 12);
+    let mut sc = Scenario::paper(n).unwrap();
+    sc.signals.f = vec![
+        Signal::new(vec![
+            Term::constant(-0.5),
+            Term::wave(1.0, 1.0, 10.0, 0.0),
+            Term::wave(0.3, 3.0, -4.0, 0.5),
+        ]),
+        Signal::new(vec![Term::constant(1.2), Term::sin(0.4, 7.0, 0.0)]),
+        Signal::new(vec![Term::wave(0.7, 2.0, 10.0, 1.0)]),
+    ];
+    let instances = (0..lanes)
+        .map(|b| crate::model::Instance {
+            gains: sc.gains.clone(),
+            amplitudes: Amplitudes {
+                A: 0.5 + 0.1 * b as f64,
+                ..Default::default()
+            },
+            phases: PhaseShifts {
+                f: 0.3 * b as f64,
+                ..Default::default()
+            },
+            noise: Default::default(),
+            inputs_scale: 1.0,
+        })
+        .collect();
+    let grid = Grid::new(m, 1e-3, 0.01).unwrap();
+    let mut batch = Batch::new(sc, grid, instances, None, false).unwrap();
+    if tabulated {
+        let steps = batch.grid.steps + 1;
+        let column = |c: usize| (0..steps).map(|s| 0.01 * (s * c) as f64 - 0.2).collect();
+        let columns = vec![
+            (Channel::FNode(0, 3), column(1)),
+            (Channel::FNode(2, 0), column(2)),
+            (Channel::F(1), column(3)),
+        ];
+        batch = batch
+            .with_inputs(&InputTable::per_step(columns, "test").unwrap())
+            .unwrap();
+    }
+    batch
+}
+
+/// The source table gives `source_at`'s bits at every node, and its running |f_i| and
+/// spread: agents with two waves, one, none (a constant only), tabulated f at nodes (and
+/// uniform f) on top; f32 and f64, narrow and wide chunks, lanes with different amplitudes
+/// and phases, at several times.
+#[test]
+fn source_table_as_node_by_node() {
+    fn on<R: Real, const L: usize>(tabulated: bool) {
+        let batch = sources_batch(L, tabulated);
+        let (n, m) = (batch.scenario.gains.len(), batch.grid.m);
+        let sh = Shared::<R>::new(&batch);
+        let mut chunk = Chunk::<R, L>::new(&sh, &batch, 0, L);
+        assert!(chunk.has_f);
+        let nl = n * L;
+        for step in [0, 1, 4, 9] {
+            chunk.eval_signals(step as f64 * sh.t0_dt, step);
+            chunk.f_max.fill(R::ZERO);
+            chunk.f_spread.fill(R::ZERO);
+            let mut want = vec![R::ZERO; (m + 1) * nl];
+            for j in 0..=m {
+                chunk.source_at(j, &mut want[j * nl..(j + 1) * nl]);
+            }
+            let (f_max, f_spread) = (chunk.f_max.clone(), chunk.f_spread.clone());
+            chunk.source_table();
+            let bits = |v: &[R]| v.iter().map(|x| x.f64().to_bits()).collect::<Vec<_>>();
+            assert_eq!(bits(&want), bits(&chunk.source), "f, step {step}");
+            assert_eq!(bits(&f_max), bits(&chunk.f_max), "|f|, step {step}");
+            assert_eq!(
+                bits(&f_spread),
+                bits(&chunk.f_spread),
+                "spread, step {step}"
+            );
+            assert!(f_spread.iter().all(|&x| x > R::ZERO));
+            assert!(f_max.windows(2).any(|w| w[0] != w[1]), "the lanes differ");
+        }
+    }
+    for tabulated in [false, true] {
+        on::<f32, 16>(tabulated);
+        on::<f32, 64>(tabulated);
+        on::<f64, 8>(tabulated);
+        on::<f64, 32>(tabulated);
+    }
+}
+
+/// The forward sweeps that form f as they go (the agent walks, `forward_walks`, without a
+/// tabulated f on the grid; the node-major `sources` with one) leave the bits of the sweep
+/// through the table of f (`forward_dirichlet_robin_table`) in the state, the running |f_i|
+/// and the spread, step after step of whole steps (so the fields they read differ by agent,
+/// lane and node); and `f_max_on_grid` (t = 0) the table's maxima. Agents with two waves,
+/// one and none; every agent's f and the spread are nonzero, so a lost or misplaced term
+/// changes bits.
+#[test]
+fn forward_sweeps_with_the_source_as_the_table() {
+    fn on<R: Real, const L: usize, const DQ: bool>(tabulated: bool) {
+        let batch = sources_batch(L, tabulated);
+        let sh = Shared::<R>::new(&batch);
+        let bits = |v: &[R]| v.iter().map(|x| x.f64().to_bits()).collect::<Vec<_>>();
+        let (mut fused, mut table) = (
+            Chunk::<R, L>::new(&sh, &batch, 0, L),
+            Chunk::<R, L>::new(&sh, &batch, 0, L),
+        );
+        for c in [&mut fused, &mut table] {
+            c.eval_signals(0.0, 0);
+        }
+        fused.f_max_on_grid();
+        table.source_table();
+        assert_eq!(bits(&fused.f_max), bits(&table.f_max), "|f| at t = 0");
+        assert_eq!(
+            bits(&fused.f_spread),
+            bits(&table.f_spread),
+            "spread at t = 0"
+        );
+        for step in 1..=batch.grid.steps {
+            let t = step as f64 * sh.t0_dt;
+            for c in [&mut fused, &mut table] {
+                c.eval_signals(t, step);
+            }
+            fused.forward_dirichlet_robin::<DQ>();
+            table.forward_dirichlet_robin_table();
+            assert_eq!(bits(&fused.dr), bits(&table.dr), "state, step {step}");
+            assert_eq!(bits(&fused.f_max), bits(&table.f_max), "|f|, step {step}");
+            assert_eq!(
+                bits(&fused.f_spread),
+                bits(&table.f_spread),
+                "spread, step {step}"
+            );
+            assert!(fused.f_spread.iter().all(|&x| x > R::ZERO));
+            assert!(fused.f_max.iter().all(|&x| x > R::ZERO));
+            for c in [&mut fused, &mut table] {
+                c.backward_dirichlet_robin();
+                c.observer();
+                c.controls();
+                c.combine_and_observe::<DQ>(true);
+            }
+        }
+    }
+    for tabulated in [false, true] {
+        both_abs_max!(on::<f32, 16>(tabulated));
+        both_abs_max!(on::<f32, 64>(tabulated));
+        both_abs_max!(on::<f64, 8>(tabulated));
+        both_abs_max!(on::<f64, 32>(tabulated));
+    }
+}
+
+/// The chunk's arrays start on cache lines (`crate::aligned`), whatever was allocated before.
+#[test]
+fn every_state_array_starts_on_a_cache_line() {
+    fn on<R: Real, const L: usize>() {
+        let sc = Scenario::paper(5).unwrap();
+        let instances = differing_instances(&sc, L);
+        let grid = Grid::new(40, 1e-3, 0.05).unwrap();
+        let batch = Batch::new(sc, grid, instances, None, false).unwrap();
+        let sh = Shared::<R>::new(&batch);
+        // an odd allocation first, as the theorem check's come before the chunk's
+        let _before = vec![0u8; 4099];
+        let c = Chunk::<R, L>::new(&sh, &batch, 0, L);
+        let o = &c.obs;
+        for (name, v) in [
+            ("dr", &c.dr),
+            ("qh", &c.qh),
+            ("u0", &c.u0),
+            ("u1", &c.u1),
+            ("q", &c.q),
+            ("f_const", &c.f_const),
+            ("f_max", &c.f_max),
+            ("norm_u", &o.norm_u),
+            ("track", &o.track),
+            ("sync", &o.sync),
+        ] {
+            assert_eq!(v.as_ptr() as usize % 64, 0, "{name}");
+        }
+    }
+    on::<f64, 8>();
+    on::<f64, 32>();
+    on::<f32, 16>();
+    on::<f32, 64>();
+}
+
+/// `initial_norms_lanes` gives each lane's `InitialNorms::new` of its profiles bit for bit,
+/// at t = 0 (the paper's incompatible data) and after steps with different amplitudes per
+/// lane (different spreads, tracking errors and q~ per lane).
+#[test]
+fn initial_norms_of_all_lanes_equal_each_lanes() {
+    fn on<R: Real, const L: usize>(steps: usize) {
+        let sc = Scenario::paper(5).unwrap();
+        let instances = differing_instances(&sc, L);
+        let grid = Grid::new(40, 1e-3, 0.05).unwrap();
+        let batch = Batch::new(sc, grid, instances, None, false).unwrap();
+        let sh = Shared::<R>::new(&batch);
+        let mut chunk = Chunk::<R, L>::new(&sh, &batch, 0, L);
+        chunk.eval_signals(0.0, 0);
+        for step in 1..=steps {
+            chunk.step::<false>(step as f64 * sh.t0_dt, step);
+        }
+        let all = chunk.initial_norms_lanes::<4>();
+        assert!(
+            all == chunk.initial_norms_lanes::<8>(),
+            "blocks of 4 and 8 lanes"
+        );
+        for (lane, got) in all.iter().enumerate() {
+            assert_eq!(*got, chunk.initial_norms(lane), "lane {lane} step {steps}");
+        }
+        if steps > 0 {
+            // the lanes differ: the comparison is not of one lane L times
+            assert!(all.windows(2).all(|w| w[0].sync_max != w[1].sync_max));
+        }
+    }
+    for steps in [0, 7, 30] {
+        on::<f64, 8>(steps);
+        on::<f64, 32>(steps);
+        on::<f32, 16>(steps);
+        on::<f32, 64>(steps);
+    }
+}
