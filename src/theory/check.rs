@@ -2,7 +2,8 @@
 //! (minimised over the sigma grid) against what the simulation observes.
 //!
 //! `TheoremCheck` is the per-instance reference; the CPU kernel runs its twin across a chunk's
-//! lanes (`super::lanes::LaneCheck`, the same bits, tested lane by lane), the GPU its own in f32.
+//! lanes (`backend::cpu::lane_check::LaneCheck`, the same bits, tested lane by lane), the GPU its
+//! own in f32.
 //!
 //! - Theorem 1, per agent: est_i(t) = |q_i - qh_i(0,t)|.
 //! - Theorem 2, per agent: track_i(t) = ||u_i - u_ref||.

@@ -7,7 +7,6 @@
 
 pub mod check;
 mod constants;
-pub(crate) mod lanes;
 
 use crate::error::{Error, Result};
 use serde::Serialize;

@@ -78,7 +78,7 @@ pub(crate) fn run_chunk<R: Real, const L: usize, const DQ: bool>(
         q: vec![0.0; n],
         ..Default::default()
     };
-    // the per-step check runs across the chunk's lanes (`theory::lanes`, the same bits as
+    // the per-step check runs across the chunk's lanes (`cpu::lane_check`, the same bits as
     // `TheoremCheck::observe`); the scalar checks keep the constants for the report
     let mut lane_check = spec
         .filter(|_| checks.iter().any(|c| c.is_some()))

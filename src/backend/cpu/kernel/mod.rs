@@ -25,6 +25,7 @@
 
 use super::super::Real;
 use super::super::shared::{Shared, Wave};
+use super::lane_check::{LaneCheck, LaneMeasures, LaneObservation};
 use super::lane_signals::{LaneSignal, LaneWave};
 use crate::aligned::{self, Aligned};
 use crate::batch::{Batch, Cancel, cancel};
@@ -34,7 +35,6 @@ use crate::model::Instance;
 use crate::signals::Signal;
 use crate::signals::noise::{NoiseSpec, unit_signed};
 use crate::theory::check::{CheckSpec, TheoremCheck};
-use crate::theory::lanes::{LaneCheck, LaneMeasures, LaneObservation};
 use crate::theory::{BoundData, Constants, InitialNorms, InputMeasures};
 
 mod combine;
