@@ -30,69 +30,6 @@ pub(super) fn errors_and_closed_loop<R: Real, const L: usize>(
     }
 }
 
-/// `u += U0 phi_j + U1 psi_j`.
-#[cfg(test)]
-#[inline(always)]
-pub(super) fn apply_controls<R: Real>(u: &mut [R], u0: &[R], u1: &[R], phi: R, psi: R) {
-    for ((u, &a), &b) in u.iter_mut().zip(u0).zip(u1) {
-        *u = a.mul_add(phi, b.mul_add(psi, *u));
-    }
-}
-
-/// Running norms of u_i, v_i = u_i - w_i and qh_i at one node.
-#[cfg(test)]
-#[inline(always)]
-pub(super) fn fold_norms<R: Real>(
-    nu: &mut [R],
-    nv: &mut [R],
-    nq: &mut [R],
-    u: &[R],
-    w: &[R],
-    qh: &[R],
-) {
-    for (((((nu, nv), nq), &u), &w), &q) in nu
-        .iter_mut()
-        .zip(nv.iter_mut())
-        .zip(nq.iter_mut())
-        .zip(u)
-        .zip(w)
-        .zip(qh)
-    {
-        *nu = max(*nu, u.abs());
-        *nv = max(*nv, (u - w).abs());
-        *nq = max(*nq, q.abs());
-    }
-}
-
-/// Tracking errors and the spread max_i u_i - min_i u_i at one node; updates sync and the
-/// reference norm.
-#[cfg(test)]
-#[inline(always)]
-pub(super) fn fold_track_sync<R: Real, const L: usize>(
-    track: &mut [R],
-    sync: &mut [R],
-    norm_uref: &mut [R],
-    u: &[R],
-    uref: &[R],
-) {
-    let uref: &[R; L] = uref.try_into().expect("one pack");
-    let mut umax: [R; L] = u[..L].try_into().expect("one pack");
-    let mut umin = umax;
-    for (tr, ui) in track.chunks_exact_mut(L).zip(u.chunks_exact(L)) {
-        let tr: &mut [R; L] = tr.try_into().expect("one pack");
-        let ui: &[R; L] = ui.try_into().expect("one pack");
-        for lane in 0..L {
-            tr[lane] = max(tr[lane], (ui[lane] - uref[lane]).abs());
-            umax[lane] = max(umax[lane], ui[lane]);
-            umin[lane] = min(umin[lane], ui[lane]);
-        }
-    }
-    for lane in 0..L {
-        norm_uref[lane] = max(norm_uref[lane], uref[lane].abs());
-        sync[lane] = max(sync[lane], umax[lane] - umin[lane]);
-    }
-}
-
 impl<'a, R: Real, const L: usize> Chunk<'a, R, L> {
     /// Step 6 and the metrics in one pass: u_i = uhat_i + U0_i phi + U1_i psi (phi_0 = 1 and
     /// psi_0 = 0 give u_i(0) = q_i + U0_i), then the max norms over j = 0..M.
@@ -114,39 +51,6 @@ impl<'a, R: Real, const L: usize> Chunk<'a, R, L> {
         } else {
             self.combine_and_observe_blocks::<8, DQ>(apply_controls)
         }
-    }
-
-    /// `combine_and_observe` node by node, over whole rows (the reference the lane blocks are
-    /// tested against).
-    #[cfg(test)]
-    #[inline(always)]
-    pub(super) fn combine_and_observe_nodes(&mut self, apply_controls: bool) {
-        let (n, m) = (self.sh.n, self.sh.m);
-        let row = (2 * n + 1) * L;
-        let nl = n * L;
-        let o = &mut self.obs;
-        for v in [
-            &mut o.track,
-            &mut o.norm_u,
-            &mut o.norm_v,
-            &mut o.norm_qh,
-            &mut o.norm_uref,
-            &mut o.sync,
-        ] {
-            v.fill(R::ZERO);
-        }
-        for j in 0..=m {
-            let (phi, psi) = (self.sh.phi[j], self.sh.psi[j]);
-            let (uref, rest) = self.dr[j * row..(j + 1) * row].split_at_mut(L);
-            let (u, w) = rest.split_at_mut(nl);
-            if apply_controls {
-                self::apply_controls(u, &self.u0, &self.u1, phi, psi);
-            }
-            let qh = &self.qh[j * nl..(j + 1) * nl];
-            fold_norms(&mut o.norm_u, &mut o.norm_v, &mut o.norm_qh, u, w, qh);
-            fold_track_sync::<R, L>(&mut o.track, &mut o.sync, &mut o.norm_uref, u, uref);
-        }
-        errors_and_closed_loop::<R, L>(o, &self.q, &self.qh[..nl]);
     }
 
     /// `combine_and_observe` lane block by lane block: for V lanes and one agent the

@@ -3,27 +3,6 @@
 
 use super::*;
 
-/// Forward step of u_i and w_i with the source: `cu = (cu + dt src) + m pu`, the same for w,
-/// as `fma(m, pu, fma(dt, src, cu))`: with src = 0 the no-source step's `fma(m, pu, cu)`, so
-/// that a lane whose f is 0 gets the same bits in a chunk with f as in one without (the GPU
-/// twin keeps `(cu + m pu) + dt src`, where this also holds under any contraction). The
-/// previous node's value enters the last operation only: one fused latency per node.
-#[cfg(test)]
-pub(super) fn forward_with_source<R: Real>(
-    cu: &mut [R],
-    cw: &mut [R],
-    pu: &[R],
-    pw: &[R],
-    src: &[R],
-    dt: R,
-    m: R,
-) {
-    for ((((cu, cw), &pu), &pw), &f) in cu.iter_mut().zip(cw.iter_mut()).zip(pu).zip(pw).zip(src) {
-        *cu = m.mul_add(pu, dt.mul_add(f, *cu));
-        *cw = m.mul_add(pw, dt.mul_add(f, *cw));
-    }
-}
-
 impl<'a, R: Real, const L: usize> Chunk<'a, R, L> {
     /// The Dirichlet values of the particular parts in row 0 (r for u_ref, q_i for u_i and w_i)
     /// and this step's source maxima reset, before a forward sweep.
@@ -61,36 +40,6 @@ impl<'a, R: Real, const L: usize> Chunk<'a, R, L> {
             let mj = self.sh.dr_m[j];
             let (before, after) = self.dr.split_at_mut(j * row);
             add_scaled(&mut after[..row], &before[(j - 1) * row..], mj);
-        }
-    }
-
-    /// `forward_dirichlet_robin` through the table of f on the grid (`source_table`, then the
-    /// sweep reads it): the reference the sweeps that form f as they go (`forward_walks`,
-    /// `sources`) are tested against.
-    #[cfg(test)]
-    pub(super) fn forward_dirichlet_robin_table(&mut self) {
-        let (n, m) = (self.sh.n, self.sh.m);
-        let row = (2 * n + 1) * L;
-        let nl = n * L;
-        self.start_forward();
-        if self.has_f {
-            self.source_table();
-        }
-        let dt = self.sh.dt;
-        for j in 1..=m {
-            let mj = self.sh.dr_m[j];
-            let (before, after) = self.dr.split_at_mut(j * row);
-            let prev = &before[(j - 1) * row..];
-            let cur = &mut after[..row];
-            if self.has_f {
-                add_scaled(&mut cur[..L], &prev[..L], mj);
-                let (cu, cw) = cur[L..].split_at_mut(nl);
-                let (pu, pw) = prev[L..].split_at(nl);
-                let src = &self.source[j * nl..(j + 1) * nl];
-                forward_with_source(cu, cw, pu, pw, src, dt, mj);
-            } else {
-                add_scaled(cur, prev, mj);
-            }
         }
     }
 

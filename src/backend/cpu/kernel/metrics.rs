@@ -256,19 +256,6 @@ impl<'a, R: Real, const L: usize> Chunk<'a, R, L> {
             .collect()
     }
 
-    /// The norms of one lane's current state, as initial data of the theorems' bounds (the
-    /// reference `initial_norms_lanes` is tested against).
-    #[cfg(test)]
-    pub(super) fn initial_norms(&self, lane: usize) -> InitialNorms {
-        let (n, m) = (self.sh.n, self.sh.m);
-        let f = self.field_sample(lane, 0.0).fields;
-        let field = |k: usize| f[k * (m + 1)..(k + 1) * (m + 1)].to_vec();
-        let u: Vec<Vec<f64>> = (0..n).map(|i| field(1 + i)).collect();
-        let v: Vec<Vec<f64>> = (0..n).map(|i| field(1 + n + i)).collect();
-        let qh: Vec<Vec<f64>> = (0..n).map(|i| field(1 + 2 * n + i)).collect();
-        InitialNorms::new(&u, &v, &qh, &field(0))
-    }
-
     /// Profiles of u_ref, u_i, v_i = u_i - w_i and qh_i of one lane.
     pub(super) fn field_sample(&self, lane: usize, t: f64) -> FieldSample {
         let (n, m) = (self.sh.n, self.sh.m);

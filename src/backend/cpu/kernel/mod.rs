@@ -42,6 +42,8 @@ mod dirichlet_robin;
 mod driver;
 mod metrics;
 mod observer;
+#[cfg(test)]
+mod reference;
 mod signals;
 mod source;
 #[cfg(all(test, target_arch = "x86_64"))]
@@ -141,11 +143,6 @@ struct Chunk<'a, R: Real, const L: usize> {
     f_const: Lanes<R>,
     f_sin: Lanes<R>,
     f_cos: Lanes<R>,
-    /// f_i on the whole grid at the current time (node-major as the state: index
-    /// `j * N * L + i * L + lane`; empty where no lane has a source), for the reference
-    /// `source_table` only: the steps form f node by node inside the sweep (`sources`).
-    #[cfg(test)]
-    source: Lanes<R>,
     /// max_j |f_i| in this step, per agent and lane.
     f_max: Lanes<R>,
     /// max over nodes of max_i f_i - min_i f_i in this step, per lane.
@@ -311,8 +308,6 @@ impl<'a, R: Real, const L: usize> Chunk<'a, R, L> {
             f_const: zeros(n),
             f_sin: zeros(nw),
             f_cos: zeros(nw),
-            #[cfg(test)]
-            source: if has_f { zeros((m + 1) * n) } else { zeros(0) },
             f_max: zeros(n),
             has_f,
             tab_row: 0,

@@ -6,7 +6,11 @@
 use super::*;
 
 /// One forward Thomas step of a block with the source, `fma(m, prev, fma(dt, f, cur))` lane by
-/// lane (`forward_with_source`'s expression), for both forward sweeps with f.
+/// lane, for both forward sweeps with f: `cu = (cu + dt f) + m pu`, so that with f = 0 it is
+/// the no-source step's `fma(m, pu, cu)` and a lane whose f is 0 gets the same bits in a
+/// chunk with f as in one without (the GPU twin keeps `(cu + m pu) + dt f`, where this also
+/// holds under any contraction). The previous node's value enters the last operation only:
+/// one fused latency per node.
 #[inline(always)]
 pub(super) fn forward_step<R: Real, const V: usize>(
     cur: [R; V],
@@ -160,130 +164,6 @@ impl<R: Real, const V: usize> AgentWalk<'_, R, V> {
 }
 
 impl<'a, R: Real, const L: usize> Chunk<'a, R, L> {
-    /// f_i at node j for every agent and lane into `src`; folds |f_i| into `f_max` and the
-    /// spread into `f_spread` (node by node: the reference `source_table` is tested against).
-    #[cfg(test)]
-    pub(super) fn source_at(&mut self, j: usize, src: &mut [R]) {
-        let tab = self.sh.inputs.as_deref();
-        let f_node = tab.and_then(|t| t.f_node.as_deref().map(|v| (v, t.nodes)));
-        for i in 0..self.sh.n {
-            let mut acc: [R; L] = self.f_const[i * L..(i + 1) * L]
-                .try_into()
-                .expect("one pack");
-            let (start, end) = self.sh.wave_range[i];
-            for w in start..end {
-                let wave = &self.sh.waves[w];
-                let (s, c) = (wave.sin_kx[j], wave.cos_kx[j]);
-                let fs: [R; L] = self.f_sin[w * L..(w + 1) * L].try_into().expect("one pack");
-                let fc: [R; L] = self.f_cos[w * L..(w + 1) * L].try_into().expect("one pack");
-                for lane in 0..L {
-                    acc[lane] += fs[lane] * s + fc[lane] * c;
-                }
-            }
-            if let Some((v, nodes)) = f_node {
-                let x = R::of(v[(self.tab_row * self.sh.n + i) * nodes + j]);
-                for lane in 0..L {
-                    acc[lane] += x * self.tab_scale[lane];
-                }
-            }
-            src[i * L..(i + 1) * L].copy_from_slice(&acc);
-        }
-        fold_abs(&mut self.f_max, src);
-        let sp = spread::<R, L>(src);
-        fold_max(&mut self.f_spread, &sp);
-    }
-
-    /// f_i on the whole grid into `source`, with max_j |f_i| in `f_max` and max_j of the spread
-    /// max_i f_i - min_i f_i in `f_spread`, lane block by lane block (64 bytes): for one agent
-    /// and block the walk along x keeps the time factors and the running |f_i| in registers.
-    /// The steps used it until the sweep formed f itself (`sources`); it stays as the reference
-    /// that `sources` is tested against (and is tested against `source_at`). The same
-    /// operations on the same values: f_const + (fs sin + fc cos) per wave in order, then the
-    /// tabulated value; maxima in another order, which is exact.
-    #[cfg(test)]
-    pub(super) fn source_table(&mut self) {
-        if size_of::<R>() == 4 && L % 16 == 0 {
-            self.source_table_blocks::<16>()
-        } else {
-            self.source_table_blocks::<8>()
-        }
-    }
-
-    #[cfg(test)]
-    pub(super) fn source_table_blocks<const V: usize>(&mut self) {
-        assert!(L % V == 0, "lane blocks tile the chunk");
-        let sh = self.sh;
-        let (n, m) = (sh.n, sh.m);
-        let nl = n * L;
-        let tab = sh.inputs.as_deref();
-        let f_node = tab.and_then(|t| t.f_node.as_deref().map(|v| (v, t.nodes)));
-        let table = &mut self.source[..(m + 1) * nl];
-        let pack = |v: &[R], at: usize| -> [R; V] { v[at..at + V].try_into().expect("one block") };
-        for i in 0..n {
-            let (start, end) = sh.wave_range[i];
-            let tabulated = f_node.map(|(v, nodes)| {
-                let at = (self.tab_row * n + i) * nodes;
-                &v[at..at + m + 1]
-            });
-            for lb in (0..L).step_by(V) {
-                let k = i * L + lb;
-                let f0 = pack(&self.f_const, k);
-                if start == end {
-                    for node in table.chunks_exact_mut(nl) {
-                        node[k..k + V].copy_from_slice(&f0);
-                    }
-                }
-                for w in start..end {
-                    let wave = &sh.waves[w];
-                    let (fs, fc) = (pack(&self.f_sin, w * L + lb), pack(&self.f_cos, w * L + lb));
-                    let kx = wave.sin_kx[..=m].iter().zip(&wave.cos_kx[..=m]);
-                    for (node, (&s, &c)) in table.chunks_exact_mut(nl).zip(kx) {
-                        let slot: &mut [R; V] =
-                            (&mut node[k..][..V]).try_into().expect("one block");
-                        let mut f = if w == start { f0 } else { *slot };
-                        for v in 0..V {
-                            f[v] += fs[v] * s + fc[v] * c;
-                        }
-                        *slot = f;
-                    }
-                }
-                let mut f_max = [R::ZERO; V];
-                for (j, node) in table.chunks_exact_mut(nl).enumerate() {
-                    let slot: &mut [R; V] = (&mut node[k..][..V]).try_into().expect("one block");
-                    if let Some(x) = tabulated {
-                        let x = R::of(x[j]);
-                        let scale = pack(&self.tab_scale, lb);
-                        for v in 0..V {
-                            slot[v] += x * scale[v];
-                        }
-                    }
-                    for v in 0..V {
-                        f_max[v] = raise(f_max[v], slot[v].abs());
-                    }
-                }
-                self.f_max[k..k + V].copy_from_slice(&f_max);
-            }
-        }
-        for lb in (0..L).step_by(V) {
-            let mut f_spread = [R::ZERO; V];
-            for node in table.chunks_exact(nl) {
-                let mut hi = pack(node, lb);
-                let mut lo = hi;
-                for i in 1..n {
-                    let f = pack(node, i * L + lb);
-                    for v in 0..V {
-                        hi[v] = raise(hi[v], f[v]);
-                        lo[v] = lower(lo[v], f[v]);
-                    }
-                }
-                for v in 0..V {
-                    f_spread[v] = raise(f_spread[v], hi[v] - lo[v]);
-                }
-            }
-            self.f_spread[lb..lb + V].copy_from_slice(&f_spread);
-        }
-    }
-
     /// max_j |f_i(x_j)| over the whole grid (t = 0 only; steps fuse it into the sweep).
     pub(super) fn f_max_on_grid(&mut self) {
         self.f_max.fill(R::ZERO);

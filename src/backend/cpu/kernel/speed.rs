@@ -58,7 +58,7 @@ fn stages_body<R: Real, const L: usize, const NODES: bool, const DQ: bool>(
         chunk.controls();
         tick(4);
         if NODES {
-            chunk.combine_and_observe_nodes(true);
+            reference::combine_and_observe_nodes(&mut chunk, true);
         } else {
             chunk.combine_and_observe::<DQ>(true);
         }

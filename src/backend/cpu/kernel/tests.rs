@@ -65,7 +65,7 @@ fn lane_blocks_combine_and_observe_as_the_node_walk() {
             chunk.controls();
             for apply in [false, true] {
                 let before = chunk.dr.clone();
-                chunk.combine_and_observe_nodes(apply);
+                reference::combine_and_observe_nodes(&mut chunk, apply);
                 let (dr, o) = (chunk.dr.clone(), observed(&chunk.obs));
                 chunk.dr = before;
                 chunk.combine_and_observe::<DQ>(apply);
@@ -169,12 +169,12 @@ fn source_table_as_node_by_node() {
             chunk.f_spread.fill(R::ZERO);
             let mut want = vec![R::ZERO; (m + 1) * nl];
             for j in 0..=m {
-                chunk.source_at(j, &mut want[j * nl..(j + 1) * nl]);
+                reference::source_at(&mut chunk, j, &mut want[j * nl..(j + 1) * nl]);
             }
             let (f_max, f_spread) = (chunk.f_max.clone(), chunk.f_spread.clone());
-            chunk.source_table();
+            let table = reference::source_table(&mut chunk);
             let bits = |v: &[R]| v.iter().map(|x| x.f64().to_bits()).collect::<Vec<_>>();
-            assert_eq!(bits(&want), bits(&chunk.source), "f, step {step}");
+            assert_eq!(bits(&want), bits(&table), "f, step {step}");
             assert_eq!(bits(&f_max), bits(&chunk.f_max), "|f|, step {step}");
             assert_eq!(
                 bits(&f_spread),
@@ -214,7 +214,7 @@ fn forward_sweeps_with_the_source_as_the_table() {
             c.eval_signals(0.0, 0);
         }
         fused.f_max_on_grid();
-        table.source_table();
+        reference::source_table(&mut table);
         assert_eq!(bits(&fused.f_max), bits(&table.f_max), "|f| at t = 0");
         assert_eq!(
             bits(&fused.f_spread),
@@ -227,7 +227,7 @@ fn forward_sweeps_with_the_source_as_the_table() {
                 c.eval_signals(t, step);
             }
             fused.forward_dirichlet_robin::<DQ>();
-            table.forward_dirichlet_robin_table();
+            reference::forward_dirichlet_robin_table(&mut table);
             assert_eq!(bits(&fused.dr), bits(&table.dr), "state, step {step}");
             assert_eq!(bits(&fused.f_max), bits(&table.f_max), "|f|, step {step}");
             assert_eq!(
@@ -309,7 +309,11 @@ fn initial_norms_of_all_lanes_equal_each_lanes() {
             "blocks of 4 and 8 lanes"
         );
         for (lane, got) in all.iter().enumerate() {
-            assert_eq!(*got, chunk.initial_norms(lane), "lane {lane} step {steps}");
+            assert_eq!(
+                *got,
+                reference::initial_norms(&chunk, lane),
+                "lane {lane} step {steps}"
+            );
         }
         if steps > 0 {
             // the lanes differ: the comparison is not of one lane L times
