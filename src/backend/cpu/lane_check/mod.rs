@@ -37,15 +37,31 @@ const GROUP: usize = 8;
 /// A lane's flag, 0 or 1, as wide as the check's f64 (the lanes' loops then stay vector loops:
 /// `[bool; L]` costs a pack of every comparison's mask, measured 30 % of the check).
 type Mask = u64;
-// Windows of grid points the descents evaluated (`descend_lane`).
-#[cfg(test)]
-thread_local!(static WINDOWS: std::cell::Cell<u64> = const { std::cell::Cell::new(0) });
-// Groups of lanes whose comparisons the skip thresholds decided (`Thresholds`).
-#[cfg(test)]
-thread_local!(static QUICK: std::cell::Cell<u64> = const { std::cell::Cell::new(0) });
-// The lanes' comparisons made (`count`), per theorem bound (T2 once per lane).
-#[cfg(test)]
-thread_local!(static COUNTED: std::cell::Cell<u64> = const { std::cell::Cell::new(0) });
+/// Counters of the check's work, read by its tests and speed probe; outside tests the calls
+/// compile to nothing.
+mod tally {
+    #[cfg(test)]
+    thread_local! {
+        /// Windows of grid points the descents evaluated (`descend_lane`).
+        pub(super) static WINDOWS: std::cell::Cell<u64> = const { std::cell::Cell::new(0) };
+        /// The lanes' comparisons made (`count`), per theorem bound (T2 once per lane).
+        pub(super) static COUNTED: std::cell::Cell<u64> = const { std::cell::Cell::new(0) };
+    }
+
+    /// One more window evaluated.
+    #[inline(always)]
+    pub(super) fn window() {
+        #[cfg(test)]
+        WINDOWS.with(|c| c.set(c.get() + 1));
+    }
+
+    /// `lanes` more comparisons made.
+    #[inline(always)]
+    pub(super) fn counted(_lanes: u64) {
+        #[cfg(test)]
+        COUNTED.with(|c| c.set(c.get() + _lanes));
+    }
+}
 
 /// The running sups of L lanes' inputs, in f64 (the check's precision), columns as the kernel's.
 #[derive(Clone, Debug)]
@@ -440,7 +456,7 @@ impl<const L: usize> LaneCheck<L> {
             .filter(|&(k, _)| lazy && open[n] >> k & 1 != 0)
         {
             let mut lower = [0.0; GROUP];
-            t2.eval_group(g0, &[g_min; GROUP], &[0.0; GROUP], &mut lower);
+            t2.eval::<GROUP, 1>(g0, (&[g_min; GROUP], &[0.0; GROUP]), &mut lower);
             for w in 0..GROUP {
                 lower[w] = f64::max(lower[w], self.floor2[g0 + w]);
             }
@@ -456,8 +472,7 @@ impl<const L: usize> LaneCheck<L> {
                 results.may_count_group(1, g0, track, &lower_i, tol, &mut count, thr);
             }
         }
-        #[cfg(test)]
-        COUNTED.with(|c| c.set(c.get() + count.iter().sum::<u64>()));
+        tally::counted(count.iter().sum());
         let want = or(&count, &wanted);
         if any(&want) {
             let best = &mut *lanes.best;
@@ -637,15 +652,14 @@ impl<const L: usize> CheckedLanes<'_, L> {
             .filter(|&(k, _)| self.lazy && open >> k & 1 != 0)
         {
             let mut lower = [0.0; GROUP];
-            bound.eval_group(g0, &g, &decay, &mut lower);
+            bound.eval::<GROUP, 1>(g0, (&g, &decay), &mut lower);
             for w in 0..GROUP {
                 lower[w] = self.scale * f64::max(lower[w], floor[g0 + w]);
             }
             self.results
                 .may_count_group(th, g0, observed, &lower, self.tol, &mut count, thr);
         }
-        #[cfg(test)]
-        COUNTED.with(|c| c.set(c.get() + count.iter().sum::<u64>()));
+        tally::counted(count.iter().sum());
         let want = or(&count, self.wanted);
         if !any(&want) {
             return;
@@ -698,16 +712,13 @@ fn open_groups<O: Copy + Into<f64>, const L: usize>(
     decay_bound(thr, floor, kappa, thresholds);
     let mut open = 0u8;
     for (k, g0) in (0..L).step_by(GROUP).enumerate() {
-        if !lazy {
-            open |= 1 << k;
-        } else if below(
-            &observed[g0..g0 + GROUP],
-            &thr[g0..g0 + GROUP],
-            &idle[g0..g0 + GROUP],
-        ) {
-            #[cfg(test)]
-            QUICK.with(|c| c.set(c.get() + 1));
-        } else {
+        let decided = lazy
+            && below(
+                &observed[g0..g0 + GROUP],
+                &thr[g0..g0 + GROUP],
+                &idle[g0..g0 + GROUP],
+            );
+        if !decided {
             open |= 1 << k;
         }
     }
@@ -900,33 +911,19 @@ trait LaneBound {
     /// The bound of `lane` at a grid point with g = 1 / (lambda - sigma), decay = e^{-sigma t}.
     fn at(&self, lane: usize, g: f64, decay: f64) -> f64;
 
-    /// The bounds of lanes g0..g0 + GROUP, each at its own grid point: the loop the compiler
-    /// turns into vector instructions (the grid values are loaded before, one by one).
+    /// The bounds at K grid points (`g`, `decay`) of the lanes `base + STRIDE w`, w < K:
+    /// with STRIDE 1 each of GROUP lanes at its own point (the comparisons' lower bounds),
+    /// with STRIDE 0 one lane at WINDOW consecutive points (a descent). The loop the compiler
+    /// turns into vector instructions, across lanes or across points.
     #[inline(always)]
-    fn eval_group(
+    fn eval<const K: usize, const STRIDE: usize>(
         &self,
-        g0: usize,
-        g: &[f64; GROUP],
-        decay: &[f64; GROUP],
-        out: &mut [f64; GROUP],
+        base: usize,
+        (g, decay): (&[f64; K], &[f64; K]),
+        out: &mut [f64; K],
     ) {
-        for w in 0..GROUP {
-            out[w] = self.at(g0 + w, g[w], decay[w]);
-        }
-    }
-
-    /// The bound of `lane` at WINDOW grid points: the loop the compiler turns into vector
-    /// instructions across the points.
-    #[inline(always)]
-    fn eval_points(
-        &self,
-        lane: usize,
-        g: &[f64; WINDOW],
-        decay: &[f64; WINDOW],
-        out: &mut [f64; WINDOW],
-    ) {
-        for w in 0..WINDOW {
-            out[w] = self.at(lane, g[w], decay[w]);
+        for w in 0..K {
+            out[w] = self.at(base + STRIDE * w, g[w], decay[w]);
         }
     }
 }
@@ -1077,50 +1074,26 @@ impl<const L: usize> LaneBound for Theorem3<'_, L> {
         m
     }
 
-    /// `at` with the loop over the pairs outside the loop over the lanes (the same operations
-    /// per lane, in the same order).
+    /// `at` with the loop over the pairs outside the loop over the lanes or points (the same
+    /// operations per value, in the same order).
     #[inline(always)]
-    fn eval_group(
+    fn eval<const K: usize, const STRIDE: usize>(
         &self,
-        g0: usize,
-        g: &[f64; GROUP],
-        decay: &[f64; GROUP],
-        out: &mut [f64; GROUP],
+        base: usize,
+        (g, decay): (&[f64; K], &[f64; K]),
+        out: &mut [f64; K],
     ) {
-        let (mut a, mut b) = ([0.0; GROUP], [0.0; GROUP]);
-        for w in 0..GROUP {
-            a[w] = self.d_tilde.at(g0 + w, g[w]) + decay[w] * self.initial[g0 + w];
-            b[w] = self.t2.at(g0 + w, g[w], decay[w]);
+        let lane = |w: usize| base + STRIDE * w;
+        let (mut a, mut b) = ([0.0; K], [0.0; K]);
+        for w in 0..K {
+            a[w] = self.d_tilde.at(lane(w), g[w]) + decay[w] * self.initial[lane(w)];
+            b[w] = self.t2.at(lane(w), g[w], decay[w]);
             out[w] = 0.0;
         }
         for p in 0..self.pairs {
-            let (pa, pb) = (&self.pair_a[p * L + g0..], &self.pair_b[p * L + g0..]);
-            let (pa, pb) = (&pa[..GROUP], &pb[..GROUP]);
-            for w in 0..GROUP {
-                out[w] = f64::max(out[w], pa[w] * a[w] + pb[w] * b[w]);
-            }
-        }
-    }
-
-    /// `at` with the loop over the pairs outside the loop over the points.
-    #[inline(always)]
-    fn eval_points(
-        &self,
-        lane: usize,
-        g: &[f64; WINDOW],
-        decay: &[f64; WINDOW],
-        out: &mut [f64; WINDOW],
-    ) {
-        let (mut a, mut b) = ([0.0; WINDOW], [0.0; WINDOW]);
-        for w in 0..WINDOW {
-            a[w] = self.d_tilde.at(lane, g[w]) + decay[w] * self.initial[lane];
-            b[w] = self.t2.at(lane, g[w], decay[w]);
-            out[w] = 0.0;
-        }
-        for p in 0..self.pairs {
-            let (pa, pb) = (self.pair_a[p * L + lane], self.pair_b[p * L + lane]);
-            for w in 0..WINDOW {
-                out[w] = f64::max(out[w], pa * a[w] + pb * b[w]);
+            let (pa, pb) = (&self.pair_a[p * L..], &self.pair_b[p * L..]);
+            for w in 0..K {
+                out[w] = f64::max(out[w], pa[lane(w)] * a[w] + pb[lane(w)] * b[w]);
             }
         }
     }
@@ -1196,53 +1169,63 @@ fn descend_lane<B: LaneBound>(bound: &B, lane: usize, grid: Grid, from: u32) -> 
     let here = Grid::PAD + (from as usize).min(grid.last);
     let mut v = [0.0; WINDOW];
     // the window around `from`: v[MID] is its value, v[MID - 1] and v[MID + 1] its neighbours
-    let (g, decay) = grid.window(here - MID);
-    bound.eval_points(lane, g, decay, &mut v);
-    #[cfg(test)]
-    WINDOWS.with(|c| c.set(c.get() + 1));
-    let (mut at, mut min) = (here, v[MID]);
-    let left = smaller(v[MID - 1], min);
-    if left {
-        for w in (0..MID).rev() {
-            if !smaller(v[w], min) {
-                return (at as u32 - Grid::PAD as u32, min);
-            }
-            (at, min) = (at - 1, v[w]);
-        }
+    bound.eval::<WINDOW, 0>(lane, grid.window(here - MID), &mut v);
+    tally::window();
+    let mut walk = Walk {
+        at: here,
+        min: v[MID],
+    };
+    let left = smaller(v[MID - 1], walk.min);
+    let mut stopped = if left {
+        walk.left(v[..MID].iter().rev())
     } else {
-        for &value in &v[MID + 1..] {
-            if !smaller(value, min) {
-                return (at as u32 - Grid::PAD as u32, min);
-            }
-            (at, min) = (at + 1, value);
-        }
-    }
+        walk.right(v[MID + 1..].iter())
+    };
     // the walk goes on past the window: the next WINDOW points in its direction (beyond an end
     // they repeat the end's value, so it stops there)
-    loop {
-        if left {
-            let (g, decay) = grid.window(at - WINDOW);
-            bound.eval_points(lane, g, decay, &mut v);
-            #[cfg(test)]
-            WINDOWS.with(|c| c.set(c.get() + 1));
-            for w in (0..WINDOW).rev() {
-                if !smaller(v[w], min) {
-                    return (at as u32 - Grid::PAD as u32, min);
-                }
-                (at, min) = (at - 1, v[w]);
-            }
+    while !stopped {
+        let start = if left { walk.at - WINDOW } else { walk.at + 1 };
+        bound.eval::<WINDOW, 0>(lane, grid.window(start), &mut v);
+        tally::window();
+        stopped = if left {
+            walk.left(v.iter().rev())
         } else {
-            let (g, decay) = grid.window(at + 1);
-            bound.eval_points(lane, g, decay, &mut v);
-            #[cfg(test)]
-            WINDOWS.with(|c| c.set(c.get() + 1));
-            for &value in &v {
-                if !smaller(value, min) {
-                    return (at as u32 - Grid::PAD as u32, min);
-                }
-                (at, min) = (at + 1, value);
+            walk.right(v.iter())
+        };
+    }
+    (walk.at as u32 - Grid::PAD as u32, walk.min)
+}
+
+/// A descent's position on the padded grid and the value there.
+struct Walk {
+    at: usize,
+    min: f64,
+}
+
+impl Walk {
+    /// Moves left onto each of `values` (the points left of `at`, nearest first) while it is
+    /// smaller; true where the walk stops.
+    #[inline(always)]
+    fn left<'v>(&mut self, values: impl Iterator<Item = &'v f64>) -> bool {
+        for &value in values {
+            if !smaller(value, self.min) {
+                return true;
             }
+            (self.at, self.min) = (self.at - 1, value);
         }
+        false
+    }
+
+    /// `left` to the right.
+    #[inline(always)]
+    fn right<'v>(&mut self, values: impl Iterator<Item = &'v f64>) -> bool {
+        for &value in values {
+            if !smaller(value, self.min) {
+                return true;
+            }
+            (self.at, self.min) = (self.at + 1, value);
+        }
+        false
     }
 }
 

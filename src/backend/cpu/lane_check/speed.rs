@@ -58,6 +58,6 @@ fn lanes_speed() {
     let ns = start.elapsed().as_secs_f64() * 1e9 / (steps * L) as f64;
     println!(
         "observe: {ns:.1} ns per lane-step, {:.3} windows per lane and bound",
-        WINDOWS.with(|c| c.get()) as f64 / (steps * L * (2 * n + 2)) as f64
+        tally::WINDOWS.with(|c| c.get()) as f64 / (steps * L * (2 * n + 2)) as f64
     );
 }

@@ -447,9 +447,9 @@ fn lanes_equal_scalar<const L: usize>(case: u64) {
         } else {
             0
         };
-        let before = COUNTED.with(|c| c.get());
+        let before = tally::COUNTED.with(|c| c.get());
         unwanted.observe(&spec, t0, &obs, inputs, some);
-        counted += COUNTED.with(|c| c.get()) - before;
+        counted += tally::COUNTED.with(|c| c.get()) - before;
         for (lane, check) in scalar.iter_mut().enumerate() {
             let Some(check) = check else { continue };
             let eager = eager[lane].as_mut().expect("a check in the lane");
