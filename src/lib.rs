@@ -22,6 +22,8 @@ pub mod error;
 pub mod gains;
 pub mod metrics;
 pub mod model;
+#[cfg(all(feature = "probes", target_arch = "x86_64"))]
+pub mod probes;
 pub mod reports;
 pub mod rng;
 pub mod signals;

@@ -9,7 +9,7 @@
 //! others' abs and max for finite values.
 
 pub(crate) mod kernel;
-mod lane_check;
+pub(crate) mod lane_check;
 mod lane_signals;
 
 use super::shared::Shared;

@@ -42,12 +42,12 @@ mod dirichlet_robin;
 mod driver;
 mod metrics;
 mod observer;
+#[cfg(all(feature = "probes", target_arch = "x86_64"))]
+pub(crate) mod probe;
 #[cfg(test)]
 mod reference;
 mod signals;
 mod source;
-#[cfg(all(test, target_arch = "x86_64"))]
-mod speed;
 #[cfg(test)]
 mod tests;
 

@@ -604,7 +604,9 @@ impl<const L: usize> LaneCheck<L> {
     }
 }
 
-#[cfg(all(test, target_arch = "x86_64"))]
-mod speed;
+#[cfg(any(test, feature = "probes"))]
+mod fixtures;
+#[cfg(all(feature = "probes", target_arch = "x86_64"))]
+pub(crate) mod probe;
 #[cfg(test)]
 mod tests;

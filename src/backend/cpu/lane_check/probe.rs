@@ -1,8 +1,10 @@
+//! `LaneCheck::observe` timed at the paper's size (`crate::probes::lane_check_observe`, for
+//! `benches/stages.rs`).
+
+use super::fixtures::{check_of, decaying, some_initial};
 use super::*;
 use crate::theory::SigmaGrid;
 
-/// Not a test: `cargo test --release --lib lanes_speed -- --ignored --nocapture` prints the
-/// time per lane and step of `LaneCheck::observe` at the paper's size (for profiling).
 /// The kernel's instruction set (`backend::cpu`'s AVX2 path).
 #[target_feature(enable = "avx2")]
 fn observe_avx2<const L: usize>(
@@ -14,26 +16,31 @@ fn observe_avx2<const L: usize>(
     lc.observe(spec, 0.0, obs, |m| m.clone_from(inp), 0);
 }
 
-#[test]
-#[ignore]
-fn lanes_speed() {
-    assert!(std::arch::is_x86_feature_detected!("avx2"));
+/// ns per lane and step of `LaneCheck::observe`: 64 lanes, N = 5, 64 sigmas, 20 000 steps of
+/// observations decaying faster than the bounds, so that after the first steps no worst
+/// ratio moves, as in a run (`bench` at the paper's size: 0.2 % of the comparisons move one).
+pub(crate) fn observe_ns() -> crate::error::Result<f64> {
+    if !std::arch::is_x86_feature_detected!("avx2") {
+        return Err(crate::error::Error::Input(
+            "the lane check probe runs the kernel's AVX2 path; this processor has no AVX2".into(),
+        ));
+    }
     const L: usize = 64;
     let n = 5;
-    let sigma = SigmaGrid::even(2.0, 64).unwrap();
-    let spec = CheckSpec::new(sigma, None).unwrap();
+    let sigma = SigmaGrid::even(2.0, 64)?;
+    let spec = CheckSpec::new(sigma, None)?;
     let checks: Vec<Option<TheoremCheck>> = (0..L)
         .map(|lane| {
             let gains: Vec<f64> = (0..n)
                 .map(|i| 0.1 + 0.15 * i as f64 + 0.001 * lane as f64)
                 .collect();
-            Some(super::tests::check_of(&gains, 64))
+            Some(check_of(&gains, 64))
         })
         .collect();
     let checks: Vec<Option<&TheoremCheck>> = checks.iter().map(Option::as_ref).collect();
     let mut lc = LaneCheck::<L>::new(n, 0.01, 1.0, &spec, &checks);
     for lane in 0..L {
-        lc.set_initial(lane, &super::tests::some_initial(n));
+        lc.set_initial(lane, &some_initial(n));
     }
     let mut inp = LaneMeasures::zeros(n, L);
     inp.f.fill(2.0);
@@ -45,19 +52,13 @@ fn lanes_speed() {
     inp.f_spread.fill(1.0);
     inp.d0_spread.fill(1.0);
     inp.d1_spread.fill(1.0);
-    // observations decaying faster than the bounds: after the first steps no worst ratio
-    // moves, as in a run (`bench` at the paper's size: 0.2 % of the comparisons move one)
     let (mut obs_v, mut sync) = (vec![0.0; n * L], vec![0.0; L]);
     let steps = 20000;
     let start = std::time::Instant::now();
     for step in 0..steps {
-        let obs = super::tests::decaying(1e-4 * step as f64, &mut obs_v, &mut sync);
-        // SAFETY: the test runs only where the processor has AVX2 (checked above)
+        let obs = decaying(1e-4 * step as f64, &mut obs_v, &mut sync);
+        // SAFETY: this runs only where the processor has AVX2 (checked above)
         unsafe { observe_avx2(&mut lc, &spec, &obs, &inp) };
     }
-    let ns = start.elapsed().as_secs_f64() * 1e9 / (steps * L) as f64;
-    println!(
-        "observe: {ns:.1} ns per lane-step, {:.3} windows per lane and bound",
-        tally::WINDOWS.with(|c| c.get()) as f64 / (steps * L * (2 * n + 2)) as f64
-    );
+    Ok(start.elapsed().as_secs_f64() * 1e9 / (steps * L) as f64)
 }
