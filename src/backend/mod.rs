@@ -54,10 +54,46 @@ pub trait Real:
     /// The processor must have AVX-512DQ.
     #[cfg(target_arch = "x86_64")]
     unsafe fn raise_abs_dq<const V: usize>(acc: &mut [Self; V], x: &[Self; V]);
+    /// `acc = if x > acc { x } else { acc }` lane by lane (the CPU kernel's `raise`) as one
+    /// 256-bit x86 `max(x, acc)` per vector and a plain store: `max` returns its second
+    /// operand unless the first is larger (ties and NaN keep `acc`), so the same bits.
+    /// Panics unless V is a whole number of 256-bit vectors.
+    ///
+    /// # Safety
+    /// The processor must have AVX.
+    #[cfg(target_arch = "x86_64")]
+    unsafe fn raise_avx<const V: usize>(acc: &mut [Self; V], x: &[Self; V]);
+    /// `acc = if x < acc { x } else { acc }` (the kernel's `lower`) as x86 `min(x, acc)`.
+    ///
+    /// # Safety
+    /// The processor must have AVX.
+    #[cfg(target_arch = "x86_64")]
+    unsafe fn lower_avx<const V: usize>(acc: &mut [Self; V], x: &[Self; V]);
+    /// `acc = raise(acc, |x|)` as x86 `max(andnot(-0, x), acc)`: |x| is x with its sign bit
+    /// cleared, as `abs`.
+    ///
+    /// # Safety
+    /// The processor must have AVX.
+    #[cfg(target_arch = "x86_64")]
+    unsafe fn raise_abs_avx<const V: usize>(acc: &mut [Self; V], x: &[Self; V]);
 }
 
 macro_rules! impl_real {
-    ($t:ty, $p:expr, $per:expr, $load:ident, $store:ident, $range:ident) => {
+    (
+        $t:ty,
+        $p:expr,
+        $per:expr,
+        $load:ident,
+        $store:ident,
+        $range:ident,
+        avx: $per2:expr,
+        $load2:ident,
+        $store2:ident,
+        $max2:ident,
+        $min2:ident,
+        $andnot2:ident,
+        $set2:ident
+    ) => {
         impl Real for $t {
             const PRECISION: Precision = $p;
             const ZERO: Self = 0.0;
@@ -103,6 +139,50 @@ macro_rules! impl_real {
                     }
                 }
             }
+            #[cfg(target_arch = "x86_64")]
+            #[inline(always)]
+            unsafe fn raise_avx<const V: usize>(acc: &mut [Self; V], x: &[Self; V]) {
+                use std::arch::x86_64::{$load2, $max2, $store2};
+                assert!(V % $per2 == 0, "whole vectors");
+                for (a, x) in acc.chunks_exact_mut($per2).zip(x.chunks_exact($per2)) {
+                    // SAFETY: the caller's processor has AVX; the pointers address $per2
+                    // values each
+                    unsafe {
+                        $store2(
+                            a.as_mut_ptr(),
+                            $max2($load2(x.as_ptr()), $load2(a.as_ptr())),
+                        )
+                    };
+                }
+            }
+            #[cfg(target_arch = "x86_64")]
+            #[inline(always)]
+            unsafe fn lower_avx<const V: usize>(acc: &mut [Self; V], x: &[Self; V]) {
+                use std::arch::x86_64::{$load2, $min2, $store2};
+                assert!(V % $per2 == 0, "whole vectors");
+                for (a, x) in acc.chunks_exact_mut($per2).zip(x.chunks_exact($per2)) {
+                    // SAFETY: as in `raise_avx`
+                    unsafe {
+                        $store2(
+                            a.as_mut_ptr(),
+                            $min2($load2(x.as_ptr()), $load2(a.as_ptr())),
+                        )
+                    };
+                }
+            }
+            #[cfg(target_arch = "x86_64")]
+            #[inline(always)]
+            unsafe fn raise_abs_avx<const V: usize>(acc: &mut [Self; V], x: &[Self; V]) {
+                use std::arch::x86_64::{$andnot2, $load2, $max2, $set2, $store2};
+                assert!(V % $per2 == 0, "whole vectors");
+                for (a, x) in acc.chunks_exact_mut($per2).zip(x.chunks_exact($per2)) {
+                    // SAFETY: as in `raise_avx`
+                    unsafe {
+                        let abs = $andnot2($set2(-0.0), $load2(x.as_ptr()));
+                        $store2(a.as_mut_ptr(), $max2(abs, $load2(a.as_ptr())));
+                    }
+                }
+            }
         }
     };
 }
@@ -112,7 +192,14 @@ impl_real!(
     16,
     _mm512_loadu_ps,
     _mm512_storeu_ps,
-    _mm512_range_ps
+    _mm512_range_ps,
+    avx: 8,
+    _mm256_loadu_ps,
+    _mm256_storeu_ps,
+    _mm256_max_ps,
+    _mm256_min_ps,
+    _mm256_andnot_ps,
+    _mm256_set1_ps
 );
 impl_real!(
     f64,
@@ -120,7 +207,14 @@ impl_real!(
     8,
     _mm512_loadu_pd,
     _mm512_storeu_pd,
-    _mm512_range_pd
+    _mm512_range_pd,
+    avx: 4,
+    _mm256_loadu_pd,
+    _mm256_storeu_pd,
+    _mm256_max_pd,
+    _mm256_min_pd,
+    _mm256_andnot_pd,
+    _mm256_set1_pd
 );
 
 /// The backend a command asks for.

@@ -16,7 +16,7 @@ use super::shared::Shared;
 use super::{Precision, Real};
 use crate::batch::{Batch, BatchResult};
 use crate::error::Result;
-use kernel::{ChunkOutput, run_chunk};
+use kernel::{ChunkOutput, run_chunk, simd};
 use rayon::prelude::*;
 use std::time::Instant;
 
@@ -184,7 +184,7 @@ fn chunk_avx512<R: Real, const L: usize>(
     first: usize,
     count: usize,
 ) -> Result<ChunkOutput> {
-    run_chunk::<R, L, true>(sh, batch, first, count)
+    run_chunk::<R, L, { simd::AVX512 }>(sh, batch, first, count)
 }
 
 #[cfg(target_arch = "x86_64")]
@@ -195,7 +195,7 @@ fn chunk_avx2<R: Real, const L: usize>(
     first: usize,
     count: usize,
 ) -> Result<ChunkOutput> {
-    run_chunk::<R, L, false>(sh, batch, first, count)
+    run_chunk::<R, L, { simd::AVX2 }>(sh, batch, first, count)
 }
 
 fn chunk_baseline<R: Real, const L: usize>(
@@ -204,7 +204,7 @@ fn chunk_baseline<R: Real, const L: usize>(
     first: usize,
     count: usize,
 ) -> Result<ChunkOutput> {
-    run_chunk::<R, L, false>(sh, batch, first, count)
+    run_chunk::<R, L, { simd::BASELINE }>(sh, batch, first, count)
 }
 
 fn dispatch<R: Real, const L: usize>(

@@ -43,13 +43,13 @@ impl<'a, R: Real, const L: usize> Chunk<'a, R, L> {
     /// (64), f64 464–511 (8) → 313–361 (16; 32 lanes: 318–334); the AVX2 path f32 209–260 for
     /// 16 and 215–238 for 64 lanes, f64 408–531 (8) → 410–414 (16).
     #[inline(always)]
-    pub(super) fn combine_and_observe<const DQ: bool>(&mut self, apply_controls: bool) {
+    pub(super) fn combine_and_observe<const ISA: u8>(&mut self, apply_controls: bool) {
         if size_of::<R>() == 4 && L.is_multiple_of(64) {
-            self.combine_and_observe_blocks::<64, DQ>(apply_controls)
+            self.combine_and_observe_blocks::<64, ISA>(apply_controls)
         } else if L.is_multiple_of(16) {
-            self.combine_and_observe_blocks::<16, DQ>(apply_controls)
+            self.combine_and_observe_blocks::<16, ISA>(apply_controls)
         } else {
-            self.combine_and_observe_blocks::<8, DQ>(apply_controls)
+            self.combine_and_observe_blocks::<8, ISA>(apply_controls)
         }
     }
 
@@ -59,7 +59,7 @@ impl<'a, R: Real, const L: usize> Chunk<'a, R, L> {
     /// accumulator at every node). The same operations on the same values; a max is exact in
     /// any order, so the bits are those of the node-major walk.
     #[inline(always)]
-    pub(super) fn combine_and_observe_blocks<const V: usize, const DQ: bool>(
+    pub(super) fn combine_and_observe_blocks<const V: usize, const ISA: u8>(
         &mut self,
         apply_controls: bool,
     ) {
@@ -100,10 +100,10 @@ impl<'a, R: Real, const L: usize> Chunk<'a, R, L> {
                     for v in 0..V {
                         (v_i[v], e_i[v]) = (u[v] - w[v], u[v] - uref[v]);
                     }
-                    raise_abs::<R, V, DQ>(&mut nu, u);
-                    raise_abs::<R, V, DQ>(&mut nv, v_i);
-                    raise_abs::<R, V, DQ>(&mut nq, q);
-                    raise_abs::<R, V, DQ>(&mut tr, e_i);
+                    raise_abs::<R, V, ISA>(&mut nu, u);
+                    raise_abs::<R, V, ISA>(&mut nv, v_i);
+                    raise_abs::<R, V, ISA>(&mut nq, q);
+                    raise_abs::<R, V, ISA>(&mut tr, e_i);
                     *slot = u;
                 }
                 o.norm_u[k..k + V].copy_from_slice(&nu);

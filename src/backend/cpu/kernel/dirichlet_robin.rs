@@ -19,7 +19,7 @@ impl<'a, R: Real, const L: usize> Chunk<'a, R, L> {
     /// Steps 1-2: forward sweep of u_ref (Dirichlet r), u_i and w_i (Dirichlet q_i, source f_i);
     /// the Robin fluxes of these particular parts are zero.
     #[inline(always)]
-    pub(super) fn forward_dirichlet_robin<const DQ: bool>(&mut self) {
+    pub(super) fn forward_dirichlet_robin<const ISA: u8>(&mut self) {
         let (n, m) = (self.sh.n, self.sh.m);
         let row = (2 * n + 1) * L;
         self.start_forward();
@@ -30,9 +30,9 @@ impl<'a, R: Real, const L: usize> Chunk<'a, R, L> {
                 .as_deref()
                 .is_some_and(|t| t.f_node.is_some());
             if tabulated {
-                self.sources::<true, DQ>();
+                self.sources::<true, ISA>();
             } else {
-                self.forward_walks::<DQ>();
+                self.forward_walks::<ISA>();
             }
             return;
         }

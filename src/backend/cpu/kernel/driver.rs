@@ -3,10 +3,10 @@
 
 use super::*;
 
-/// Runs instances `first..first + count` (count <= L) over the whole horizon; `DQ`: the
-/// processor has AVX-512DQ and the caller is compiled for it (see `raise_abs`).
+/// Runs instances `first..first + count` (count <= L) over the whole horizon; `ISA`: the
+/// instruction set the caller is compiled for and the processor has (`simd`).
 #[inline(always)]
-pub(crate) fn run_chunk<R: Real, const L: usize, const DQ: bool>(
+pub(crate) fn run_chunk<R: Real, const L: usize, const ISA: u8>(
     sh: &Shared<R>,
     batch: &Batch,
     first: usize,
@@ -92,9 +92,9 @@ pub(crate) fn run_chunk<R: Real, const L: usize, const DQ: bool>(
         if step == 0 {
             chunk.eval_signals(0.0, 0);
             chunk.f_max_on_grid();
-            chunk.combine_and_observe::<DQ>(false);
+            chunk.combine_and_observe::<ISA>(false);
         } else {
-            chunk.step::<DQ>(t, step);
+            chunk.step::<ISA>(t, step);
             if let Some(lane) = chunk.non_finite_lane() {
                 return Err(Error::NonFinite {
                     instance: first + lane,
@@ -114,8 +114,8 @@ pub(crate) fn run_chunk<R: Real, const L: usize, const DQ: bool>(
         {
             let t0 = start_step as f64 * sh.t0_dt;
             if step == start_step {
-                // one vector of f64 per block: 512 bits on the AVX-512 path (DQ), 256 elsewhere
-                let initial = if DQ {
+                // one vector of f64 per block: 512 bits on the AVX-512 path, 256 elsewhere
+                let initial = if ISA == simd::AVX512 {
                     chunk.initial_norms_lanes::<8>()
                 } else {
                     chunk.initial_norms_lanes::<4>()

@@ -56,6 +56,18 @@ use metrics::*;
 use signals::*;
 use source::*;
 
+/// The instruction set a kernel instance is compiled for, its const parameter `ISA`: the
+/// stages pick instructions by it where the compiler's own choice is slow or inexact
+/// (`raise_abs`, `raise_stored`). `backend::cpu` runs each only where `isa()` found it.
+pub(crate) mod simd {
+    /// Plain Rust loops, whatever the processor (x86 without AVX2 and FMA, other targets).
+    pub(crate) const BASELINE: u8 = 0;
+    /// AVX2 and FMA.
+    pub(crate) const AVX2: u8 = 1;
+    /// AVX-512 F, VL and DQ (with AVX2 and FMA).
+    pub(crate) const AVX512: u8 = 2;
+}
+
 /// Results of one chunk.
 pub(crate) struct ChunkOutput {
     pub metrics: Vec<InstanceMetrics>,
@@ -200,9 +212,9 @@ fn lower<R: Real>(acc: R, x: R) -> R {
 /// both (`Real::raise_abs_dq`), where abs and max were two: the same bits for finite x. Blocks
 /// of less than a vector (f32 blocks of 8, never run on that path) take the two.
 #[inline(always)]
-fn raise_abs<R: Real, const V: usize, const DQ: bool>(acc: &mut [R; V], x: [R; V]) {
+fn raise_abs<R: Real, const V: usize, const ISA: u8>(acc: &mut [R; V], x: [R; V]) {
     #[cfg(target_arch = "x86_64")]
-    if DQ && (V * size_of::<R>()).is_multiple_of(64) {
+    if ISA == simd::AVX512 && (V * size_of::<R>()).is_multiple_of(64) {
         // SAFETY: DQ is set on the AVX-512 path only (`backend::cpu::isa`), which runs where
         // the processor has AVX-512DQ; the tests set it only where the processor has it
         unsafe { R::raise_abs_dq(acc, &x) };
@@ -211,6 +223,60 @@ fn raise_abs<R: Real, const V: usize, const DQ: bool>(acc: &mut [R; V], x: [R; V
     for v in 0..V {
         acc[v] = raise(acc[v], x[v].abs());
     }
+}
+
+/// `acc = raise(acc, x)` lane by lane, for an accumulator that lives in memory (a row of
+/// scratch, a slot of the chunk's state) rather than in registers. On the AVX2 path as x86
+/// `max` and a plain store (`Real::raise_avx`, the same bits): the compiler turns
+/// `*acc = raise(*acc, x)` into a compare and an AVX `vmaskmov` store of x where it is larger,
+/// which AMD's Zen cores run microcoded — measured 20 % of the f32 step's time on a Zen 3
+/// EPYC, in the spread rows of the forward walks (docs/BENCHMARKS.md, 2026-12-21). AVX-512's
+/// masked stores are fast; there, and on the baseline path, the plain loop.
+#[inline(always)]
+fn raise_stored<R: Real, const V: usize, const ISA: u8>(acc: &mut [R; V], x: [R; V]) {
+    #[cfg(target_arch = "x86_64")]
+    if ISA == simd::AVX2 && (V * size_of::<R>()).is_multiple_of(32) {
+        // SAFETY: ISA is AVX2 on the AVX2 path only (`backend::cpu::isa`), which runs where the
+        // processor has AVX2; the tests set it only where the processor has it
+        unsafe { R::raise_avx(acc, &x) };
+        return;
+    }
+    let mut a = *acc;
+    for v in 0..V {
+        a[v] = raise(a[v], x[v]);
+    }
+    *acc = a;
+}
+
+/// `acc = lower(acc, x)` lane by lane, for an accumulator in memory (see `raise_stored`).
+#[inline(always)]
+fn lower_stored<R: Real, const V: usize, const ISA: u8>(acc: &mut [R; V], x: [R; V]) {
+    #[cfg(target_arch = "x86_64")]
+    if ISA == simd::AVX2 && (V * size_of::<R>()).is_multiple_of(32) {
+        // SAFETY: as in `raise_stored`
+        unsafe { R::lower_avx(acc, &x) };
+        return;
+    }
+    let mut a = *acc;
+    for v in 0..V {
+        a[v] = lower(a[v], x[v]);
+    }
+    *acc = a;
+}
+
+/// `acc = max(acc, |x|)` lane by lane (`raise_abs`), for an accumulator in memory (see
+/// `raise_stored`).
+#[inline(always)]
+fn raise_abs_stored<R: Real, const V: usize, const ISA: u8>(acc: &mut [R; V], x: [R; V]) {
+    #[cfg(target_arch = "x86_64")]
+    if ISA == simd::AVX2 && (V * size_of::<R>()).is_multiple_of(32) {
+        // SAFETY: as in `raise_stored`
+        unsafe { R::raise_abs_avx(acc, &x) };
+        return;
+    }
+    let mut a = *acc;
+    raise_abs::<R, V, ISA>(&mut a, x);
+    *acc = a;
 }
 
 /// `cur += a * prev`, element by element, fused (one rounding).
@@ -348,12 +414,12 @@ impl<'a, R: Real, const L: usize> Chunk<'a, R, L> {
 
     /// One step n -> n+1 at t' = t_{n+1}.
     #[inline(always)]
-    fn step<const DQ: bool>(&mut self, t: f64, step: usize) {
+    fn step<const ISA: u8>(&mut self, t: f64, step: usize) {
         self.eval_signals(t, step);
-        self.forward_dirichlet_robin::<DQ>();
+        self.forward_dirichlet_robin::<ISA>();
         self.backward_dirichlet_robin();
         self.observer();
         self.controls();
-        self.combine_and_observe::<DQ>(true);
+        self.combine_and_observe::<ISA>(true);
     }
 }

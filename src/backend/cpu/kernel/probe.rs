@@ -57,16 +57,16 @@ fn paper_batch(lanes: usize) -> Result<Batch> {
 
 #[target_feature(enable = "avx512f,avx512vl,avx512dq,avx2,fma")]
 fn stages_avx512<R: Real, const L: usize>(batch: &Batch) -> [f64; 7] {
-    stages_body::<R, L, true>(batch)
+    stages_body::<R, L, { simd::AVX512 }>(batch)
 }
 
 #[target_feature(enable = "avx2,fma")]
 fn stages_avx2<R: Real, const L: usize>(batch: &Batch) -> [f64; 7] {
-    stages_body::<R, L, false>(batch)
+    stages_body::<R, L, { simd::AVX2 }>(batch)
 }
 
 #[inline(always)]
-fn stages_body<R: Real, const L: usize, const DQ: bool>(batch: &Batch) -> [f64; 7] {
+fn stages_body<R: Real, const L: usize, const ISA: u8>(batch: &Batch) -> [f64; 7] {
     let sh = Shared::<R>::new(batch);
     let mut chunk = Chunk::<R, L>::new(&sh, batch, 0, L);
     chunk.eval_signals(0.0, 0);
@@ -80,7 +80,7 @@ fn stages_body<R: Real, const L: usize, const DQ: bool>(batch: &Batch) -> [f64; 
         };
         chunk.eval_signals(step as f64 * sh.t0_dt, step);
         tick(0);
-        chunk.forward_dirichlet_robin::<DQ>();
+        chunk.forward_dirichlet_robin::<ISA>();
         tick(1);
         chunk.backward_dirichlet_robin();
         tick(2);
@@ -88,7 +88,7 @@ fn stages_body<R: Real, const L: usize, const DQ: bool>(batch: &Batch) -> [f64; 
         tick(3);
         chunk.controls();
         tick(4);
-        chunk.combine_and_observe::<DQ>(true);
+        chunk.combine_and_observe::<ISA>(true);
         tick(5);
         chunk.absorb(true);
         tick(6);

@@ -109,7 +109,7 @@ pub(super) struct AgentWalk<'s, R, const V: usize> {
 impl<R: Real, const V: usize> AgentWalk<'_, R, V> {
     #[inline(always)]
     #[allow(clippy::too_many_arguments)]
-    fn run<const DQ: bool, const FIRST: bool, const LAST: bool>(
+    fn run<const ISA: u8, const FIRST: bool, const LAST: bool>(
         &self,
         dr: &mut [R],
         form: &impl SourceAt<R, V>,
@@ -129,7 +129,7 @@ impl<R: Real, const V: usize> AgentWalk<'_, R, V> {
             .enumerate()
         {
             let f = form.at(j);
-            raise_abs::<R, V, DQ>(fm, f);
+            raise_abs::<R, V, ISA>(fm, f);
             let (h, l): (&mut [R; V], &mut [R; V]) = (
                 h.try_into().expect("one block"),
                 l.try_into().expect("one block"),
@@ -138,19 +138,16 @@ impl<R: Real, const V: usize> AgentWalk<'_, R, V> {
                 // one agent: no spread (it stays 0, as max_i f_i - min_i f_i would)
             } else if FIRST {
                 (*h, *l) = (f, f);
-            } else {
+            } else if LAST {
                 let (mut a, mut b) = (*h, *l);
                 for v in 0..V {
                     a[v] = raise(a[v], f[v]);
                     b[v] = lower(b[v], f[v]);
+                    spread[v] = raise(spread[v], a[v] - b[v]);
                 }
-                if LAST {
-                    for v in 0..V {
-                        spread[v] = raise(spread[v], a[v] - b[v]);
-                    }
-                } else {
-                    (*h, *l) = (a, b);
-                }
+            } else {
+                raise_stored::<R, V, ISA>(h, f);
+                lower_stored::<R, V, ISA>(l, f);
             }
             if j > 0 {
                 let u = forward_step(block(node, at_u), pu, f, dt, mj);
@@ -169,7 +166,7 @@ impl<'a, R: Real, const L: usize> Chunk<'a, R, L> {
         self.f_max.fill(R::ZERO);
         self.f_spread.fill(R::ZERO);
         if self.has_f {
-            self.sources::<false, false>();
+            self.sources::<false, { simd::BASELINE }>();
         }
     }
 
@@ -185,16 +182,16 @@ impl<'a, R: Real, const L: usize> Chunk<'a, R, L> {
     /// table of the same closed form gives the same bits, tests/inputs.rs), then the
     /// tabulated value; `fma(m, pu, fma(dt, f, cu))` for u and w.
     #[inline(always)]
-    pub(super) fn sources<const SWEEP: bool, const DQ: bool>(&mut self) {
+    pub(super) fn sources<const SWEEP: bool, const ISA: u8>(&mut self) {
         let tabulated = self
             .sh
             .inputs
             .as_deref()
             .is_some_and(|t| t.f_node.is_some());
         if tabulated {
-            self.sources_tab::<SWEEP, true, DQ>()
+            self.sources_tab::<SWEEP, true, ISA>()
         } else {
-            self.sources_tab::<SWEEP, false, DQ>()
+            self.sources_tab::<SWEEP, false, ISA>()
         }
     }
 
@@ -202,13 +199,13 @@ impl<'a, R: Real, const L: usize> Chunk<'a, R, L> {
     /// time: with a branch on it inside the block, LLVM kept the f64 block of f in memory
     /// (stored whole, then reloaded in pieces: one reload took 9.5 % of an f64 run's samples).
     #[inline(always)]
-    pub(super) fn sources_tab<const SWEEP: bool, const TAB: bool, const DQ: bool>(&mut self) {
+    pub(super) fn sources_tab<const SWEEP: bool, const TAB: bool, const ISA: u8>(&mut self) {
         if size_of::<R>() == 4 {
-            self.sources_blocks::<L, SWEEP, TAB, DQ>()
+            self.sources_blocks::<L, SWEEP, TAB, ISA>()
         } else if L.is_multiple_of(32) {
-            self.sources_blocks::<32, SWEEP, TAB, DQ>()
+            self.sources_blocks::<32, SWEEP, TAB, ISA>()
         } else {
-            self.sources_blocks::<8, SWEEP, TAB, DQ>()
+            self.sources_blocks::<8, SWEEP, TAB, ISA>()
         }
     }
 
@@ -217,7 +214,7 @@ impl<'a, R: Real, const L: usize> Chunk<'a, R, L> {
         const V: usize,
         const SWEEP: bool,
         const TAB: bool,
-        const DQ: bool,
+        const ISA: u8,
     >(
         &mut self,
     ) {
@@ -268,11 +265,8 @@ impl<'a, R: Real, const L: usize> Chunk<'a, R, L> {
                             f[v] += x * scale[v];
                         }
                     }
-                    // on a copy: in place, the f64 loop was left scalar
                     let fm: &mut [R; V] = (&mut f_max[k..][..V]).try_into().expect("one block");
-                    let mut acc = *fm;
-                    raise_abs::<R, V, DQ>(&mut acc, f);
-                    *fm = acc;
+                    raise_abs_stored::<R, V, ISA>(fm, f);
                     if i == 0 {
                         (hi, lo) = (f, f);
                     } else {
@@ -291,11 +285,11 @@ impl<'a, R: Real, const L: usize> Chunk<'a, R, L> {
                     }
                 }
                 let sp: &mut [R; V] = (&mut f_spread[lb..][..V]).try_into().expect("one block");
-                let mut acc = *sp;
+                let mut d = hi;
                 for v in 0..V {
-                    acc[v] = raise(acc[v], hi[v] - lo[v]);
+                    d[v] = hi[v] - lo[v];
                 }
-                *sp = acc;
+                raise_stored::<R, V, ISA>(sp, d);
             }
         }
     }
@@ -308,16 +302,16 @@ impl<'a, R: Real, const L: usize> Chunk<'a, R, L> {
     /// for bit): f, |f|, the spread and `fma(m, prev, fma(dt, f, cur))` per node, lane by lane;
     /// only the order of independent lanes and agents changed. u_ref's sweep is the plain one.
     #[inline(always)]
-    pub(super) fn forward_walks<const DQ: bool>(&mut self) {
+    pub(super) fn forward_walks<const ISA: u8>(&mut self) {
         if L >= WALK_BLOCK {
-            self.forward_walks_blocks::<WALK_BLOCK, DQ>()
+            self.forward_walks_blocks::<WALK_BLOCK, ISA>()
         } else {
-            self.forward_walks_blocks::<8, DQ>()
+            self.forward_walks_blocks::<8, ISA>()
         }
     }
 
     #[inline(always)]
-    pub(super) fn forward_walks_blocks<const V: usize, const DQ: bool>(&mut self) {
+    pub(super) fn forward_walks_blocks<const V: usize, const ISA: u8>(&mut self) {
         assert!(
             L.is_multiple_of(V) && V <= WALK_BLOCK,
             "lane blocks tile the chunk"
@@ -349,10 +343,7 @@ impl<'a, R: Real, const L: usize> Chunk<'a, R, L> {
                 macro_rules! go {
                     ($form:expr) => {
                         match (i == 0, i == n - 1) {
-                            (true, true) => {
-                                walk.run::<DQ, true, true>(dr, &$form, &mut fm, hi, lo, &mut spread)
-                            }
-                            (true, false) => walk.run::<DQ, true, false>(
+                            (true, true) => walk.run::<ISA, true, true>(
                                 dr,
                                 &$form,
                                 &mut fm,
@@ -360,7 +351,7 @@ impl<'a, R: Real, const L: usize> Chunk<'a, R, L> {
                                 lo,
                                 &mut spread,
                             ),
-                            (false, true) => walk.run::<DQ, false, true>(
+                            (true, false) => walk.run::<ISA, true, false>(
                                 dr,
                                 &$form,
                                 &mut fm,
@@ -368,7 +359,15 @@ impl<'a, R: Real, const L: usize> Chunk<'a, R, L> {
                                 lo,
                                 &mut spread,
                             ),
-                            (false, false) => walk.run::<DQ, false, false>(
+                            (false, true) => walk.run::<ISA, false, true>(
+                                dr,
+                                &$form,
+                                &mut fm,
+                                hi,
+                                lo,
+                                &mut spread,
+                            ),
+                            (false, false) => walk.run::<ISA, false, false>(
                                 dr,
                                 &$form,
                                 &mut fm,
@@ -405,9 +404,7 @@ impl<'a, R: Real, const L: usize> Chunk<'a, R, L> {
             let sp: &mut [R; V] = (&mut self.f_spread[lb..][..V])
                 .try_into()
                 .expect("one block");
-            for v in 0..V {
-                sp[v] = raise(sp[v], spread[v]);
-            }
+            raise_stored::<R, V, ISA>(sp, spread);
         }
     }
 }

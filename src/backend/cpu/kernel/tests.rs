@@ -3,13 +3,16 @@ use crate::discretisation::Grid;
 use crate::model::Scenario;
 use crate::model::{Amplitudes, PhaseShifts};
 
-/// `$on::<R, L, DQ>(args)` with the generic abs-max (DQ off), then with AVX-512DQ's
-/// (`raise_abs`) where the processor has it.
-macro_rules! both_abs_max {
+/// `$on::<R, L, ISA>(args)` with the generic loops (`simd::BASELINE`), then with each instruction
+/// set's own (`raise_abs`, `raise_stored`, ...) that the processor has: AVX2, AVX-512.
+macro_rules! every_isa {
     ($on:ident::<$r:ty, $l:literal>($($a:expr),*)) => {{
-        $on::<$r, $l, false>($($a),*);
+        $on::<$r, $l, { simd::BASELINE }>($($a),*);
+        if crate::backend::cpu::isa() != "baseline" {
+            $on::<$r, $l, { simd::AVX2 }>($($a),*);
+        }
         if crate::backend::cpu::isa() == "avx512" {
-            $on::<$r, $l, true>($($a),*);
+            $on::<$r, $l, { simd::AVX512 }>($($a),*);
         }
     }};
 }
@@ -48,7 +51,7 @@ fn differing_instances(sc: &Scenario, count: usize) -> Vec<crate::model::Instanc
 /// controls, N = 2, 5 and 7, grids of 7 and 40 intervals).
 #[test]
 fn lane_blocks_combine_and_observe_as_the_node_walk() {
-    fn on<R: Real, const L: usize, const DQ: bool>(n: usize, m: usize) {
+    fn on<R: Real, const L: usize, const ISA: u8>(n: usize, m: usize) {
         let sc = Scenario::paper(n).unwrap();
         let instances = differing_instances(&sc, L);
         let grid = Grid::new(m, 1e-3, 0.05).unwrap();
@@ -59,7 +62,7 @@ fn lane_blocks_combine_and_observe_as_the_node_walk() {
         for step in 1..=9 {
             let t = step as f64 * sh.t0_dt;
             chunk.eval_signals(t, step);
-            chunk.forward_dirichlet_robin::<DQ>();
+            chunk.forward_dirichlet_robin::<ISA>();
             chunk.backward_dirichlet_robin();
             chunk.observer();
             chunk.controls();
@@ -68,7 +71,7 @@ fn lane_blocks_combine_and_observe_as_the_node_walk() {
                 reference::combine_and_observe_nodes(&mut chunk, apply);
                 let (dr, o) = (chunk.dr.clone(), observed(&chunk.obs));
                 chunk.dr = before;
-                chunk.combine_and_observe::<DQ>(apply);
+                chunk.combine_and_observe::<ISA>(apply);
                 assert!(bits(&dr) == bits(&chunk.dr), "state, step {step}");
                 assert!(o == observed(&chunk.obs), "observations, step {step}");
                 assert!(o[0].iter().any(|&x| x != o[0][0]), "the lanes differ");
@@ -96,10 +99,10 @@ fn lane_blocks_combine_and_observe_as_the_node_walk() {
         .map(|v| bits(v))
         .to_vec()
     }
-    both_abs_max!(on::<f32, 16>(5, 40));
-    both_abs_max!(on::<f32, 64>(2, 7));
-    both_abs_max!(on::<f64, 8>(5, 40));
-    both_abs_max!(on::<f64, 32>(7, 40));
+    every_isa!(on::<f32, 16>(5, 40));
+    every_isa!(on::<f32, 64>(2, 7));
+    every_isa!(on::<f64, 8>(5, 40));
+    every_isa!(on::<f64, 32>(7, 40));
 }
 
 /// Three agents with two waves, one and none (a constant only) in f, lanes with different
@@ -202,7 +205,7 @@ fn source_table_as_node_by_node() {
 /// changes bits.
 #[test]
 fn forward_sweeps_with_the_source_as_the_table() {
-    fn on<R: Real, const L: usize, const DQ: bool>(tabulated: bool) {
+    fn on<R: Real, const L: usize, const ISA: u8>(tabulated: bool) {
         let batch = sources_batch(L, tabulated);
         let sh = Shared::<R>::new(&batch);
         let bits = |v: &[R]| v.iter().map(|x| x.f64().to_bits()).collect::<Vec<_>>();
@@ -226,7 +229,7 @@ fn forward_sweeps_with_the_source_as_the_table() {
             for c in [&mut fused, &mut table] {
                 c.eval_signals(t, step);
             }
-            fused.forward_dirichlet_robin::<DQ>();
+            fused.forward_dirichlet_robin::<ISA>();
             reference::forward_dirichlet_robin_table(&mut table);
             assert_eq!(bits(&fused.dr), bits(&table.dr), "state, step {step}");
             assert_eq!(bits(&fused.f_max), bits(&table.f_max), "|f|, step {step}");
@@ -241,15 +244,15 @@ fn forward_sweeps_with_the_source_as_the_table() {
                 c.backward_dirichlet_robin();
                 c.observer();
                 c.controls();
-                c.combine_and_observe::<DQ>(true);
+                c.combine_and_observe::<ISA>(true);
             }
         }
     }
     for tabulated in [false, true] {
-        both_abs_max!(on::<f32, 16>(tabulated));
-        both_abs_max!(on::<f32, 64>(tabulated));
-        both_abs_max!(on::<f64, 8>(tabulated));
-        both_abs_max!(on::<f64, 32>(tabulated));
+        every_isa!(on::<f32, 16>(tabulated));
+        every_isa!(on::<f32, 64>(tabulated));
+        every_isa!(on::<f64, 8>(tabulated));
+        every_isa!(on::<f64, 32>(tabulated));
     }
 }
 
@@ -301,7 +304,7 @@ fn initial_norms_of_all_lanes_equal_each_lanes() {
         let mut chunk = Chunk::<R, L>::new(&sh, &batch, 0, L);
         chunk.eval_signals(0.0, 0);
         for step in 1..=steps {
-            chunk.step::<false>(step as f64 * sh.t0_dt, step);
+            chunk.step::<{ simd::BASELINE }>(step as f64 * sh.t0_dt, step);
         }
         let all = chunk.initial_norms_lanes::<4>();
         assert!(
@@ -326,4 +329,73 @@ fn initial_norms_of_all_lanes_equal_each_lanes() {
         on::<f32, 16>(steps);
         on::<f32, 64>(steps);
     }
+}
+
+/// The accumulators in memory (`raise_stored`, `lower_stored`, `raise_abs_stored`) give the
+/// plain `raise`, `lower` and `raise(acc, |x|)` bits on every instruction set, on the values
+/// where a max or min is delicate: ties of +0 and -0, NaN on either side, infinities and
+/// equal values (x86 `max` and `min` return their second operand on ties and NaN, so the
+/// operand order decides them).
+#[test]
+fn stored_accumulators_give_the_plain_loops_bits() {
+    fn on<R: Real, const V: usize, const ISA: u8>() {
+        let specials = [
+            0.0,
+            -0.0,
+            1.0,
+            -1.0,
+            2.5,
+            -2.5,
+            f64::NAN,
+            -f64::NAN,
+            f64::INFINITY,
+            f64::NEG_INFINITY,
+        ]
+        .map(R::of);
+        let pairs: Vec<(R, R)> = specials
+            .iter()
+            .flat_map(|&a| specials.iter().map(move |&x| (a, x)))
+            .collect();
+        let bits = |v: &[R]| v.iter().map(|x| x.f64().to_bits()).collect::<Vec<_>>();
+        for block in pairs.chunks(V) {
+            let mut acc = [R::ZERO; V];
+            let mut x = [R::ZERO; V];
+            for (v, &(a, b)) in block.iter().enumerate() {
+                (acc[v], x[v]) = (a, b);
+            }
+            let want_raise = acc
+                .iter()
+                .zip(&x)
+                .map(|(&a, &b)| raise(a, b))
+                .collect::<Vec<_>>();
+            let want_lower = acc
+                .iter()
+                .zip(&x)
+                .map(|(&a, &b)| lower(a, b))
+                .collect::<Vec<_>>();
+            let want_abs = acc
+                .iter()
+                .zip(&x)
+                .map(|(&a, &b)| raise(a, b.abs()))
+                .collect::<Vec<_>>();
+            let (mut r, mut l, mut s) = (acc, acc, acc);
+            raise_stored::<R, V, ISA>(&mut r, x);
+            lower_stored::<R, V, ISA>(&mut l, x);
+            raise_abs_stored::<R, V, ISA>(&mut s, x);
+            assert_eq!(bits(&r), bits(&want_raise), "raise, ISA {ISA}, {block:?}");
+            assert_eq!(bits(&l), bits(&want_lower), "lower, ISA {ISA}, {block:?}");
+            // AVX-512DQ's max-abs (`Real::raise_abs_dq`) has the plain bits for finite x only
+            // (a NaN state is reported before: `non_finite_lane`)
+            let finite = |v: usize| ISA != simd::AVX512 || x[v].is_finite();
+            let (s, want_abs): (Vec<R>, Vec<R>) = (0..V)
+                .filter(|&v| finite(v))
+                .map(|v| (s[v], want_abs[v]))
+                .unzip();
+            assert_eq!(bits(&s), bits(&want_abs), "raise |x|, ISA {ISA}, {block:?}");
+        }
+    }
+    every_isa!(on::<f32, 16>());
+    every_isa!(on::<f32, 8>());
+    every_isa!(on::<f64, 8>());
+    every_isa!(on::<f64, 4>());
 }
