@@ -34,17 +34,21 @@ impl<'a, R: Real, const L: usize> Chunk<'a, R, L> {
     /// Step 6 and the metrics in one pass: u_i = uhat_i + U0_i phi + U1_i psi (phi_0 = 1 and
     /// psi_0 = 0 give u_i(0) = q_i + U0_i), then the max norms over j = 0..M.
     /// Without controls it only observes (used at t = 0).
-    /// Lane blocks (`combine_and_observe_blocks`) of 256 bytes in f32 (a wide chunk's 64 lanes)
-    /// and 128 bytes in f64 (16 lanes), else of the whole narrow chunk: each walk along x then
-    /// has 4 (f32) or 2 (f64) 512-bit vectors per running norm, independent operations to
-    /// overlap, where one vector per norm left the walk waiting on each maximum in turn.
-    /// Measured (`kernel_stages_speed`, one thread, 64 f32 or 32 f64 lanes, aligned arrays,
-    /// ns per instance-step; docs/BENCHMARKS.md): AVX-512 f32 239–312 (16 lanes) → 156–166
-    /// (64), f64 464–511 (8) → 313–361 (16; 32 lanes: 318–334); the AVX2 path f32 209–260 for
-    /// 16 and 215–238 for 64 lanes, f64 408–531 (8) → 410–414 (16).
+    /// Lane blocks (`combine_and_observe_blocks`): on the AVX-512 path of 256 bytes in f32 (a
+    /// wide chunk's 64 lanes) and 128 bytes in f64 (16 lanes), else of the whole narrow chunk:
+    /// each walk along x then has 4 (f32) or 2 (f64) 512-bit vectors per running norm,
+    /// independent operations to overlap, where one vector per norm left the walk waiting on
+    /// each maximum in turn. On the AVX2 path f32 takes blocks of 16 lanes (two 256-bit vectors
+    /// per norm): AVX2 has 16 vector registers, and four norms of 64 f32 lanes (32 vectors)
+    /// were spilled at every node; f64 keeps 16 lanes (8 lanes measured no faster).
+    /// Measured (one thread, 64 f32 or 32 f64 lanes, aligned arrays, ns per instance-step;
+    /// docs/BENCHMARKS.md): AVX-512 (Skylake-SP) f32 239–312 (16 lanes) → 156–166 (64), f64
+    /// 464–511 (8) → 313–361 (16; 32 lanes: 318–334). AVX2 on a Zen 3 EPYC (`benches/stages.rs`,
+    /// 2026-12-21): f32 266 (64 lanes), 201 (32), 184 (16), 274 (8); f64 395 (16), 386 (8),
+    /// 585 (4); whole runs (B = 4096, 2 threads, interleaved) f64 2.41 (16) and 2.33 (8)·10⁹.
     #[inline(always)]
     pub(super) fn combine_and_observe<const ISA: u8>(&mut self, apply_controls: bool) {
-        if size_of::<R>() == 4 && L.is_multiple_of(64) {
+        if size_of::<R>() == 4 && L.is_multiple_of(64) && ISA == simd::AVX512 {
             self.combine_and_observe_blocks::<64, ISA>(apply_controls)
         } else if L.is_multiple_of(16) {
             self.combine_and_observe_blocks::<16, ISA>(apply_controls)
