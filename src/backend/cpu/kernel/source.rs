@@ -301,9 +301,14 @@ impl<'a, R: Real, const L: usize> Chunk<'a, R, L> {
     /// 64 or 128 bytes, in L1). The same operations on the same values as `sources` (tested bit
     /// for bit): f, |f|, the spread and `fma(m, prev, fma(dt, f, cur))` per node, lane by lane;
     /// only the order of independent lanes and agents changed. u_ref's sweep is the plain one.
+    /// f64 on the AVX2 path walks blocks of 8 lanes (two 256-bit vectors per quantity, as
+    /// f32's 16): with 16, its f, u, w, |f| and the rows' blocks did not fit AVX2's 16
+    /// registers (whole runs 5 % faster with 8 on a Zen 3 EPYC, 2026-12-21).
     #[inline(always)]
     pub(super) fn forward_walks<const ISA: u8>(&mut self) {
-        if L >= WALK_BLOCK {
+        if ISA != simd::AVX512 && size_of::<R>() == 8 {
+            self.forward_walks_blocks::<8, ISA>()
+        } else if L >= WALK_BLOCK {
             self.forward_walks_blocks::<WALK_BLOCK, ISA>()
         } else {
             self.forward_walks_blocks::<8, ISA>()
