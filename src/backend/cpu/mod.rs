@@ -6,7 +6,10 @@
 //! the same IEEE operations in the same order, so they give identical bits: the recurrences are
 //! written as fused multiply-adds (`Real::mul_add`), one instruction on the first two and a
 //! library call on the baseline; the AVX-512 path's max-abs (`vrange`) gives the bits of the
-//! others' abs and max for finite values.
+//! others' abs and max for finite values; the AVX2 path's running maxima and minima in memory
+//! are x86 `max`/`min` with plain stores (`kernel::raise_stored`: the compiler's own masked
+//! stores are microcoded on AMD's Zen), with the same bits. Each is an instantiation of the
+//! kernel's const `ISA` (`kernel::simd`).
 
 pub(crate) mod kernel;
 pub(crate) mod lane_check;
