@@ -208,15 +208,16 @@ fn lower<R: Real>(acc: R, x: R) -> R {
 }
 
 /// `acc = max(acc, |x|)` lane by lane, for accumulators that are never negative (`raise` of
-/// the absolute value). With `DQ` (the AVX-512 path) one AVX-512DQ instruction per vector does
-/// both (`Real::raise_abs_dq`), where abs and max were two: the same bits for finite x. Blocks
-/// of less than a vector (f32 blocks of 8, never run on that path) take the two.
+/// the absolute value). On the AVX-512 path (`simd::AVX512`) one AVX-512DQ instruction per
+/// vector does both (`Real::raise_abs_dq`), where abs and max were two: the same bits for
+/// finite x. Blocks of less than a vector (f32 blocks of 8, never run on that path) take the
+/// two.
 #[inline(always)]
 fn raise_abs<R: Real, const V: usize, const ISA: u8>(acc: &mut [R; V], x: [R; V]) {
     #[cfg(target_arch = "x86_64")]
     if ISA == simd::AVX512 && (V * size_of::<R>()).is_multiple_of(64) {
-        // SAFETY: DQ is set on the AVX-512 path only (`backend::cpu::isa`), which runs where
-        // the processor has AVX-512DQ; the tests set it only where the processor has it
+        // SAFETY: ISA is AVX512 on the AVX-512 path only (`backend::cpu::isa`), which runs
+        // where the processor has AVX-512DQ; the tests set it only where the processor has it
         unsafe { R::raise_abs_dq(acc, &x) };
         return;
     }
@@ -229,8 +230,8 @@ fn raise_abs<R: Real, const V: usize, const ISA: u8>(acc: &mut [R; V], x: [R; V]
 /// scratch, a slot of the chunk's state) rather than in registers. On the AVX2 path as x86
 /// `max` and a plain store (`Real::raise_avx`, the same bits): the compiler turns
 /// `*acc = raise(*acc, x)` into a compare and an AVX `vmaskmov` store of x where it is larger,
-/// which AMD's Zen cores run microcoded — measured 20 % of the f32 step's time on a Zen 3
-/// EPYC, in the spread rows of the forward walks (docs/BENCHMARKS.md, 2026-12-21). AVX-512's
+/// which AMD's Zen cores run microcoded — about 20 % of a one-thread f32 run's samples on a
+/// Zen 3 EPYC, in the spread rows of the forward walks (docs/BENCHMARKS.md, 2026-12-21). AVX-512's
 /// masked stores are fast; there, and on the baseline path, the plain loop.
 #[inline(always)]
 fn raise_stored<R: Real, const V: usize, const ISA: u8>(acc: &mut [R; V], x: [R; V]) {
