@@ -2,10 +2,10 @@
 
 use super::*;
 
-/// [`TheoremCheck`](crate::theory::check)'s local descent to the grid minimum of a convex function, for
-/// the lanes of `want`: `k[lane]` is the lane's minimiser from the previous step, `best[lane]`
-/// receives the minimum, `bound` evaluates the lanes' functions at grid points. The minimisers
-/// move only in the lanes of `keep`; the other lanes' `best` is left as it was.
+/// [`TheoremCheck`](crate::theory::check)'s local descent to the grid minimum of a convex
+/// function, for the lanes of `want`: `k[lane]` is the lane's minimiser from the previous step,
+/// `best[lane]` receives the minimum, `bound` evaluates the lanes' functions at grid points. The
+/// minimisers move only in the lanes of `keep`; the other lanes' `best` is left as it was.
 #[inline(always)]
 pub(super) fn descend_lanes<const L: usize, B: LaneBound>(
     k: &mut [u32],
@@ -50,7 +50,7 @@ pub(super) fn descend_lane<B: LaneBound>(
     grid: Grid,
     from: u32,
 ) -> (u32, f64) {
-    pub(super) const MID: usize = WINDOW / 2;
+    const MID: usize = WINDOW / 2;
     let here = Grid::PAD + (from as usize).min(grid.last);
     let mut v = [0.0; WINDOW];
     // the window around `from`: v[MID] is its value, v[MID - 1] and v[MID + 1] its neighbours
@@ -82,16 +82,16 @@ pub(super) fn descend_lane<B: LaneBound>(
 }
 
 /// A descent's position on the padded grid and the value there.
-pub(super) struct Walk {
-    pub(super) at: usize,
-    pub(super) min: f64,
+struct Walk {
+    at: usize,
+    min: f64,
 }
 
 impl Walk {
     /// Moves left onto each of `values` (the points left of `at`, nearest first) while it is
     /// smaller; true where the walk stops.
     #[inline(always)]
-    pub(super) fn left<'v>(&mut self, values: impl Iterator<Item = &'v f64>) -> bool {
+    fn left<'v>(&mut self, values: impl Iterator<Item = &'v f64>) -> bool {
         for &value in values {
             if !smaller(value, self.min) {
                 return true;
@@ -103,7 +103,7 @@ impl Walk {
 
     /// `left` to the right.
     #[inline(always)]
-    pub(super) fn right<'v>(&mut self, values: impl Iterator<Item = &'v f64>) -> bool {
+    fn right<'v>(&mut self, values: impl Iterator<Item = &'v f64>) -> bool {
         for &value in values {
             if !smaller(value, self.min) {
                 return true;
