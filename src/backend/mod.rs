@@ -69,13 +69,6 @@ pub trait Real:
     /// The processor must have AVX.
     #[cfg(target_arch = "x86_64")]
     unsafe fn lower_avx<const V: usize>(acc: &mut [Self; V], x: &[Self; V]);
-    /// `acc = raise(acc, |x|)` as x86 `max(andnot(-0, x), acc)`: |x| is x with its sign bit
-    /// cleared, as `abs`.
-    ///
-    /// # Safety
-    /// The processor must have AVX.
-    #[cfg(target_arch = "x86_64")]
-    unsafe fn raise_abs_avx<const V: usize>(acc: &mut [Self; V], x: &[Self; V]);
 }
 
 macro_rules! impl_real {
@@ -90,9 +83,7 @@ macro_rules! impl_real {
         $load2:ident,
         $store2:ident,
         $max2:ident,
-        $min2:ident,
-        $andnot2:ident,
-        $set2:ident
+        $min2:ident
     ) => {
         impl Real for $t {
             const PRECISION: Precision = $p;
@@ -170,19 +161,6 @@ macro_rules! impl_real {
                     };
                 }
             }
-            #[cfg(target_arch = "x86_64")]
-            #[inline(always)]
-            unsafe fn raise_abs_avx<const V: usize>(acc: &mut [Self; V], x: &[Self; V]) {
-                use std::arch::x86_64::{$andnot2, $load2, $max2, $set2, $store2};
-                assert!(V % $per2 == 0, "whole vectors");
-                for (a, x) in acc.chunks_exact_mut($per2).zip(x.chunks_exact($per2)) {
-                    // SAFETY: as in `raise_avx`
-                    unsafe {
-                        let abs = $andnot2($set2(-0.0), $load2(x.as_ptr()));
-                        $store2(a.as_mut_ptr(), $max2(abs, $load2(a.as_ptr())));
-                    }
-                }
-            }
         }
     };
 }
@@ -197,9 +175,7 @@ impl_real!(
     _mm256_loadu_ps,
     _mm256_storeu_ps,
     _mm256_max_ps,
-    _mm256_min_ps,
-    _mm256_andnot_ps,
-    _mm256_set1_ps
+    _mm256_min_ps
 );
 impl_real!(
     f64,
@@ -212,9 +188,7 @@ impl_real!(
     _mm256_loadu_pd,
     _mm256_storeu_pd,
     _mm256_max_pd,
-    _mm256_min_pd,
-    _mm256_andnot_pd,
-    _mm256_set1_pd
+    _mm256_min_pd
 );
 
 /// The backend a command asks for.

@@ -266,13 +266,15 @@ fn lower_stored<R: Real, const V: usize, const ISA: u8>(acc: &mut [R; V], x: [R;
 }
 
 /// `acc = max(acc, |x|)` lane by lane (`raise_abs`), for an accumulator in memory (see
-/// `raise_stored`).
+/// `raise_stored`): on the AVX2 path `raise_stored` of |x|.
 #[inline(always)]
 fn raise_abs_stored<R: Real, const V: usize, const ISA: u8>(acc: &mut [R; V], x: [R; V]) {
-    #[cfg(target_arch = "x86_64")]
-    if ISA == simd::AVX2 && (V * size_of::<R>()).is_multiple_of(32) {
-        // SAFETY: as in `raise_stored`
-        unsafe { R::raise_abs_avx(acc, &x) };
+    if ISA == simd::AVX2 {
+        let mut ax = x;
+        for v in 0..V {
+            ax[v] = x[v].abs();
+        }
+        raise_stored::<R, V, ISA>(acc, ax);
         return;
     }
     let mut a = *acc;
