@@ -69,11 +69,11 @@ impl<'a, R: Real, const L: usize> Chunk<'a, R, L> {
     ) {
         assert!(L % V == 0, "lane blocks tile the chunk");
         let (n, m) = (self.sh.n, self.sh.m);
-        let row = (2 * n + 1) * L;
+        let (row, qh_row) = (self.dr_row, self.qh_row);
         let nl = n * L;
         let (phi, psi) = (&self.sh.phi[..=m], &self.sh.psi[..=m]);
         let dr = &mut self.dr[..(m + 1) * row];
-        let qh = &self.qh[..(m + 1) * nl];
+        let qh = &self.qh[..(m + 1) * qh_row];
         let o = &mut self.obs;
         let pack = |v: &[R], at: usize| -> [R; V] { v[at..at + V].try_into().expect("one block") };
         for lb in (0..L).step_by(V) {
@@ -87,7 +87,7 @@ impl<'a, R: Real, const L: usize> Chunk<'a, R, L> {
                 let (at_w, at_u) = ((1 + n + i) * L + lb, (1 + i) * L + lb);
                 for ((node, qh_node), (&phi, &psi)) in dr
                     .chunks_exact_mut(row)
-                    .zip(qh.chunks_exact(nl))
+                    .zip(qh.chunks_exact(qh_row))
                     .zip(phi.iter().zip(psi))
                 {
                     let uref: [R; V] = node[lb..][..V].try_into().expect("one block");

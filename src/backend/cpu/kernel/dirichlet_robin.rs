@@ -21,7 +21,7 @@ impl<'a, R: Real, const L: usize> Chunk<'a, R, L> {
     #[inline(always)]
     pub(super) fn forward_dirichlet_robin<const ISA: u8>(&mut self) {
         let (n, m) = (self.sh.n, self.sh.m);
-        let row = (2 * n + 1) * L;
+        let (row, stride) = ((2 * n + 1) * L, self.dr_row);
         self.start_forward();
         if self.has_f {
             let tabulated = self
@@ -38,8 +38,8 @@ impl<'a, R: Real, const L: usize> Chunk<'a, R, L> {
         }
         for j in 1..=m {
             let mj = self.sh.dr_m[j];
-            let (before, after) = self.dr.split_at_mut(j * row);
-            add_scaled(&mut after[..row], &before[(j - 1) * row..], mj);
+            let (before, after) = self.dr.split_at_mut(j * stride);
+            add_scaled(&mut after[..row], &before[(j - 1) * stride..], mj);
         }
     }
 
@@ -47,15 +47,15 @@ impl<'a, R: Real, const L: usize> Chunk<'a, R, L> {
     #[inline(always)]
     pub(super) fn backward_dirichlet_robin(&mut self) {
         let (n, m) = (self.sh.n, self.sh.m);
-        let row = (2 * n + 1) * L;
+        let (row, stride) = ((2 * n + 1) * L, self.dr_row);
         let pm = self.sh.dr_p[m];
-        for c in &mut self.dr[m * row..(m + 1) * row] {
+        for c in &mut self.dr[m * stride..m * stride + row] {
             *c *= pm;
         }
         for j in (1..m).rev() {
-            let (before, after) = self.dr.split_at_mut((j + 1) * row);
+            let (before, after) = self.dr.split_at_mut((j + 1) * stride);
             back_substitute(
-                &mut before[j * row..],
+                &mut before[j * stride..],
                 &after[..row],
                 self.sh.dr_p[j],
                 self.sh.dr_s[j],

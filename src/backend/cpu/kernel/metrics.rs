@@ -198,8 +198,8 @@ impl<'a, R: Real, const L: usize> Chunk<'a, R, L> {
             let (mut tr, mut um, mut vm, mut qm) = ([0.0; V], [0.0; V], [0.0; V], [0.0; V]);
             let (mut rm, mut sy, mut qs) = ([0.0; V], [0.0; V], [0.0; V]);
             for j in 0..=m {
-                let row = &self.dr[j * nf * L..(j + 1) * nf * L];
-                let qh_row = &self.qh[j * n * L..(j + 1) * n * L];
+                let row = &self.dr[j * self.dr_row..][..nf * L];
+                let qh_row = &self.qh[j * self.qh_row..][..n * L];
                 let pick = |v: &[R], at: usize| -> [R; V] {
                     v[at * L + b..at * L + b + V].try_into().expect("one block")
                 };
@@ -259,8 +259,7 @@ impl<'a, R: Real, const L: usize> Chunk<'a, R, L> {
     /// Profiles of u_ref, u_i, v_i = u_i - w_i and qh_i of one lane.
     pub(super) fn field_sample(&self, lane: usize, t: f64) -> FieldSample {
         let (n, m) = (self.sh.n, self.sh.m);
-        let nf = 2 * n + 1;
-        let at = |j: usize, f: usize| self.dr[(j * nf + f) * L + lane];
+        let at = |j: usize, f: usize| self.dr[j * self.dr_row + f * L + lane];
         let mut fields = Vec::with_capacity((3 * n + 1) * (m + 1));
         fields.extend((0..=m).map(|j| at(j, 0).f64()));
         for i in 0..n {
@@ -270,7 +269,7 @@ impl<'a, R: Real, const L: usize> Chunk<'a, R, L> {
             fields.extend((0..=m).map(|j| (at(j, 1 + i) - at(j, 1 + n + i)).f64()));
         }
         for i in 0..n {
-            fields.extend((0..=m).map(|j| self.qh[(j * n + i) * L + lane].f64()));
+            fields.extend((0..=m).map(|j| self.qh[j * self.qh_row + i * L + lane].f64()));
         }
         FieldSample { t, fields }
     }

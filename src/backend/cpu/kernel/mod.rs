@@ -139,10 +139,14 @@ struct LaneNoise<R, const L: usize> {
 struct Chunk<'a, R: Real, const L: usize> {
     sh: &'a Shared<R>,
     count: usize,
-    /// Dirichlet-Robin group: F = 2N + 1 fields per node (u_ref, u_1..u_N, w_1..w_N).
+    /// Dirichlet-Robin group: F = 2N + 1 fields per node (u_ref, u_1..u_N, w_1..w_N), node j
+    /// at `j * dr_row`.
     dr: Lanes<R>,
-    /// Observer group: N fields per node.
+    /// Observer group: N fields per node, node j at `j * qh_row`.
     qh: Lanes<R>,
+    /// Elements from one node to the next in `dr` and `qh` (`node_stride`).
+    dr_row: usize,
+    qh_row: usize,
     gains: Lanes<R>,
     lane_signals: LaneSignals<L>,
     /// The bounded random disturbance term, when some lane has one.
@@ -178,6 +182,22 @@ struct Chunk<'a, R: Real, const L: usize> {
     settled: LaneSups<R>,
     inputs: LaneInputs<R>,
     snap: Snapshot,
+}
+
+/// Elements from one node's row of a group of `fields` fields of L lanes to the next: the
+/// fields, plus one cache line of zeros where they fill an even number of lines. A lane block's
+/// values at successive nodes then fall into every set of the L1 cache: with rows of 44 lines
+/// (64 f32 or 32 f64 lanes, N = 5) a walk along x used 16 of a 32 KiB L1's 64 sets
+/// (44 = 4 · 11), so a lane block's u_i and w_i (two lines per node) did not stay in L1
+/// between the passes of a walk.
+fn node_stride<R: Real, const L: usize>(fields: usize) -> usize {
+    let line = 64 / size_of::<R>();
+    let elems = fields * L;
+    if elems.is_multiple_of(line) && (elems / line).is_multiple_of(2) {
+        elems + line
+    } else {
+        elems
+    }
 }
 
 #[inline(always)]
@@ -320,17 +340,17 @@ fn fold_max<R: Real>(acc: &mut [R], v: &[R]) {
 impl<'a, R: Real, const L: usize> Chunk<'a, R, L> {
     fn new(sh: &'a Shared<R>, batch: &'a Batch, first: usize, count: usize) -> Self {
         let (n, m) = (sh.n, sh.m);
-        let nf = 2 * n + 1;
         let zeros = |k: usize| aligned_zeros::<R>(k * L);
-        let mut dr = zeros((m + 1) * nf);
-        let mut qh = zeros((m + 1) * n);
-        let fill = |v: &mut [R], at: usize, x: f64| v[at * L..(at + 1) * L].fill(R::of(x));
+        let (dr_row, qh_row) = (node_stride::<R, L>(2 * n + 1), node_stride::<R, L>(n));
+        let mut dr = aligned_zeros::<R>((m + 1) * dr_row);
+        let mut qh = aligned_zeros::<R>((m + 1) * qh_row);
+        let fill = |v: &mut [R], at: usize, x: f64| v[at..at + L].fill(R::of(x));
         for j in 0..=m {
-            fill(&mut dr, j * nf, sh.init_uref[j]);
+            fill(&mut dr, j * dr_row, sh.init_uref[j]);
             for i in 0..n {
-                fill(&mut dr, j * nf + 1 + i, sh.init_u[i][j]);
-                fill(&mut dr, j * nf + 1 + n + i, sh.init_w[i][j]);
-                fill(&mut qh, j * n + i, sh.init_qh[i][j]);
+                fill(&mut dr, j * dr_row + (1 + i) * L, sh.init_u[i][j]);
+                fill(&mut dr, j * dr_row + (1 + n + i) * L, sh.init_w[i][j]);
+                fill(&mut qh, j * qh_row + i * L, sh.init_qh[i][j]);
             }
         }
         let mut gains = zeros(n);
@@ -367,6 +387,8 @@ impl<'a, R: Real, const L: usize> Chunk<'a, R, L> {
             count,
             dr,
             qh,
+            dr_row,
+            qh_row,
             gains,
             lane_signals,
             noise,

@@ -27,24 +27,28 @@ impl<'a, R: Real, const L: usize> Chunk<'a, R, L> {
     #[inline(always)]
     pub(super) fn observer(&mut self) {
         let (n, m) = (self.sh.n, self.sh.m);
-        let row = (2 * n + 1) * L;
+        let (row, stride) = (self.dr_row, self.qh_row);
         let nl = n * L;
         let (two_rh, inv_2h) = (self.sh.two_rh, self.sh.inv_2h);
-        let w1 = &self.dr[row + L + nl..2 * row];
-        let w2 = &self.dr[2 * row + L + nl..3 * row];
+        let w1 = &self.dr[row + L + nl..][..nl];
+        let w2 = &self.dr[2 * row + L + nl..][..nl];
         observer_input(&mut self.qh[..nl], w1, w2, &self.q, two_rh, inv_2h);
         for j in 1..=m {
-            let (before, after) = self.qh.split_at_mut(j * nl);
-            add_scaled(&mut after[..nl], &before[(j - 1) * nl..], self.sh.nr_m[j]);
+            let (before, after) = self.qh.split_at_mut(j * stride);
+            add_scaled(
+                &mut after[..nl],
+                &before[(j - 1) * stride..],
+                self.sh.nr_m[j],
+            );
         }
         let pm = self.sh.nr_p[m];
-        for c in &mut self.qh[m * nl..(m + 1) * nl] {
+        for c in &mut self.qh[m * stride..m * stride + nl] {
             *c *= pm;
         }
         for j in (0..m).rev() {
-            let (before, after) = self.qh.split_at_mut((j + 1) * nl);
+            let (before, after) = self.qh.split_at_mut((j + 1) * stride);
             back_substitute(
-                &mut before[j * nl..],
+                &mut before[j * stride..],
                 &after[..nl],
                 self.sh.nr_p[j],
                 self.sh.nr_s[j],
@@ -57,10 +61,9 @@ impl<'a, R: Real, const L: usize> Chunk<'a, R, L> {
     #[inline(always)]
     pub(super) fn controls(&mut self) {
         let (n, m) = (self.sh.n, self.sh.m);
-        let row = (2 * n + 1) * L;
         let nl = n * L;
         let (phi_m, psi_m) = (self.sh.phi[m], self.sh.psi[m]);
-        let last = &self.dr[m * row..(m + 1) * row];
+        let last = &self.dr[m * self.dr_row..][..(2 * n + 1) * L];
         let (uref_m, uhat_m) = (&last[..L], &last[L..L + nl]);
         let one = R::of(1.0);
         for k in 0..nl {

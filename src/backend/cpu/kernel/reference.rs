@@ -148,15 +148,15 @@ fn forward_with_source<R: Real>(
 /// `sources`) are tested against.
 pub(super) fn forward_dirichlet_robin_table<R: Real, const L: usize>(c: &mut Chunk<'_, R, L>) {
     let (n, m) = (c.sh.n, c.sh.m);
-    let row = (2 * n + 1) * L;
+    let (row, stride) = ((2 * n + 1) * L, c.dr_row);
     let nl = n * L;
     c.start_forward();
     let source = if c.has_f { source_table(c) } else { Vec::new() };
     let dt = c.sh.dt;
     for j in 1..=m {
         let mj = c.sh.dr_m[j];
-        let (before, after) = c.dr.split_at_mut(j * row);
-        let prev = &before[(j - 1) * row..];
+        let (before, after) = c.dr.split_at_mut(j * stride);
+        let prev = &before[(j - 1) * stride..][..row];
         let cur = &mut after[..row];
         if c.has_f {
             add_scaled(&mut cur[..L], &prev[..L], mj);
@@ -227,7 +227,7 @@ pub(super) fn combine_and_observe_nodes<R: Real, const L: usize>(
     apply: bool,
 ) {
     let (n, m) = (c.sh.n, c.sh.m);
-    let row = (2 * n + 1) * L;
+    let (row, stride) = ((2 * n + 1) * L, c.dr_row);
     let nl = n * L;
     let o = &mut c.obs;
     for v in [
@@ -242,12 +242,12 @@ pub(super) fn combine_and_observe_nodes<R: Real, const L: usize>(
     }
     for j in 0..=m {
         let (phi, psi) = (c.sh.phi[j], c.sh.psi[j]);
-        let (uref, rest) = c.dr[j * row..(j + 1) * row].split_at_mut(L);
+        let (uref, rest) = c.dr[j * stride..][..row].split_at_mut(L);
         let (u, w) = rest.split_at_mut(nl);
         if apply {
             apply_controls(u, &c.u0, &c.u1, phi, psi);
         }
-        let qh = &c.qh[j * nl..(j + 1) * nl];
+        let qh = &c.qh[j * c.qh_row..][..nl];
         fold_norms(&mut o.norm_u, &mut o.norm_v, &mut o.norm_qh, u, w, qh);
         fold_track_sync::<R, L>(&mut o.track, &mut o.sync, &mut o.norm_uref, u, uref);
     }

@@ -221,7 +221,7 @@ impl<'a, R: Real, const L: usize> Chunk<'a, R, L> {
         assert!(L.is_multiple_of(V), "lane blocks tile the chunk");
         let sh = self.sh;
         let (n, m) = (sh.n, sh.m);
-        let (nl, row) = (n * L, (2 * n + 1) * L);
+        let (nl, row, stride) = (n * L, (2 * n + 1) * L, self.dr_row);
         let (f_node, nodes) = match sh.inputs.as_deref() {
             Some(t) if TAB => (t.f_node.as_deref().expect("a tabulated f"), t.nodes),
             _ => (&[][..], 0),
@@ -232,13 +232,13 @@ impl<'a, R: Real, const L: usize> Chunk<'a, R, L> {
         let dt = sh.dt;
         let (f_const, f_sin, f_cos) = (&self.f_const[..nl], &self.f_sin[..], &self.f_cos[..]);
         let (f_max, f_spread) = (&mut self.f_max[..nl], &mut self.f_spread[..L]);
-        let dr = &mut self.dr[..(m + 1) * row];
+        let dr = &mut self.dr[..(m + 1) * stride];
         for j in 0..=m {
             let mj = sh.dr_m[j];
-            let (before, after) = dr.split_at_mut(j * row);
+            let (before, after) = dr.split_at_mut(j * stride);
             let cur = &mut after[..row];
             let prev = if SWEEP && j > 0 {
-                let prev = &before[(j - 1) * row..][..row];
+                let prev = &before[(j - 1) * stride..][..row];
                 add_scaled(&mut cur[..L], &prev[..L], mj);
                 prev
             } else {
@@ -323,7 +323,7 @@ impl<'a, R: Real, const L: usize> Chunk<'a, R, L> {
         );
         let sh = self.sh;
         let (n, m) = (sh.n, sh.m);
-        let (nl, row) = (n * L, (2 * n + 1) * L);
+        let (nl, row) = (n * L, self.dr_row);
         let dr = &mut self.dr[..(m + 1) * row];
         for j in 1..=m {
             let (before, after) = dr.split_at_mut(j * row);
