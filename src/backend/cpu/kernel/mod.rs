@@ -133,7 +133,8 @@ struct LaneNoise<R, const L: usize> {
 }
 
 /// The state and scratch of L instances. Every array is flat and lane-fastest: a per-agent
-/// quantity is indexed `i * L + lane`, a field value `(j * F + field) * L + lane`. All hot loops
+/// quantity is indexed `i * L + lane`, a field value `j * dr_row + field * L + lane`
+/// (`qh_row` in the observer group; rows padded, `node_stride`). All hot loops
 /// run over contiguous ranges of such arrays, which the compiler turns into full-width vector
 /// instructions (loops over `[R; L]` packs were vectorised across packs, with gathers).
 struct Chunk<'a, R: Real, const L: usize> {

@@ -105,22 +105,33 @@ fn lane_blocks_combine_and_observe_as_the_node_walk() {
     every_isa!(on::<f64, 32>(7, 40));
 }
 
-/// Three agents with two waves, one and none (a constant only) in f, lanes with different
-/// amplitudes and phases, and with `tabulated` f at nodes and uniform f on top.
-fn sources_batch(lanes: usize, tabulated: bool) -> Batch {
+/// Agents whose f has `kinds[i]` waves (0: a constant and a time signal only, 1 or 2, with a
+/// constant), lanes with different amplitudes and phases, and with `tabulated` f at nodes and
+/// uniform f on top.
+fn sources_batch(lanes: usize, tabulated: bool, kinds: &[usize]) -> Batch {
     use crate::signals::table::{Channel, InputTable};
     use crate::signals::{Signal, Term};
-    let (n, m) = (3, 12);
+    let (n, m) = (kinds.len(), 12);
     let mut sc = Scenario::paper(n).unwrap();
-    sc.signals.f = vec![
-        Signal::new(vec![
-            Term::constant(-0.5),
-            Term::wave(1.0, 1.0, 10.0, 0.0),
-            Term::wave(0.3, 3.0, -4.0, 0.5),
-        ]),
-        Signal::new(vec![Term::constant(1.2), Term::sin(0.4, 7.0, 0.0)]),
-        Signal::new(vec![Term::wave(0.7, 2.0, 10.0, 1.0)]),
-    ];
+    sc.signals.f = kinds
+        .iter()
+        .enumerate()
+        .map(|(i, &kind)| {
+            let a = 0.1 * i as f64;
+            Signal::new(match kind {
+                0 => vec![Term::constant(1.2 - a), Term::sin(0.4, 7.0, a)],
+                1 => vec![
+                    Term::constant(a - 0.3),
+                    Term::wave(0.7 + a, 2.0 + a, 10.0, 1.0),
+                ],
+                _ => vec![
+                    Term::constant(-0.5 + a),
+                    Term::wave(1.0, 1.0 + a, 10.0, 0.0),
+                    Term::wave(0.3, 3.0, -4.0, 0.5 + a),
+                ],
+            })
+        })
+        .collect();
     let instances = (0..lanes)
         .map(|b| crate::model::Instance {
             gains: sc.gains.clone(),
@@ -143,7 +154,7 @@ fn sources_batch(lanes: usize, tabulated: bool) -> Batch {
         let column = |c: usize| (0..steps).map(|s| 0.01 * (s * c) as f64 - 0.2).collect();
         let columns = vec![
             (Channel::FNode(0, 3), column(1)),
-            (Channel::FNode(2, 0), column(2)),
+            (Channel::FNode(n - 1, 0), column(2)),
             (Channel::F(1), column(3)),
         ];
         batch = batch
@@ -160,7 +171,7 @@ fn sources_batch(lanes: usize, tabulated: bool) -> Batch {
 #[test]
 fn source_table_as_node_by_node() {
     fn on<R: Real, const L: usize>(tabulated: bool) {
-        let batch = sources_batch(L, tabulated);
+        let batch = sources_batch(L, tabulated, &[2, 0, 1]);
         let (n, m) = (batch.scenario.gains.len(), batch.grid.m);
         let sh = Shared::<R>::new(&batch);
         let mut chunk = Chunk::<R, L>::new(&sh, &batch, 0, L);
@@ -201,12 +212,12 @@ fn source_table_as_node_by_node() {
 /// through the table of f (`forward_dirichlet_robin_table`) in the state, the running |f_i|
 /// and the spread, step after step of whole steps (so the fields they read differ by agent,
 /// lane and node); and `f_max_on_grid` (t = 0) the table's maxima. Agents with two waves,
-/// one and none; every agent's f and the spread are nonzero, so a lost or misplaced term
-/// changes bits.
+/// one and none, in several layouts (two agents to six); every agent's f and the spread are
+/// nonzero, so a lost or misplaced term changes bits.
 #[test]
 fn forward_sweeps_with_the_source_as_the_table() {
-    fn on<R: Real, const L: usize, const ISA: u8>(tabulated: bool) {
-        let batch = sources_batch(L, tabulated);
+    fn on<R: Real, const L: usize, const ISA: u8>(tabulated: bool, kinds: &[usize]) {
+        let batch = sources_batch(L, tabulated, kinds);
         let sh = Shared::<R>::new(&batch);
         let bits = |v: &[R]| v.iter().map(|x| x.f64().to_bits()).collect::<Vec<_>>();
         let (mut fused, mut table) = (
@@ -238,7 +249,12 @@ fn forward_sweeps_with_the_source_as_the_table() {
                 bits(&table.f_spread),
                 "spread, step {step}"
             );
-            assert!(fused.f_spread.iter().all(|&x| x > R::ZERO));
+            assert!(
+                fused
+                    .f_spread
+                    .iter()
+                    .all(|&x| (x > R::ZERO) == (kinds.len() > 1))
+            );
             assert!(fused.f_max.iter().all(|&x| x > R::ZERO));
             for c in [&mut fused, &mut table] {
                 c.backward_dirichlet_robin();
@@ -248,11 +264,17 @@ fn forward_sweeps_with_the_source_as_the_table() {
             }
         }
     }
-    for tabulated in [false, true] {
-        every_isa!(on::<f32, 16>(tabulated));
-        every_isa!(on::<f32, 64>(tabulated));
-        every_isa!(on::<f64, 8>(tabulated));
-        every_isa!(on::<f64, 32>(tabulated));
+    // the agent walks first, in the middle and last, of f of one kind and of mixed kinds, and
+    // a first walk followed by the last
+    let layouts: [&[usize]; 4] = [&[2, 0, 1], &[1, 1, 1, 1, 1], &[2, 2, 0, 0, 1, 1], &[1, 1]];
+    for (tabulated, kinds) in [false, true]
+        .into_iter()
+        .flat_map(|t| layouts.map(|k| (t, k)))
+    {
+        every_isa!(on::<f32, 16>(tabulated, kinds));
+        every_isa!(on::<f32, 64>(tabulated, kinds));
+        every_isa!(on::<f64, 8>(tabulated, kinds));
+        every_isa!(on::<f64, 32>(tabulated, kinds));
     }
 }
 
