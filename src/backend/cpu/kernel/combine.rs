@@ -32,8 +32,9 @@ pub(super) fn errors_and_closed_loop<R: Real, const L: usize>(
 
 impl<'a, R: Real, const L: usize> Chunk<'a, R, L> {
     /// Step 6 and the metrics in one pass: u_i = uhat_i + U0_i phi + U1_i psi (phi_0 = 1 and
-    /// psi_0 = 0 give u_i(0) = q_i + U0_i), then the max norms over j = 0..M.
-    /// Without controls it only observes (used at t = 0).
+    /// psi_0 = 0 give u_i(0) = q_i + U0_i), then the max norms over j = 0..M, those of qh_i
+    /// already measured by the `observer`. `after_step` false (t = 0): no controls, and
+    /// ||qh_i|| measured here.
     /// Lane blocks (`combine_and_observe_blocks`): on the AVX-512 path of 256 bytes in f32 (a
     /// wide chunk's 64 lanes) and 128 bytes in f64 (16 lanes), else of the whole narrow chunk:
     /// each walk along x then has 4 (f32) or 2 (f64) 512-bit vectors per running norm,
@@ -47,25 +48,34 @@ impl<'a, R: Real, const L: usize> Chunk<'a, R, L> {
     /// 2026-12-21): f32 266 (64 lanes), 201 (32), 184 (16), 274 (8); f64 395 (16), 386 (8),
     /// 585 (4); whole runs (B = 4096, 2 threads, interleaved) f64 2.41 (16) and 2.33 (8)·10⁹.
     #[inline(always)]
-    pub(super) fn combine_and_observe<const ISA: u8>(&mut self, apply_controls: bool) {
-        if size_of::<R>() == 4 && L.is_multiple_of(64) && ISA == simd::AVX512 {
-            self.combine_and_observe_blocks::<64, ISA>(apply_controls)
-        } else if L.is_multiple_of(16) {
-            self.combine_and_observe_blocks::<16, ISA>(apply_controls)
+    pub(super) fn combine_and_observe<const ISA: u8>(&mut self, after_step: bool) {
+        if after_step {
+            self.combine_and_observe_width::<ISA, true>()
         } else {
-            self.combine_and_observe_blocks::<8, ISA>(apply_controls)
+            self.combine_and_observe_width::<ISA, false>()
+        }
+    }
+
+    #[inline(always)]
+    fn combine_and_observe_width<const ISA: u8, const STEP: bool>(&mut self) {
+        if size_of::<R>() == 4 && L.is_multiple_of(64) && ISA == simd::AVX512 {
+            self.combine_and_observe_blocks::<64, ISA, STEP>()
+        } else if L.is_multiple_of(16) {
+            self.combine_and_observe_blocks::<16, ISA, STEP>()
+        } else {
+            self.combine_and_observe_blocks::<8, ISA, STEP>()
         }
     }
 
     /// `combine_and_observe` lane block by lane block: for V lanes and one agent the
-    /// walk along x keeps the control coefficients and the four running norms in registers and
-    /// touches u_i, w_i, qh_i and u_ref once per node (the node-major walk loads and stores every
-    /// accumulator at every node). The same operations on the same values; a max is exact in
-    /// any order, so the bits are those of the node-major walk.
+    /// walk along x keeps the control coefficients and the running norms in registers and
+    /// touches u_i, w_i, u_ref (and at t = 0 qh_i) once per node (the node-major walk loads and
+    /// stores every accumulator at every node). The same operations on the same values; a max
+    /// is exact in any order, so the bits are those of the node-major walk. `STEP`: after a
+    /// step (`combine_and_observe`).
     #[inline(always)]
-    pub(super) fn combine_and_observe_blocks<const V: usize, const ISA: u8>(
+    pub(super) fn combine_and_observe_blocks<const V: usize, const ISA: u8, const STEP: bool>(
         &mut self,
-        apply_controls: bool,
     ) {
         assert!(L % V == 0, "lane blocks tile the chunk");
         let (n, m) = (self.sh.n, self.sh.m);
@@ -92,10 +102,9 @@ impl<'a, R: Real, const L: usize> Chunk<'a, R, L> {
                 {
                     let uref: [R; V] = node[lb..][..V].try_into().expect("one block");
                     let w: [R; V] = node[at_w..][..V].try_into().expect("one block");
-                    let q: [R; V] = qh_node[k..][..V].try_into().expect("one block");
                     let slot: &mut [R; V] = (&mut node[at_u..][..V]).try_into().expect("one block");
                     let mut u = *slot;
-                    if apply_controls {
+                    if STEP {
                         for v in 0..V {
                             u[v] = u0[v].mul_add(phi, u1[v].mul_add(psi, u[v]));
                         }
@@ -106,13 +115,18 @@ impl<'a, R: Real, const L: usize> Chunk<'a, R, L> {
                     }
                     raise_abs::<R, V, ISA>(&mut nu, u);
                     raise_abs::<R, V, ISA>(&mut nv, v_i);
-                    raise_abs::<R, V, ISA>(&mut nq, q);
+                    if !STEP {
+                        let q: [R; V] = qh_node[k..][..V].try_into().expect("one block");
+                        raise_abs::<R, V, ISA>(&mut nq, q);
+                    }
                     raise_abs::<R, V, ISA>(&mut tr, e_i);
                     *slot = u;
                 }
                 o.norm_u[k..k + V].copy_from_slice(&nu);
                 o.norm_v[k..k + V].copy_from_slice(&nv);
-                o.norm_qh[k..k + V].copy_from_slice(&nq);
+                if !STEP {
+                    o.norm_qh[k..k + V].copy_from_slice(&nq);
+                }
                 o.track[k..k + V].copy_from_slice(&tr);
             }
             let (mut sync, mut nuref) = ([R::ZERO; V], [R::ZERO; V]);

@@ -322,6 +322,29 @@ fn back_substitute<R: Real>(cur: &mut [R], next: &[R], p: R, s: R) {
     }
 }
 
+/// `acc = max(acc, |v|)` over rows of whole lane blocks (`raise_abs_stored`, 64 bytes at a
+/// time), for running norms in memory along x.
+#[inline(always)]
+fn fold_abs_stored<R: Real, const ISA: u8>(acc: &mut [R], v: &[R]) {
+    if size_of::<R>() == 4 {
+        fold_abs_blocks::<R, 16, ISA>(acc, v)
+    } else {
+        fold_abs_blocks::<R, 8, ISA>(acc, v)
+    }
+}
+
+#[inline(always)]
+fn fold_abs_blocks<R: Real, const V: usize, const ISA: u8>(acc: &mut [R], v: &[R]) {
+    assert!(
+        acc.len() == v.len() && acc.len().is_multiple_of(V),
+        "whole lane blocks"
+    );
+    for (a, x) in acc.chunks_exact_mut(V).zip(v.chunks_exact(V)) {
+        let a: &mut [R; V] = a.try_into().expect("one block");
+        raise_abs_stored::<R, V, ISA>(a, x.try_into().expect("one block"));
+    }
+}
+
 /// `acc = max(acc, |v|)`, element by element.
 #[inline(always)]
 fn fold_abs<R: Real>(acc: &mut [R], v: &[R]) {
@@ -444,7 +467,7 @@ impl<'a, R: Real, const L: usize> Chunk<'a, R, L> {
         self.eval_signals(t, step);
         self.forward_dirichlet_robin::<ISA>();
         self.backward_dirichlet_robin();
-        self.observer();
+        self.observer::<ISA>();
         self.controls();
         self.combine_and_observe::<ISA>(true);
     }

@@ -23,9 +23,11 @@ pub(super) fn observer_input<R: Real>(
 
 impl<'a, R: Real, const L: usize> Chunk<'a, R, L> {
     /// Step 3: observer input g0_i = w_x(0) (second-order formula, w_i(0) = q_i) and the
-    /// Neumann-Robin solve of qh_i.
+    /// Neumann-Robin solve of qh_i, with the step's norm max_j |qh_i| folded into the back
+    /// substitution while each row is in L1 (`combine_and_observe` after a step does not read
+    /// qh again).
     #[inline(always)]
-    pub(super) fn observer(&mut self) {
+    pub(super) fn observer<const ISA: u8>(&mut self) {
         let (n, m) = (self.sh.n, self.sh.m);
         let (row, stride) = (self.dr_row, self.qh_row);
         let nl = n * L;
@@ -42,17 +44,18 @@ impl<'a, R: Real, const L: usize> Chunk<'a, R, L> {
             );
         }
         let pm = self.sh.nr_p[m];
-        for c in &mut self.qh[m * stride..m * stride + nl] {
+        let norm = &mut self.obs.norm_qh[..nl];
+        norm.fill(R::ZERO);
+        let last = &mut self.qh[m * stride..m * stride + nl];
+        for c in last.iter_mut() {
             *c *= pm;
         }
+        fold_abs_stored::<R, ISA>(norm, last);
         for j in (0..m).rev() {
             let (before, after) = self.qh.split_at_mut((j + 1) * stride);
-            back_substitute(
-                &mut before[j * stride..],
-                &after[..nl],
-                self.sh.nr_p[j],
-                self.sh.nr_s[j],
-            );
+            let row = &mut before[j * stride..][..nl];
+            back_substitute(row, &after[..nl], self.sh.nr_p[j], self.sh.nr_s[j]);
+            fold_abs_stored::<R, ISA>(norm, row);
         }
     }
 

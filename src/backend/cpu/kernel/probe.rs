@@ -84,7 +84,7 @@ fn stages_body<R: Real, const L: usize, const ISA: u8>(batch: &Batch) -> [f64; 7
         tick(1);
         chunk.backward_dirichlet_robin();
         tick(2);
-        chunk.observer();
+        chunk.observer::<ISA>();
         tick(3);
         chunk.controls();
         tick(4);

@@ -45,10 +45,10 @@ fn differing_instances(sc: &Scenario, count: usize) -> Vec<crate::model::Instanc
         .collect()
 }
 
-/// The lane-block combination and observation gives the node-by-node walk's bits: the
-/// state after the controls and every observation, after steps with different amplitudes,
-/// gains and phases per lane (f32 and f64, narrow and wide chunks, with and without the
-/// controls, N = 2, 5 and 7, grids of 7 and 40 intervals).
+/// The lane-block combination and observation, with the observer's ||qh_i|| after a step,
+/// gives the node-by-node walk's bits: the state after the controls and every observation,
+/// after steps with different amplitudes, gains and phases per lane (f32 and f64, narrow and
+/// wide chunks, with and without the controls, N = 2, 5 and 7, grids of 7 and 40 intervals).
 #[test]
 fn lane_blocks_combine_and_observe_as_the_node_walk() {
     fn on<R: Real, const L: usize, const ISA: u8>(n: usize, m: usize) {
@@ -64,13 +64,21 @@ fn lane_blocks_combine_and_observe_as_the_node_walk() {
             chunk.eval_signals(t, step);
             chunk.forward_dirichlet_robin::<ISA>();
             chunk.backward_dirichlet_robin();
-            chunk.observer();
+            chunk.observer::<ISA>();
+            let measured_qh = chunk.obs.norm_qh.clone();
             chunk.controls();
             for apply in [false, true] {
                 let before = chunk.dr.clone();
                 reference::combine_and_observe_nodes(&mut chunk, apply);
                 let (dr, o) = (chunk.dr.clone(), observed(&chunk.obs));
                 chunk.dr = before;
+                // after a step ||qh_i|| is the observer's; at t = 0 the combination's own
+                // (a stale value would show)
+                if apply {
+                    chunk.obs.norm_qh.copy_from_slice(&measured_qh);
+                } else {
+                    chunk.obs.norm_qh.fill(R::of(-1.0));
+                }
                 chunk.combine_and_observe::<ISA>(apply);
                 assert!(bits(&dr) == bits(&chunk.dr), "state, step {step}");
                 assert!(o == observed(&chunk.obs), "observations, step {step}");
@@ -258,7 +266,7 @@ fn forward_sweeps_with_the_source_as_the_table() {
             assert!(fused.f_max.iter().all(|&x| x > R::ZERO));
             for c in [&mut fused, &mut table] {
                 c.backward_dirichlet_robin();
-                c.observer();
+                c.observer::<ISA>();
                 c.controls();
                 c.combine_and_observe::<ISA>(true);
             }
