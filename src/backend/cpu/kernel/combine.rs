@@ -41,12 +41,10 @@ impl<'a, R: Real, const L: usize> Chunk<'a, R, L> {
     /// independent operations to overlap, where one vector per norm left the walk waiting on
     /// each maximum in turn. On the AVX2 path f32 takes blocks of 16 lanes (two 256-bit vectors
     /// per norm): AVX2 has 16 vector registers, and four norms of 64 f32 lanes (32 vectors)
-    /// were spilled at every node; f64 keeps 16 lanes (8 lanes measured no faster).
-    /// Measured (one thread, 64 f32 or 32 f64 lanes, aligned arrays, ns per instance-step;
-    /// docs/BENCHMARKS.md): AVX-512 (Skylake-SP) f32 239–312 (16 lanes) → 156–166 (64), f64
-    /// 464–511 (8) → 313–361 (16; 32 lanes: 318–334). AVX2 on a Zen 3 EPYC (`benches/stages.rs`,
-    /// 2026-12-21): f32 266 (64 lanes), 201 (32), 184 (16), 274 (8); f64 395 (16), 386 (8),
-    /// 585 (4); whole runs (B = 4096, 2 threads, interleaved) f64 2.41 (16) and 2.33 (8)·10⁹.
+    /// were spilled at every node; f64 takes 8 lanes there since ||qh_i|| moved to the
+    /// observer (three norms).
+    /// The widths were measured per path (docs/BENCHMARKS.md: 2026-12-14 on AVX-512, 2026-12-21
+    /// and 2026-12-22 on AVX2).
     #[inline(always)]
     pub(super) fn combine_and_observe<const ISA: u8>(&mut self, after_step: bool) {
         if after_step {
@@ -60,7 +58,7 @@ impl<'a, R: Real, const L: usize> Chunk<'a, R, L> {
     fn combine_and_observe_width<const ISA: u8, const STEP: bool>(&mut self) {
         if size_of::<R>() == 4 && L.is_multiple_of(64) && ISA == simd::AVX512 {
             self.combine_and_observe_blocks::<64, ISA, STEP>()
-        } else if L.is_multiple_of(16) {
+        } else if L.is_multiple_of(16) && (size_of::<R>() == 4 || ISA == simd::AVX512) {
             self.combine_and_observe_blocks::<16, ISA, STEP>()
         } else {
             self.combine_and_observe_blocks::<8, ISA, STEP>()
