@@ -69,40 +69,68 @@ impl<'a, R: Real, const L: usize> Chunk<'a, R, L> {
         let last = &self.dr[m * self.dr_row..][..(2 * n + 1) * L];
         let (uref_m, uhat_m) = (&last[..L], &last[L..L + nl]);
         let one = R::of(1.0);
-        for k in 0..nl {
-            self.u0[k] = self.r[k % L] - self.qh[k] + self.d0[k];
+        // local slices, rows of L lanes: reached through `self` the lane loops stayed scalar
+        let lanes = |v: &[R], at: usize| -> [R; L] { v[at..at + L].try_into().expect("one row") };
+        let (r, uref_m) = (lanes(&self.r, 0), lanes(uref_m, 0));
+        let (gains, qh, d0, d1) = (
+            &self.gains[..nl],
+            &self.qh[..nl],
+            &self.d0[..nl],
+            &self.d1[..nl],
+        );
+        let (u0, u1) = (&mut self.u0[..nl], &mut self.u1[..nl]);
+        let (z, cyc_b) = (&mut self.z[..nl], &mut self.cyc_b[..nl]);
+        for ((u0, qh), d0) in u0
+            .chunks_exact_mut(L)
+            .zip(qh.chunks_exact(L))
+            .zip(d0.chunks_exact(L))
+        {
+            for lane in 0..L {
+                u0[lane] = r[lane] - qh[lane] + d0[lane];
+            }
         }
         // Unroll the cycle once: z_i = A_i + B_i z_N, A in z, B in cyc_b.
         for i in 0..n {
+            let at = i * L;
+            let (g, uh, u0i, d1i) = (
+                lanes(gains, at),
+                lanes(uhat_m, at),
+                lanes(u0, at),
+                lanes(d1, at),
+            );
+            let (mut a, mut b) = ([R::ZERO; L], [R::ZERO; L]);
             for lane in 0..L {
-                let k = i * L + lane;
-                let g = self.gains[k];
-                let a = uhat_m[k] + self.u0[k] * phi_m + psi_m * (self.d1[k] - g * uref_m[lane]);
-                let b = psi_m * g;
-                if i == 0 {
-                    self.z[k] = a;
-                    self.cyc_b[k] = b;
-                } else {
-                    self.z[k] = a + b * self.z[k - L];
-                    self.cyc_b[k] = b * self.cyc_b[k - L];
+                a[lane] =
+                    uh[lane] + u0i[lane] * phi_m + psi_m * (d1i[lane] - g[lane] * uref_m[lane]);
+                b[lane] = psi_m * g[lane];
+            }
+            if i > 0 {
+                let (zp, bp) = (lanes(z, at - L), lanes(cyc_b, at - L));
+                for lane in 0..L {
+                    a[lane] = a[lane] + b[lane] * zp[lane];
+                    b[lane] = b[lane] * bp[lane];
                 }
             }
+            z[at..at + L].copy_from_slice(&a);
+            cyc_b[at..at + L].copy_from_slice(&b);
         }
         let lastk = (n - 1) * L;
+        let (mut zn, bn) = (lanes(z, lastk), lanes(cyc_b, lastk));
         for lane in 0..L {
-            self.z[lastk + lane] = self.z[lastk + lane] / (one - self.cyc_b[lastk + lane]);
+            zn[lane] = zn[lane] / (one - bn[lane]);
         }
-        for i in 0..n - 1 {
+        z[lastk..].copy_from_slice(&zn);
+        for (zi, bi) in z[..lastk].chunks_exact_mut(L).zip(cyc_b.chunks_exact(L)) {
             for lane in 0..L {
-                let k = i * L + lane;
-                self.z[k] = self.z[k] + self.cyc_b[k] * self.z[lastk + lane];
+                zi[lane] = zi[lane] + bi[lane] * zn[lane];
             }
         }
         for i in 0..n {
             let prev = if i == 0 { n - 1 } else { i - 1 };
+            let (g, d1i, zp) = (lanes(gains, i * L), lanes(d1, i * L), lanes(z, prev * L));
+            let u1i = &mut u1[i * L..(i + 1) * L];
             for lane in 0..L {
-                let k = i * L + lane;
-                self.u1[k] = self.gains[k] * (self.z[prev * L + lane] - uref_m[lane]) + self.d1[k];
+                u1i[lane] = g[lane] * (zp[lane] - uref_m[lane]) + d1i[lane];
             }
         }
     }
