@@ -21,6 +21,27 @@ pub(super) fn observer_input<R: Real>(
     }
 }
 
+/// `back_substitute` of one row with `norm = max(norm, |cur|)` on the way, in blocks of V
+/// (`raise_abs_stored`; the row's length a multiple of V).
+#[inline(always)]
+fn back_substitute_norm<R: Real, const V: usize, const ISA: u8>(
+    cur: &mut [R],
+    next: &[R],
+    p: R,
+    s: R,
+    norm: &mut [R],
+) {
+    let blocks = cur.chunks_exact_mut(V).zip(next.chunks_exact(V));
+    for ((c, x), a) in blocks.zip(norm.chunks_exact_mut(V)) {
+        let mut v: [R; V] = (&*c).try_into().expect("one block");
+        for k in 0..V {
+            v[k] = p.mul_add(v[k], s * x[k]);
+        }
+        c.copy_from_slice(&v);
+        raise_abs_stored::<R, V, ISA>(a.try_into().expect("one block"), v);
+    }
+}
+
 impl<'a, R: Real, const L: usize> Chunk<'a, R, L> {
     /// Step 3: observer input g0_i = w_x(0) (second-order formula, w_i(0) = q_i) and the
     /// Neumann-Robin solve of qh_i, with the step's norm max_j |qh_i| folded into the back
@@ -54,8 +75,12 @@ impl<'a, R: Real, const L: usize> Chunk<'a, R, L> {
         for j in (0..m).rev() {
             let (before, after) = self.qh.split_at_mut((j + 1) * stride);
             let row = &mut before[j * stride..][..nl];
-            back_substitute(row, &after[..nl], self.sh.nr_p[j], self.sh.nr_s[j]);
-            fold_abs_stored::<R, ISA>(norm, row);
+            let (p, s) = (self.sh.nr_p[j], self.sh.nr_s[j]);
+            if size_of::<R>() == 4 {
+                back_substitute_norm::<R, 16, ISA>(row, &after[..nl], p, s, norm);
+            } else {
+                back_substitute_norm::<R, 8, ISA>(row, &after[..nl], p, s, norm);
+            }
         }
     }
 
