@@ -216,11 +216,13 @@ pub fn footprint(s: &Shape) -> Footprint {
     let in_flight = chunks.min(s.in_flight as u64);
     let fields = mul(&[3, n]).saturating_add(1);
     let mut f = Footprint::default();
-    // each chunk: the 3N + 1 fields on the grid for its lanes, plus per-agent scratch (f is
-    // formed node by node inside the sweep, never held on the grid)
+    // each chunk: the 3N + 1 fields on the grid for its lanes, the CPU's padding of each node's
+    // two rows (at most a 64-byte line each, `node_stride`), plus per-agent scratch (f is formed
+    // node by node inside the sweep, never held on the grid)
     f.add(
         "chunk state",
         mul(&[in_flight, fields, nodes, lanes, r])
+            .saturating_add(mul(&[in_flight, nodes, 2, 64]))
             .saturating_add(mul(&[in_flight, 64, n, lanes, r])),
     );
     if s.theorems {

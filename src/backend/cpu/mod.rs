@@ -1,5 +1,6 @@
 //! CPU backend: rayon across chunks of L instances; each chunk runs the whole horizon with its
-//! state in the core's L2 cache (for paper sizes 413 KB per wide chunk, in either precision).
+//! state in the core's L2 cache (for paper sizes 427 KB per wide chunk, in either precision, its
+//! rows padded to an odd number of cache lines: `kernel::node_stride`).
 //!
 //! The kernel is compiled three times: for AVX-512 (with FMA), for AVX2 with FMA and for the
 //! baseline target, and the best one the processor supports is chosen at run time. All three do
