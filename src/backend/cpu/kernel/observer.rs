@@ -44,9 +44,9 @@ fn back_substitute_norm<R: Real, const V: usize, const ISA: u8>(
 
 impl<'a, R: Real, const L: usize> Chunk<'a, R, L> {
     /// Step 3: observer input g0_i = w_x(0) (second-order formula, w_i(0) = q_i) and the
-    /// Neumann-Robin solve of qh_i, with the step's norm max_j |qh_i| folded into the back
-    /// substitution while each row is in L1 (`combine_and_observe` after a step does not read
-    /// qh again).
+    /// Neumann-Robin solve of qh_i, with the step's norm max_j |qh_i| raised from each
+    /// back-substituted block while it is in registers (`back_substitute_norm`;
+    /// `combine_and_observe` after a step does not read qh again).
     #[inline(always)]
     pub(super) fn observer<const ISA: u8>(&mut self) {
         let (n, m) = (self.sh.n, self.sh.m);
