@@ -189,8 +189,8 @@ struct Chunk<'a, R: Real, const L: usize> {
 /// fields, plus one cache line of zeros where they fill an even number of lines. A lane block's
 /// values at successive nodes then fall into every set of the L1 cache: with rows of 44 lines
 /// (64 f32 or 32 f64 lanes, N = 5) a walk along x used 16 of a 32 KiB L1's 64 sets
-/// (44 = 4 · 11), so a lane block's u_i and w_i (two lines per node) did not stay in L1
-/// between the passes of a walk.
+/// (44 = 4 · 11), a quarter of its capacity (docs/BENCHMARKS.md, 2026-12-22: whole runs 5-13 %
+/// faster padded).
 fn node_stride<R: Real, const L: usize>(fields: usize) -> usize {
     let line = 64 / size_of::<R>();
     let elems = fields * L;

@@ -286,6 +286,38 @@ fn forward_sweeps_with_the_source_as_the_table() {
     }
 }
 
+/// Rows of both groups are padded to an odd number of cache lines where they fill whole lines,
+/// by at most one line, and left as they are otherwise (`node_stride`).
+#[test]
+fn rows_fill_an_odd_number_of_cache_lines() {
+    fn on<R: Real, const L: usize>() {
+        let line = 64 / size_of::<R>();
+        for fields in 1..=41 {
+            let (stride, elems) = (node_stride::<R, L>(fields), fields * L);
+            assert!(
+                stride >= elems && stride - elems <= line,
+                "{fields} fields, {L} lanes"
+            );
+            if elems.is_multiple_of(line) {
+                assert!(
+                    (stride / line) % 2 == 1,
+                    "{fields} fields, {L} lanes: {stride}"
+                );
+            } else {
+                assert_eq!(stride, elems);
+            }
+        }
+    }
+    on::<f32, 16>();
+    on::<f32, 64>();
+    on::<f64, 8>();
+    on::<f64, 32>();
+    // the paper's sizes: 44 lines padded to 45, 20 to 21; 11 lines (16 f32 lanes) kept
+    assert_eq!(node_stride::<f32, 64>(11), 45 * 16);
+    assert_eq!(node_stride::<f64, 32>(5), 21 * 8);
+    assert_eq!(node_stride::<f32, 16>(11), 11 * 16);
+}
+
 /// The chunk's arrays start on cache lines (`crate::aligned`), whatever was allocated before.
 #[test]
 fn every_state_array_starts_on_a_cache_line() {
