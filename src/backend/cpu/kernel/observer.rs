@@ -132,8 +132,8 @@ impl<'a, R: Real, const L: usize> Chunk<'a, R, L> {
             if i > 0 {
                 let (zp, bp) = (lanes(z, at - L), lanes(cyc_b, at - L));
                 for lane in 0..L {
-                    a[lane] = a[lane] + b[lane] * zp[lane];
-                    b[lane] = b[lane] * bp[lane];
+                    a[lane] += b[lane] * zp[lane];
+                    b[lane] *= bp[lane];
                 }
             }
             z[at..at + L].copy_from_slice(&a);
@@ -147,7 +147,7 @@ impl<'a, R: Real, const L: usize> Chunk<'a, R, L> {
         z[lastk..].copy_from_slice(&zn);
         for (zi, bi) in z[..lastk].chunks_exact_mut(L).zip(cyc_b.chunks_exact(L)) {
             for lane in 0..L {
-                zi[lane] = zi[lane] + bi[lane] * zn[lane];
+                zi[lane] += bi[lane] * zn[lane];
             }
         }
         for i in 0..n {
