@@ -257,12 +257,7 @@ fn forward_sweeps_with_the_source_as_the_table() {
                 bits(&table.f_spread),
                 "spread, step {step}"
             );
-            assert!(
-                fused
-                    .f_spread
-                    .iter()
-                    .all(|&x| (x > R::ZERO) == (kinds.len() > 1))
-            );
+            assert!(fused.f_spread.iter().all(|&x| x > R::ZERO));
             assert!(fused.f_max.iter().all(|&x| x > R::ZERO));
             for c in [&mut fused, &mut table] {
                 c.backward_dirichlet_robin();
