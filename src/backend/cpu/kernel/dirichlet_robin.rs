@@ -36,11 +36,12 @@ impl<'a, R: Real, const L: usize> Chunk<'a, R, L> {
             }
             return;
         }
-        for j in 1..=m {
-            let mj = self.sh.dr_m[j];
-            let (before, after) = self.dr.split_at_mut(j * stride);
-            add_scaled(&mut after[..row], &before[(j - 1) * stride..], mj);
-        }
+        sweep_forward(
+            &mut self.dr[..(m + 1) * stride],
+            stride,
+            row,
+            &self.sh.dr_m[..=m],
+        );
     }
 
     /// Backward sweep of the whole Dirichlet-Robin group.
@@ -52,14 +53,13 @@ impl<'a, R: Real, const L: usize> Chunk<'a, R, L> {
         for c in &mut self.dr[m * stride..m * stride + row] {
             *c *= pm;
         }
-        for j in (1..m).rev() {
-            let (before, after) = self.dr.split_at_mut((j + 1) * stride);
-            back_substitute(
-                &mut before[j * stride..],
-                &after[..row],
-                self.sh.dr_p[j],
-                self.sh.dr_s[j],
-            );
-        }
+        sweep_back(
+            &mut self.dr,
+            stride,
+            row,
+            &self.sh.dr_p[..=m],
+            &self.sh.dr_s[..=m],
+            1,
+        );
     }
 }

@@ -322,6 +322,124 @@ fn back_substitute<R: Real>(cur: &mut [R], next: &[R], p: R, s: R) {
     }
 }
 
+/// The forward elimination `row_j += m_j row_{j-1}` for j = 1..=M over the first `width`
+/// elements of rows `stride` apart in `v` (`m` indexed by node, M + 1 of them). Four rows at a
+/// time, block by block (`forward4`), the rest one by one (`add_scaled`).
+#[inline(always)]
+fn sweep_forward<R: Real>(v: &mut [R], stride: usize, width: usize, m: &[R]) {
+    let last = m.len() - 1;
+    let mut j = 1;
+    while j + 3 <= last {
+        let (prev, rest) = v[(j - 1) * stride..].split_at_mut(stride);
+        let (r0, rest) = rest.split_at_mut(stride);
+        let (r1, rest) = rest.split_at_mut(stride);
+        let (r2, rest) = rest.split_at_mut(stride);
+        let rows = (&mut r0[..width], &mut r1[..width], &mut r2[..width]);
+        let ms = [m[j], m[j + 1], m[j + 2], m[j + 3]];
+        if size_of::<R>() == 4 {
+            forward4::<R, 16>(&prev[..width], rows, &mut rest[..width], ms);
+        } else {
+            forward4::<R, 8>(&prev[..width], rows, &mut rest[..width], ms);
+        }
+        j += 4;
+    }
+    for j in j..=last {
+        let (before, after) = v.split_at_mut(j * stride);
+        add_scaled(&mut after[..width], &before[(j - 1) * stride..], m[j]);
+    }
+}
+
+/// `add_scaled` of four successive rows from `prev` up (`m` indexed from the lowest), block by
+/// block, so that each block's value stays in registers from one row to the next: a load of
+/// the previous row per block and row fewer, and a loop over blocks a quarter as long
+/// (docs/BENCHMARKS.md, 2026-12-22). The same operations in the same order: the same bits.
+#[inline(always)]
+fn forward4<R: Real, const V: usize>(
+    prev: &[R],
+    (r0, r1, r2): (&mut [R], &mut [R], &mut [R]),
+    r3: &mut [R],
+    m: [R; 4],
+) {
+    assert!(prev.len().is_multiple_of(V), "whole lane blocks");
+    let rows = r0
+        .chunks_exact_mut(V)
+        .zip(r1.chunks_exact_mut(V))
+        .zip(r2.chunks_exact_mut(V).zip(r3.chunks_exact_mut(V)));
+    for (((c0, c1), (c2, c3)), x) in rows.zip(prev.chunks_exact(V)) {
+        let mut p: [R; V] = x.try_into().expect("one block");
+        for (c, k) in [(c0, 0), (c1, 1), (c2, 2), (c3, 3)] {
+            let mut v: [R; V] = (&*c).try_into().expect("one block");
+            for l in 0..V {
+                v[l] = m[k].mul_add(p[l], v[l]);
+            }
+            c.copy_from_slice(&v);
+            p = v;
+        }
+    }
+}
+
+/// The back substitution `row_j = p_j row_j + s_j row_{j+1}` for j = M - 1 down to `first`
+/// over the first `width` elements of rows `stride` apart in `v` (row M already scaled; `p`,
+/// `s` indexed by node). Four rows at a time from the top (`back4`), the rest one by one.
+#[inline(always)]
+fn sweep_back<R: Real>(v: &mut [R], stride: usize, width: usize, p: &[R], s: &[R], first: usize) {
+    let mut j = p.len() - 1;
+    while j >= first + 4 {
+        j -= 4;
+        let (r0, rest) = v[j * stride..].split_at_mut(stride);
+        let (r1, rest) = rest.split_at_mut(stride);
+        let (r2, rest) = rest.split_at_mut(stride);
+        let (r3, next) = rest.split_at_mut(stride);
+        let (ps, ss) = (
+            [p[j], p[j + 1], p[j + 2], p[j + 3]],
+            [s[j], s[j + 1], s[j + 2], s[j + 3]],
+        );
+        let rows = (
+            &mut r3[..width],
+            &mut r2[..width],
+            &mut r1[..width],
+            &mut r0[..width],
+        );
+        if size_of::<R>() == 4 {
+            back4::<R, 16>(rows, &next[..width], ps, ss);
+        } else {
+            back4::<R, 8>(rows, &next[..width], ps, ss);
+        }
+    }
+    for j in (first..j).rev() {
+        let (before, after) = v.split_at_mut((j + 1) * stride);
+        back_substitute(&mut before[j * stride..], &after[..width], p[j], s[j]);
+    }
+}
+
+/// `back_substitute` of four successive rows from the top one down (row j, j - 1, j - 2,
+/// j - 3; `p`/`s` indexed from the lowest), block by block, each block's value in registers
+/// from one row to the next (see `forward4`). The same operations in the same order.
+#[inline(always)]
+fn back4<R: Real, const V: usize>(
+    (r3, r2, r1, r0): (&mut [R], &mut [R], &mut [R], &mut [R]),
+    next: &[R],
+    p: [R; 4],
+    s: [R; 4],
+) {
+    assert!(next.len().is_multiple_of(V), "whole lane blocks");
+    let rows = r3
+        .chunks_exact_mut(V)
+        .zip(r2.chunks_exact_mut(V))
+        .zip(r1.chunks_exact_mut(V).zip(r0.chunks_exact_mut(V)));
+    for (((c3, c2), (c1, c0)), x) in rows.zip(next.chunks_exact(V)) {
+        let mut nx: [R; V] = x.try_into().expect("one block");
+        for (c, k) in [(c3, 3), (c2, 2), (c1, 1), (c0, 0)] {
+            let mut v: [R; V] = (&*c).try_into().expect("one block");
+            for l in 0..V {
+                v[l] = p[k].mul_add(v[l], s[k] * nx[l]);
+            }
+            c.copy_from_slice(&v);
+            nx = v;
+        }
+    }
+}
+
 /// `acc = max(acc, |v|)` over rows of whole lane blocks (`raise_abs_stored`, 64 bytes at a
 /// time), for running norms in memory along x.
 #[inline(always)]

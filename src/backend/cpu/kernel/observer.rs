@@ -94,14 +94,12 @@ impl<'a, R: Real, const L: usize> Chunk<'a, R, L> {
         let w1 = &self.dr[row + L + nl..][..nl];
         let w2 = &self.dr[2 * row + L + nl..][..nl];
         observer_input(&mut self.qh[..nl], w1, w2, &self.q, two_rh, inv_2h);
-        for j in 1..=m {
-            let (before, after) = self.qh.split_at_mut(j * stride);
-            add_scaled(
-                &mut after[..nl],
-                &before[(j - 1) * stride..],
-                self.sh.nr_m[j],
-            );
-        }
+        sweep_forward(
+            &mut self.qh[..(m + 1) * stride],
+            stride,
+            nl,
+            &self.sh.nr_m[..=m],
+        );
         let pm = self.sh.nr_p[m];
         let norm = &mut self.obs.norm_qh[..nl];
         norm.fill(R::ZERO);
