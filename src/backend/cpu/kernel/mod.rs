@@ -322,6 +322,23 @@ fn back_substitute<R: Real>(cur: &mut [R], next: &[R], p: R, s: R) {
     }
 }
 
+/// Rows j to j + 4 of rows `stride` apart in `v`, the first `width` elements of each: four
+/// rows a node-major sweep updates in one pass and the one below or above them.
+#[inline(always)]
+fn five_rows<R>(v: &mut [R], j: usize, stride: usize, width: usize) -> [&mut [R]; 5] {
+    let (r0, rest) = v[j * stride..].split_at_mut(stride);
+    let (r1, rest) = rest.split_at_mut(stride);
+    let (r2, rest) = rest.split_at_mut(stride);
+    let (r3, r4) = rest.split_at_mut(stride);
+    [
+        &mut r0[..width],
+        &mut r1[..width],
+        &mut r2[..width],
+        &mut r3[..width],
+        &mut r4[..width],
+    ]
+}
+
 /// The forward elimination `row_j += m_j row_{j-1}` for j = 1..=M over the first `width`
 /// elements of rows `stride` apart in `v` (`m` indexed by node, M + 1 of them). Four rows at a
 /// time, block by block (`forward4`), the rest one by one (`add_scaled`).
@@ -330,16 +347,12 @@ fn sweep_forward<R: Real>(v: &mut [R], stride: usize, width: usize, m: &[R]) {
     let last = m.len() - 1;
     let mut j = 1;
     while j + 3 <= last {
-        let (prev, rest) = v[(j - 1) * stride..].split_at_mut(stride);
-        let (r0, rest) = rest.split_at_mut(stride);
-        let (r1, rest) = rest.split_at_mut(stride);
-        let (r2, rest) = rest.split_at_mut(stride);
-        let rows = (&mut r0[..width], &mut r1[..width], &mut r2[..width]);
+        let [prev, r0, r1, r2, r3] = five_rows(v, j - 1, stride, width);
         let ms = [m[j], m[j + 1], m[j + 2], m[j + 3]];
         if size_of::<R>() == 4 {
-            forward4::<R, 16>(&prev[..width], rows, &mut rest[..width], ms);
+            forward4::<R, 16>(prev, (r0, r1, r2), r3, ms);
         } else {
-            forward4::<R, 8>(&prev[..width], rows, &mut rest[..width], ms);
+            forward4::<R, 8>(prev, (r0, r1, r2), r3, ms);
         }
         j += 4;
     }
@@ -386,24 +399,15 @@ fn sweep_back<R: Real>(v: &mut [R], stride: usize, width: usize, p: &[R], s: &[R
     let mut j = p.len() - 1;
     while j >= first + 4 {
         j -= 4;
-        let (r0, rest) = v[j * stride..].split_at_mut(stride);
-        let (r1, rest) = rest.split_at_mut(stride);
-        let (r2, rest) = rest.split_at_mut(stride);
-        let (r3, next) = rest.split_at_mut(stride);
+        let [r0, r1, r2, r3, next] = five_rows(v, j, stride, width);
         let (ps, ss) = (
             [p[j], p[j + 1], p[j + 2], p[j + 3]],
             [s[j], s[j + 1], s[j + 2], s[j + 3]],
         );
-        let rows = (
-            &mut r3[..width],
-            &mut r2[..width],
-            &mut r1[..width],
-            &mut r0[..width],
-        );
         if size_of::<R>() == 4 {
-            back4::<R, 16>(rows, &next[..width], ps, ss);
+            back4::<R, 16>((r3, r2, r1, r0), next, ps, ss);
         } else {
-            back4::<R, 8>(rows, &next[..width], ps, ss);
+            back4::<R, 8>((r3, r2, r1, r0), next, ps, ss);
         }
     }
     for j in (first..j).rev() {

@@ -44,9 +44,10 @@ fn back_substitute_norm<R: Real, const V: usize, const ISA: u8>(
 
 /// `back_substitute_norm` of four successive rows, from the top one down (`r3` = row j, `r0`
 /// = row j - 3, `p`/`s` indexed the same way), each block's norm raised in registers from all
-/// four and stored once: one store of `norm` per four nodes where there was one per node
-/// (stores, not operations, set this pass's time; docs/BENCHMARKS.md, 2026-12-22). The same
-/// operations in the same order as four calls of `back_substitute_norm`, so the same bits.
+/// four and stored once: a load and a store of `norm` per four nodes where there were one of
+/// each per node (the observer 95 -> 85 ns per instance-step in f32 on a Zen 3 EPYC,
+/// docs/BENCHMARKS.md, 2026-12-22). The same operations in the same order as four calls of
+/// `back_substitute_norm`, so the same bits.
 #[inline(always)]
 #[allow(clippy::too_many_arguments)]
 fn back_substitute_norm4<R: Real, const V: usize, const ISA: u8>(
@@ -59,6 +60,7 @@ fn back_substitute_norm4<R: Real, const V: usize, const ISA: u8>(
     s: [R; 4],
     norm: &mut [R],
 ) {
+    assert!(next.len().is_multiple_of(V), "whole lane blocks");
     let rows = r3
         .chunks_exact_mut(V)
         .zip(r2.chunks_exact_mut(V))
@@ -112,18 +114,14 @@ impl<'a, R: Real, const L: usize> Chunk<'a, R, L> {
         let mut j = m;
         while j >= 4 {
             j -= 4;
-            let (r0, rest) = self.qh[j * stride..].split_at_mut(stride);
-            let (r1, rest) = rest.split_at_mut(stride);
-            let (r2, rest) = rest.split_at_mut(stride);
-            let (r3, next) = rest.split_at_mut(stride);
+            let [r0, r1, r2, r3, next] = five_rows(&mut self.qh, j, stride, nl);
             let (nr_p, nr_s) = (&self.sh.nr_p[j..j + 4], &self.sh.nr_s[j..j + 4]);
             let p = [nr_p[0], nr_p[1], nr_p[2], nr_p[3]];
             let s = [nr_s[0], nr_s[1], nr_s[2], nr_s[3]];
-            let (r3, r2, r1, r0) = (&mut r3[..nl], &mut r2[..nl], &mut r1[..nl], &mut r0[..nl]);
             if size_of::<R>() == 4 {
-                back_substitute_norm4::<R, 16, ISA>(r3, r2, r1, r0, &next[..nl], p, s, norm);
+                back_substitute_norm4::<R, 16, ISA>(r3, r2, r1, r0, next, p, s, norm);
             } else {
-                back_substitute_norm4::<R, 8, ISA>(r3, r2, r1, r0, &next[..nl], p, s, norm);
+                back_substitute_norm4::<R, 8, ISA>(r3, r2, r1, r0, next, p, s, norm);
             }
         }
         for j in (0..j).rev() {
