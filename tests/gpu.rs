@@ -115,7 +115,7 @@ fn naga_validates_the_shader_for_every_layout_shape() {
             // invocations each
             let wg = match layout.kernel {
                 Kernel::Global => 64,
-                Kernel::OnChip => layout.get("IPW") * (3 * n as u32 + 1),
+                Kernel::OnChip => layout.group_instances() * (3 * n as u32 + 1),
             };
             assert_eq!(entries, [("init", [wg, 1, 1]), ("advance", [wg, 1, 1])]);
             reflect_bindings_and_workgroup_memory(&module, &layout);
@@ -123,22 +123,25 @@ fn naga_validates_the_shader_for_every_layout_shape() {
     }
 }
 
-/// The storage the shader declares is what the host binds (src/backend/gpu/driver.rs
-/// `bind_layout`: binding, address space, access) and, on chip, the workgroup memory the host
-/// sized the workgroup by (`Layout::onchip_bytes_per_instance` times IPW).
+/// The storage the shader declares is what the host binds (`layout::BINDINGS`, from which
+/// driver.rs builds the bind-group layout and the bind group: binding, address space, access)
+/// and, on chip, the workgroup memory the host sized the workgroup by
+/// (`Layout::onchip_bytes_per_instance` times IPW).
 fn reflect_bindings_and_workgroup_memory(module: &naga::Module, layout: &Layout) {
     use naga::{AddressSpace, StorageAccess};
-    let want = [
-        ("d", 0, None),
-        ("shared_data", 1, Some(false)),
-        ("table", 2, Some(false)),
-        ("coef", 3, Some(false)),
-        ("index", 4, Some(false)),
-        ("dr", 5, Some(true)),
-        ("qh", 6, Some(true)),
-        ("acc", 7, Some(true)),
-        ("state", 8, Some(true)),
-    ];
+    use pdesync::backend::gpu::layout::{Access, BINDINGS};
+    let want: Vec<(String, u32, Option<bool>)> = BINDINGS
+        .iter()
+        .enumerate()
+        .map(|(k, b)| {
+            let write = match b.access {
+                Access::Uniform => None,
+                Access::Read => Some(false),
+                Access::ReadWrite => Some(true),
+            };
+            (b.wgsl_name.to_string(), k as u32, write)
+        })
+        .collect();
     let mut bound = Vec::new();
     let mut workgroup_bytes = 0;
     for (_, v) in module.global_variables.iter() {
@@ -157,16 +160,12 @@ fn reflect_bindings_and_workgroup_memory(module: &naga::Module, layout: &Layout)
             _ => {}
         }
     }
-    let want: Vec<(String, u32, Option<bool>)> = want
-        .iter()
-        .map(|&(n, b, w)| (n.to_string(), b, w))
-        .collect();
     assert_eq!(bound, want);
     match layout.kernel {
         Kernel::Global => assert_eq!(workgroup_bytes, 0),
         Kernel::OnChip => assert_eq!(
             workgroup_bytes as u64,
-            layout.onchip_bytes_per_instance() * layout.get("IPW") as u64
+            layout.onchip_bytes_per_instance() * layout.group_instances() as u64
         ),
     }
 }

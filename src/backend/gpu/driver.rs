@@ -5,7 +5,7 @@
 
 use super::context::{Gpu, KernelRun, Pipelines};
 use super::kernel::{self, GpuKernel};
-use super::layout::{Dims, Kernel, Layout};
+use super::layout::{Access, BINDINGS, Dims, Kernel, Layout, StepBuffer};
 use super::signals::SignalProgram;
 use crate::backend::Precision;
 use crate::backend::shared::Shared;
@@ -158,21 +158,23 @@ fn bind_layout(device: &wgpu::Device) -> wgpu::BindGroupLayout {
         },
         count: None,
     };
-    let ro = wgpu::BufferBindingType::Storage { read_only: true };
-    let rw = wgpu::BufferBindingType::Storage { read_only: false };
+    let entries: Vec<wgpu::BindGroupLayoutEntry> = BINDINGS
+        .iter()
+        .enumerate()
+        .map(|(k, b)| {
+            entry(
+                k as u32,
+                match b.access {
+                    Access::Uniform => wgpu::BufferBindingType::Uniform,
+                    Access::Read => wgpu::BufferBindingType::Storage { read_only: true },
+                    Access::ReadWrite => wgpu::BufferBindingType::Storage { read_only: false },
+                },
+            )
+        })
+        .collect();
     device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
         label: Some("pdesync step"),
-        entries: &[
-            entry(0, wgpu::BufferBindingType::Uniform),
-            entry(1, ro),
-            entry(2, ro),
-            entry(3, ro),
-            entry(4, ro),
-            entry(5, rw),
-            entry(6, rw),
-            entry(7, rw),
-            entry(8, rw),
-        ],
+        entries: &entries,
     })
 }
 
@@ -210,35 +212,48 @@ impl<'a> Plan<'a> {
         }
     }
 
-    /// Factors, phi/psi, wave profiles, initial data, 1 / (lambda - sigma_k).
+    /// The shared buffer (`SharedSlots`): factors, phi/psi, wave profiles, initial data,
+    /// 1 / (lambda - sigma_k), each table written at its offset.
     fn shared_data(&self) -> Vec<f32> {
         let sh = &self.sh;
         let (n, m) = (sh.n, sh.m);
-        let mut v = Vec::with_capacity(self.layout.get("SHARED_LEN") as usize);
-        for f in [
-            &sh.dr_m, &sh.dr_p, &sh.dr_s, &sh.nr_m, &sh.nr_p, &sh.nr_s, &sh.phi, &sh.psi,
+        let nodes = m + 1;
+        let at = &self.layout.shared;
+        let mut v = vec![0.0f32; self.layout.shared_len as usize];
+        let mut put = |offset: usize, values: &[f32]| {
+            v[offset..offset + values.len()].copy_from_slice(values);
+        };
+        for (offset, f) in [
+            (at.sh_dr_m, &sh.dr_m),
+            (at.sh_dr_p, &sh.dr_p),
+            (at.sh_dr_s, &sh.dr_s),
+            (at.sh_nr_m, &sh.nr_m),
+            (at.sh_nr_p, &sh.nr_p),
+            (at.sh_nr_s, &sh.nr_s),
+            (at.sh_phi, &sh.phi),
+            (at.sh_psi, &sh.psi),
         ] {
-            v.extend_from_slice(f);
+            put(offset, f);
         }
-        for w in &sh.waves {
-            v.extend_from_slice(&w.sin_kx);
+        for (w, wave) in sh.waves.iter().enumerate() {
+            put(at.sh_sin_kx + w * nodes, &wave.sin_kx);
+            put(at.sh_cos_kx + w * nodes, &wave.cos_kx);
         }
-        for w in &sh.waves {
-            v.extend_from_slice(&w.cos_kx);
-        }
+        // node-major: u_ref, u_1..u_N, w_1..w_N at each node, then qh_1..qh_N at each node
+        let row = 2 * n + 1;
         for j in 0..=m {
-            v.push(sh.init_uref[j] as f32);
-            v.extend((0..n).map(|i| sh.init_u[i][j] as f32));
-            v.extend((0..n).map(|i| sh.init_w[i][j] as f32));
+            let mut init = Vec::with_capacity(row);
+            init.push(sh.init_uref[j] as f32);
+            init.extend((0..n).map(|i| sh.init_u[i][j] as f32));
+            init.extend((0..n).map(|i| sh.init_w[i][j] as f32));
+            put(at.sh_init + j * row, &init);
+            let qh: Vec<f32> = (0..n).map(|i| sh.init_qh[i][j] as f32).collect();
+            put(at.sh_init + nodes * row + j * n, &qh);
         }
-        for j in 0..=m {
-            v.extend((0..n).map(|i| sh.init_qh[i][j] as f32));
+        if let Some(s) = self.spec {
+            let gaps: Vec<f32> = s.sigma.inv_gap.iter().map(|&g| g as f32).collect();
+            put(at.sh_inv_gap, &gaps);
         }
-        match self.spec {
-            Some(s) => v.extend(s.sigma.inv_gap.iter().map(|&g| g as f32)),
-            None => v.push(0.0),
-        }
-        debug_assert_eq!(v.len(), self.layout.get("SHARED_LEN") as usize);
         v
     }
 
@@ -270,15 +285,16 @@ impl<'a> Plan<'a> {
         use rayon::prelude::*;
         let l = &self.layout;
         let n = self.sh.n;
-        let cols = l.get("COEF_COLS") as usize;
+        let cols = l.coef_cols as usize;
+        let c = &l.coef;
         let (cg, cct, cpa, cpb, cnp, cc, cn) = (
-            l.get("C_GAIN") as usize,
-            l.get("C_C_TILDE") as usize,
-            l.get("C_PAIR_A") as usize,
-            l.get("C_PAIR_B") as usize,
-            l.get("C_PAIRS") as usize,
-            l.get("C_CHECK") as usize,
-            l.get("C_NOISE") as usize,
+            c.c_gain,
+            c.c_c_tilde,
+            c.c_pair_a,
+            c.c_pair_b,
+            c.c_pairs,
+            c.c_check,
+            c.c_noise,
         );
         // each instance's columns, in parallel (lane-major), then interleaved column by column
         let mut by_lane = vec![0.0f32; cols * count];
@@ -541,26 +557,29 @@ pub fn run(
             let oom = pollster::block_on(scope.pop());
             match oom {
                 None => {
-                    fn entry(binding: u32, buf: &wgpu::Buffer) -> wgpu::BindGroupEntry<'_> {
-                        wgpu::BindGroupEntry {
-                            binding,
-                            resource: buf.as_entire_binding(),
-                        }
-                    }
+                    let buffer = |b: StepBuffer| match b {
+                        StepBuffer::Dims => &dims,
+                        StepBuffer::Shared => &shared,
+                        StepBuffer::Table => &table,
+                        StepBuffer::Coef => &coef,
+                        StepBuffer::Index => &index,
+                        StepBuffer::Dr => &dr,
+                        StepBuffer::Qh => &qh,
+                        StepBuffer::Acc => &acc,
+                        StepBuffer::State => &state,
+                    };
+                    let entries: Vec<wgpu::BindGroupEntry> = BINDINGS
+                        .iter()
+                        .enumerate()
+                        .map(|(k, b)| wgpu::BindGroupEntry {
+                            binding: k as u32,
+                            resource: buffer(b.buffer).as_entire_binding(),
+                        })
+                        .collect();
                     let bind = device.create_bind_group(&wgpu::BindGroupDescriptor {
                         label: Some("pdesync step"),
                         layout: bgl,
-                        entries: &[
-                            entry(0, &dims),
-                            entry(1, &shared),
-                            entry(2, &table),
-                            entry(3, &coef),
-                            entry(4, &index),
-                            entry(5, &dr),
-                            entry(6, &qh),
-                            entry(7, &acc),
-                            entry(8, &state),
-                        ],
+                        entries: &entries,
                     });
                     *gpu.buffer_sets.lock().unwrap_or_else(|e| e.into_inner()) += 1;
                     break Buffers {
@@ -807,8 +826,8 @@ impl Runner<'_> {
             bytemuck::cast_slice(&plan.coefficients(first, count, stride, &constants)),
         );
         let base = plan.dims(stride, first, count);
-        let acc_words = l.get("ACC_WORDS") as usize * stride;
-        let state_words = l.get("STATE_SLOTS") as usize * stride;
+        let acc_words = l.acc_words as usize * stride;
+        let state_words = l.state_slots as usize * stride;
         let tr = &batch.trace;
         let traced: Vec<usize> = tr
             .instances
@@ -939,7 +958,7 @@ impl Runner<'_> {
         let plan = self.plan;
         let l = &plan.layout;
         let stride = self.stride;
-        let acc: Vec<f32> = self.read(&self.bufs.acc, l.get("ACC_WORDS") as usize * stride)?;
+        let acc: Vec<f32> = self.read(&self.bufs.acc, l.acc_words as usize * stride)?;
         let view = AccView {
             acc: &acc,
             state: &[],

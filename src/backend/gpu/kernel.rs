@@ -63,7 +63,7 @@ pub const ONCHIP_MAX_INVOCATIONS: u64 = 256;
 pub fn onchip_capacity(layout: &Layout, limits: &wgpu::Limits) -> std::result::Result<u32, String> {
     let per = layout.onchip_bytes_per_instance();
     let by_memory = limits.max_compute_workgroup_storage_size as u64 / per;
-    let g = layout.get("G") as u64;
+    let g = layout.g as u64;
     let allowed = (limits.max_compute_invocations_per_workgroup as u64)
         .min(limits.max_compute_workgroup_size_x as u64);
     // at least one instance where the adapter allows it, else within the register budget
@@ -199,7 +199,7 @@ mod tests {
         assert_eq!(
             resolve(GpuKernel::OnChip, l.clone(), &lim, false)
                 .unwrap()
-                .get("IPW"),
+                .group_instances(),
             2
         );
         let small = limits(1024, 256);

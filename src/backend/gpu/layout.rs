@@ -53,7 +53,73 @@ pub struct Dims {
     pub pad0: u32,
 }
 
-/// Sizes and offsets for one (N, M, waves, sigma points, signal columns).
+/// A buffer of the step shader (`shaders/step.wgsl`'s `@group(0)` bindings).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum StepBuffer {
+    /// The uniform [`Dims`].
+    Dims,
+    /// [`SharedSlots`]: factors, profiles, initial data.
+    Shared,
+    /// The per-dispatch table of signal columns.
+    Table,
+    /// [`CoefCols`], per instance.
+    Coef,
+    /// The signal program's column ranges.
+    Index,
+    /// The Dirichlet-Robin fields on the grid.
+    Dr,
+    /// The observers' qh_i on the grid.
+    Qh,
+    /// [`AccSlots`] and [`BoundSlots`].
+    Acc,
+    /// [`StateSlots`].
+    State,
+}
+
+/// How the shader may use a binding.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Access {
+    Uniform,
+    Read,
+    ReadWrite,
+}
+
+/// One binding of the step shader: its WGSL variable, the buffer bound there, its access.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Binding {
+    pub wgsl_name: &'static str,
+    pub buffer: StepBuffer,
+    pub access: Access,
+}
+
+/// The step shader's bindings, binding k at index k: the one table that the bind-group layout
+/// and the bind group (driver.rs) are built from and that tests/gpu.rs checks against the
+/// shader by naga reflection.
+pub const BINDINGS: [Binding; 9] = {
+    const fn b(wgsl_name: &'static str, buffer: StepBuffer, access: Access) -> Binding {
+        Binding {
+            wgsl_name,
+            buffer,
+            access,
+        }
+    }
+    use Access::*;
+    [
+        b("d", StepBuffer::Dims, Uniform),
+        b("shared_data", StepBuffer::Shared, Read),
+        b("table", StepBuffer::Table, Read),
+        b("coef", StepBuffer::Coef, Read),
+        b("index", StepBuffer::Index, Read),
+        b("dr", StepBuffer::Dr, ReadWrite),
+        b("qh", StepBuffer::Qh, ReadWrite),
+        b("acc", StepBuffer::Acc, ReadWrite),
+        b("state", StepBuffer::State, ReadWrite),
+    ]
+};
+
+/// Sizes and offsets for one (N, M, waves, sigma points, signal columns): every column, slot
+/// and table as a typed field, and the same values as the WGSL header's `const`s (`header`),
+/// both from the tables below.
 #[derive(Clone, Debug)]
 pub struct Layout {
     pub n: u32,
@@ -66,19 +132,45 @@ pub struct Layout {
     pub wg: u32,
     /// The kernel variant the source is generated for.
     pub kernel: Kernel,
-    /// The accumulator slots (f32), the bound slots after them in the same buffer, and the
-    /// state words (u32) of an instance, typed.
+    /// The signal outputs of a step (`SignalProgram`'s order), `NOUT` in all.
+    pub out: OutSlots,
+    pub nout: u32,
+    /// The per-instance coefficient columns, `COEF_COLS` in all.
+    pub coef: CoefCols,
+    pub coef_cols: u32,
+    /// The shared buffer's tables, `SHARED_LEN` words in all.
+    pub shared: SharedSlots,
+    pub shared_len: u32,
+    /// The accumulator slots (f32, `ACC_SLOTS`), the bound slots after them in the same buffer
+    /// (`ACC_WORDS` in all), and the state words (u32, `STATE_SLOTS`) of an instance.
     pub acc: AccSlots,
+    pub acc_slots: u32,
     pub bounds: BoundSlots,
+    pub acc_words: u32,
     pub state: StateSlots,
+    pub state_slots: u32,
+    /// Invocations per instance of the on-chip variant (`G`), its workgroup memory per instance
+    /// (`ONCHIP_WORDS` words in all) and instances per workgroup (`IPW`; 0 in the global variant).
+    pub g: u32,
+    pub onchip: OnChipSlots,
+    pub onchip_words: u32,
+    ipw: u32,
     consts: Vec<(&'static str, u32)>,
-    by_name: std::collections::HashMap<&'static str, u32>,
+}
+
+/// What the tables' lengths depend on.
+struct Sizes {
+    n: u32,
+    nodes: u32,
+    w: u32,
+    p: u32,
+    k: u32,
 }
 
 /// A table of named consecutive slot ranges: the WGSL header's `const`s (the names) and a
 /// typed struct of their offsets for the host (the fields), from one list.
 macro_rules! slot_table {
-    ($(#[$doc:meta])* $table:ident, |$n:ident| { $($field:ident = $name:literal : $len:expr,)* }) => {
+    ($(#[$doc:meta])* $table:ident, |$s:ident| { $($field:ident = $name:literal : $len:expr,)* }) => {
         $(#[$doc])*
         #[derive(Clone, Copy, Debug, PartialEq, Eq)]
         pub struct $table {
@@ -86,7 +178,8 @@ macro_rules! slot_table {
         }
 
         impl $table {
-            fn push(c: &mut Cursor, $n: u32) -> $table {
+            #[allow(unused_variables)]
+            fn push(c: &mut Cursor, $s: &Sizes) -> $table {
                 $table {
                     $($field: c.push($name, $len) as usize,)*
                 }
@@ -96,45 +189,94 @@ macro_rules! slot_table {
 }
 
 slot_table!(
+    /// The signal outputs of a step, in the order of `SignalProgram` (signals.rs).
+    OutSlots, |s| {
+        o_r = "O_R": 1,
+        o_q = "O_Q": s.n,
+        o_d0 = "O_D0": s.n,
+        o_d1 = "O_D1": s.n,
+        o_f = "O_F": s.n,
+        o_fs = "O_FS": s.w,
+        o_fc = "O_FC": s.w,
+    }
+);
+
+slot_table!(
+    /// The per-instance coefficient columns: the signal coefficients, then the gains and the
+    /// theorem constants.
+    CoefCols, |s| {
+        c_signals = "C_SIGNALS": s.k,
+        c_gain = "C_GAIN": s.n,
+        c_c_tilde = "C_C_TILDE": s.n,
+        c_pair_a = "C_PAIR_A": s.n * (s.n - 1),
+        c_pair_b = "C_PAIR_B": s.n * (s.n - 1),
+        // how many of the pairs are Theorem 3's non-dominated ones (the rest unused)
+        c_pairs = "C_PAIRS": 1,
+        c_check = "C_CHECK": 1,
+        // amplitudes of the random term: d0, d1, f
+        c_noise = "C_NOISE": 3,
+    }
+);
+
+slot_table!(
+    /// The shared buffer: the sweeps' factors, phi and psi, the wave profiles, the initial data
+    /// (node-major: u_ref, u_i, w_i at each node, then qh_i), 1 / (lambda - sigma_k).
+    SharedSlots, |s| {
+        sh_dr_m = "SH_DR_M": s.nodes,
+        sh_dr_p = "SH_DR_P": s.nodes,
+        sh_dr_s = "SH_DR_S": s.nodes,
+        sh_nr_m = "SH_NR_M": s.nodes,
+        sh_nr_p = "SH_NR_P": s.nodes,
+        sh_nr_s = "SH_NR_S": s.nodes,
+        sh_phi = "SH_PHI": s.nodes,
+        sh_psi = "SH_PSI": s.nodes,
+        sh_sin_kx = "SH_SIN_KX": s.w * s.nodes,
+        sh_cos_kx = "SH_COS_KX": s.w * s.nodes,
+        sh_init = "SH_INIT": s.nodes * (3 * s.n + 1),
+        sh_inv_gap = "SH_INV_GAP": s.p,
+    }
+);
+
+slot_table!(
     /// The f32 accumulators of an instance.
-    AccSlots, |n| {
+    AccSlots, |s| {
         // the current step's observations and inputs (the snapshot)
-        a_track = "A_TRACK": n,
-        a_est = "A_EST": n,
-        a_closed_loop = "A_CLOSED_LOOP": n,
-        a_norm_u = "A_NORM_U": n,
-        a_norm_v = "A_NORM_V": n,
-        a_norm_qh = "A_NORM_QH": n,
+        a_track = "A_TRACK": s.n,
+        a_est = "A_EST": s.n,
+        a_closed_loop = "A_CLOSED_LOOP": s.n,
+        a_norm_u = "A_NORM_U": s.n,
+        a_norm_v = "A_NORM_V": s.n,
+        a_norm_qh = "A_NORM_QH": s.n,
         a_norm_uref = "A_NORM_UREF": 1,
         a_sync = "A_SYNC": 1,
         a_j = "A_J": 1,
         a_in_r = "A_IN_R": 1,
-        a_in_q = "A_IN_Q": n,
-        a_in_f = "A_IN_F": n,
-        a_in_d0 = "A_IN_D0": n,
-        a_in_d1 = "A_IN_D1": n,
+        a_in_q = "A_IN_Q": s.n,
+        a_in_f = "A_IN_F": s.n,
+        a_in_d0 = "A_IN_D0": s.n,
+        a_in_d1 = "A_IN_D1": s.n,
         // sups over [0, T] and over [t_settle, T]
-        s_track = "S_TRACK": n,
-        s_est = "S_EST": n,
-        s_closed_loop = "S_CLOSED_LOOP": n,
+        s_track = "S_TRACK": s.n,
+        s_est = "S_EST": s.n,
+        s_closed_loop = "S_CLOSED_LOOP": s.n,
         s_sync = "S_SYNC": 1,
         s_j = "S_J": 1,
-        t_track = "T_TRACK": n,
-        t_est = "T_EST": n,
-        t_closed_loop = "T_CLOSED_LOOP": n,
+        t_track = "T_TRACK": s.n,
+        t_est = "T_EST": s.n,
+        t_closed_loop = "T_CLOSED_LOOP": s.n,
         t_sync = "T_SYNC": 1,
         t_j = "T_J": 1,
         // input sups
         i_r = "I_R": 1,
-        i_q = "I_Q": n,
-        i_f = "I_F": n,
-        i_d0 = "I_D0": n,
-        i_d1 = "I_D1": n,
+        i_q = "I_Q": s.n,
+        i_f = "I_F": s.n,
+        i_d0 = "I_D0": s.n,
+        i_d1 = "I_D1": s.n,
         i_f_spread = "I_F_SPREAD": 1,
         i_d0_spread = "I_D0_SPREAD": 1,
         i_d1_spread = "I_D1_SPREAD": 1,
         // the norms of the state at t0
-        n_q_tilde = "N_Q_TILDE": n,
+        n_q_tilde = "N_Q_TILDE": s.n,
         n_track_max = "N_TRACK_MAX": 1,
         n_q_tilde_max = "N_Q_TILDE_MAX": 1,
         n_sync_max = "N_SYNC_MAX": 1,
@@ -152,19 +294,19 @@ slot_table!(
 slot_table!(
     /// The theorem bounds of `Dims::bounds_step` (the CPU's `theory::check::Bounds`), in the
     /// accumulator buffer after the `ACC_SLOTS`: written there directly, never kept on chip.
-    BoundSlots, |n| {
-        b_est = "B_EST": n,
-        b_track = "B_TRACK": n,
+    BoundSlots, |s| {
+        b_est = "B_EST": s.n,
+        b_track = "B_TRACK": s.n,
         b_sync = "B_SYNC": 1,
-        b_closed_loop = "B_CLOSED_LOOP": n,
+        b_closed_loop = "B_CLOSED_LOOP": s.n,
         b_tol = "B_TOL": 1,
     }
 );
 
 slot_table!(
     /// The u32 state words of an instance.
-    StateSlots, |n| {
-        argmin = "U_ARGMIN": 2 * n + 2,
+    StateSlots, |s| {
+        argmin = "U_ARGMIN": 2 * s.n + 2,
         worst_step = "U_WORST_STEP": 4,
         worst_step_tol = "U_WORST_STEP_TOL": 4,
         worst_agent = "U_WORST_AGENT": 4,
@@ -175,18 +317,44 @@ slot_table!(
     }
 );
 
+slot_table!(
+    /// The on-chip variant's workgroup memory, per instance (shaders/onchip.wgsl): the
+    /// Dirichlet-Robin fields and qh_i on the grid, the step's signal values, U0_i and U1_i,
+    /// the column invocations' norms (tracking, |u|, |v|, |qh|, f_max per agent, |u_ref|),
+    /// each invocation's partial sync and f-spread maxima, the instance's live flag.
+    OnChipSlots, |s| {
+        w_dr = "W_DR": s.nodes * (2 * s.n + 1),
+        w_qh = "W_QH": s.nodes * s.n,
+        w_sig = "W_SIG": 1 + 4 * s.n + 2 * s.w,
+        w_ctl = "W_CTL": 2 * s.n,
+        w_obs = "W_OBS": 5 * s.n + 1,
+        w_part = "W_PART": 2 * ((2 * s.n + 1) + s.n),
+        w_act = "W_ACT": 1,
+    }
+);
+
 /// Named consecutive ranges: `push("A_TRACK", n)` returns the offset and advances.
 struct Cursor<'a> {
     at: u32,
     out: &'a mut Vec<(&'static str, u32)>,
 }
 
-impl Cursor<'_> {
+impl<'a> Cursor<'a> {
+    fn new(out: &'a mut Vec<(&'static str, u32)>) -> Cursor<'a> {
+        Cursor { at: 0, out }
+    }
+
     fn push(&mut self, name: &'static str, len: u32) -> u32 {
         let at = self.at;
         self.out.push((name, at));
         self.at += len;
         at
+    }
+
+    /// The end of the ranges so far, also a constant of the header.
+    fn close(self, name: &'static str) -> u32 {
+        self.out.push((name, self.at));
+        self.at
     }
 }
 
@@ -202,7 +370,13 @@ impl Layout {
     ) -> Layout {
         let (n, m, w, p) = (n as u32, m as u32, waves as u32, sigma_points.max(1) as u32);
         let k = signal_cols as u32;
-        let nodes = m + 1;
+        let s = Sizes {
+            n,
+            nodes: m + 1,
+            w,
+            p,
+            k,
+        };
         let mut consts = vec![
             ("N", n),
             ("M", m),
@@ -216,95 +390,31 @@ impl Layout {
             ("WG", Self::WORKGROUP),
             ("NOISE_STREAM", crate::signals::noise::STREAM),
         ];
-        // the signal outputs of a step, in the order of `SignalProgram` (signals.rs)
-        let mut c = Cursor {
-            at: 0,
-            out: &mut consts,
-        };
-        for (name, len) in [
-            ("O_R", 1),
-            ("O_Q", n),
-            ("O_D0", n),
-            ("O_D1", n),
-            ("O_F", n),
-            ("O_FS", w),
-            ("O_FC", w),
-        ] {
-            c.push(name, len);
-        }
+        let mut c = Cursor::new(&mut consts);
+        let out = OutSlots::push(&mut c, &s);
         let nout = c.at;
         debug_assert_eq!(nout, 1 + 4 * n + 2 * w);
-        // per-instance coefficient columns
-        let mut c = Cursor {
-            at: 0,
-            out: &mut consts,
-        };
-        c.push("C_SIGNALS", 0);
-        c.at = k;
-        c.push("C_GAIN", n);
-        c.push("C_C_TILDE", n);
-        c.push("C_PAIR_A", n * (n - 1));
-        c.push("C_PAIR_B", n * (n - 1));
-        // how many of the pairs are Theorem 3's non-dominated ones (the rest unused)
-        c.push("C_PAIRS", 1);
-        c.push("C_CHECK", 1);
-        // amplitudes of the random term: d0, d1, f
-        c.push("C_NOISE", 3);
-        let cols = c.at;
-        consts.push(("COEF_COLS", cols));
-        // the shared buffer
-        let mut c = Cursor {
-            at: 0,
-            out: &mut consts,
-        };
-        for name in [
-            "SH_DR_M", "SH_DR_P", "SH_DR_S", "SH_NR_M", "SH_NR_P", "SH_NR_S", "SH_PHI", "SH_PSI",
-        ] {
-            c.push(name, nodes);
-        }
-        c.push("SH_SIN_KX", w * nodes);
-        c.push("SH_COS_KX", w * nodes);
-        c.push("SH_INIT", nodes * (3 * n + 1));
-        c.push("SH_INV_GAP", p);
-        let sh = c.at;
-        consts.push(("SHARED_LEN", sh));
-        // f32 accumulators, u32 state words (the typed tables below)
-        let mut c = Cursor {
-            at: 0,
-            out: &mut consts,
-        };
-        let acc = AccSlots::push(&mut c, n);
-        let acc_len = c.at;
-        c.out.push(("ACC_SLOTS", acc_len));
-        let bounds = BoundSlots::push(&mut c, n);
-        let acc_words = c.at;
-        consts.push(("ACC_WORDS", acc_words));
-        let mut c = Cursor {
-            at: 0,
-            out: &mut consts,
-        };
-        let state = StateSlots::push(&mut c, n);
-        let st = c.at;
-        consts.push(("STATE_SLOTS", st));
-        // the on-chip variant's workgroup memory, per instance (shaders/onchip.wgsl): the
-        // Dirichlet-Robin fields and qh_i on the grid, the step's signal values, U0_i and U1_i,
-        // the column invocations' norms (tracking, |u|, |v|, |qh|, f_max per agent, |u_ref|),
-        // each invocation's partial sync and f-spread maxima, the instance's live flag
+        let mut c = Cursor::new(&mut consts);
+        let coef = CoefCols::push(&mut c, &s);
+        let coef_cols = c.close("COEF_COLS");
+        let mut c = Cursor::new(&mut consts);
+        let shared = SharedSlots::push(&mut c, &s);
+        let shared_len = c.close("SHARED_LEN");
+        let mut c = Cursor::new(&mut consts);
+        let acc = AccSlots::push(&mut c, &s);
+        let acc_slots = c.at;
+        c.out.push(("ACC_SLOTS", acc_slots));
+        let bounds = BoundSlots::push(&mut c, &s);
+        let acc_words = c.close("ACC_WORDS");
+        let mut c = Cursor::new(&mut consts);
+        let state = StateSlots::push(&mut c, &s);
+        let state_slots = c.close("STATE_SLOTS");
+        // the on-chip variant: the column invocations (one per field) and one per agent's qh_i
         let g = (2 * n + 1) + n;
         consts.push(("G", g));
-        let mut c = Cursor {
-            at: 0,
-            out: &mut consts,
-        };
-        c.push("W_DR", nodes * (2 * n + 1));
-        c.push("W_QH", nodes * n);
-        c.push("W_SIG", 1 + 4 * n + 2 * w);
-        c.push("W_CTL", 2 * n);
-        c.push("W_OBS", 5 * n + 1);
-        c.push("W_PART", 2 * g);
-        c.push("W_ACT", 1);
-        let onchip = c.at;
-        consts.push(("ONCHIP_WORDS", onchip));
+        let mut c = Cursor::new(&mut consts);
+        let onchip = OnChipSlots::push(&mut c, &s);
+        let onchip_words = c.close("ONCHIP_WORDS");
         Layout {
             n,
             m,
@@ -313,10 +423,22 @@ impl Layout {
             signal_cols: k,
             wg: Self::WORKGROUP,
             kernel: Kernel::Global,
+            out,
+            nout,
+            coef,
+            coef_cols,
+            shared,
+            shared_len,
             acc,
+            acc_slots,
             bounds,
+            acc_words,
             state,
-            by_name: consts.iter().copied().collect(),
+            state_slots,
+            g,
+            onchip,
+            onchip_words,
+            ipw: 0,
             consts,
         }
     }
@@ -324,11 +446,8 @@ impl Layout {
     /// This layout for the on-chip variant with `ipw` instances per workgroup (one invocation
     /// per field and instance: a workgroup of `ipw * G`).
     pub fn onchip(mut self, ipw: u32) -> Layout {
-        let g = self.get("G");
-        for (name, v) in [("IPW", ipw), ("WGO", ipw * g)] {
-            self.consts.push((name, v));
-            self.by_name.insert(name, v);
-        }
+        self.consts.extend([("IPW", ipw), ("WGO", ipw * self.g)]);
+        self.ipw = ipw;
         self.kernel = Kernel::OnChip;
         self
     }
@@ -337,21 +456,21 @@ impl Layout {
     pub fn group_instances(&self) -> u32 {
         match self.kernel {
             Kernel::Global => self.wg,
-            Kernel::OnChip => self.get("IPW"),
+            Kernel::OnChip => self.ipw,
+        }
+    }
+
+    /// Invocations per workgroup: the workgroup size, or IPW instances of G invocations each.
+    pub fn group_invocations(&self) -> u32 {
+        match self.kernel {
+            Kernel::Global => self.wg,
+            Kernel::OnChip => self.ipw * self.g,
         }
     }
 
     /// Bytes of workgroup memory one instance needs in the on-chip variant.
     pub fn onchip_bytes_per_instance(&self) -> u64 {
-        4 * self.get("ONCHIP_WORDS") as u64
-    }
-
-    /// The value of a named constant of the header.
-    pub fn get(&self, name: &str) -> u32 {
-        *self
-            .by_name
-            .get(name)
-            .unwrap_or_else(|| panic!("no layout constant {name}"))
+        4 * self.onchip_words as u64
     }
 
     pub fn nodes(&self) -> u32 {
@@ -361,7 +480,7 @@ impl Layout {
         2 * self.n + 1
     }
     pub fn outputs(&self) -> u32 {
-        self.get("NOUT")
+        self.nout
     }
     /// Columns of a table row.
     pub fn row_width(&self) -> u32 {
@@ -375,9 +494,9 @@ impl Layout {
         [
             nodes * self.fields() as u64,
             nodes * self.n as u64,
-            self.get("ACC_WORDS") as u64,
-            self.get("STATE_SLOTS") as u64,
-            self.get("COEF_COLS") as u64,
+            self.acc_words as u64,
+            self.state_slots as u64,
+            self.coef_cols as u64,
         ]
     }
 
@@ -403,10 +522,8 @@ impl Layout {
                 // the busiest invocation: the lead (its part, the gather, the initial norms,
                 // its slots in and out) or a u_i column (sweeps with sources, combination,
                 // its share of the rows, the column in and out)
-                let g = self.get("G") as u64;
-                let slots = (self.get("ACC_SLOTS")
-                    + self.get("STATE_SLOTS")
-                    + self.get("COEF_COLS")) as u64;
+                let g = self.g as u64;
+                let slots = (self.acc_slots + self.state_slots + self.coef_cols) as u64;
                 let lead = lead + g + n + (m + 1) * (n + n * n) + 2 * slots;
                 let column = (m + 1) * (5 + w + n * (1 + w));
                 lead.max(column)
@@ -472,13 +589,63 @@ mod tests {
     #[test]
     fn ranges_are_consecutive_and_disjoint() {
         let l = Layout::new(5, 100, 2, 64, 40);
-        assert_eq!(l.get("C_GAIN"), 40);
-        assert_eq!(l.get("COEF_COLS"), 40 + 5 + 5 + 20 + 20 + 1 + 1 + 3);
-        assert_eq!(l.get("SH_DR_P"), 101);
-        assert_eq!(l.get("SH_INIT"), 101 * 12);
-        assert_eq!(l.get("SHARED_LEN"), 101 * (12 + 16) + 64);
-        assert_eq!(l.get("S_TRACK"), 10 * 5 + 4);
-        assert_eq!(l.get("STATE_SLOTS"), 12 + 16 + 3);
+        assert_eq!(l.coef.c_gain, 40);
+        assert_eq!(l.coef_cols, 40 + 5 + 5 + 20 + 20 + 1 + 1 + 3);
+        assert_eq!(l.shared.sh_dr_p, 101);
+        assert_eq!(l.shared.sh_init, 101 * 12);
+        assert_eq!(l.shared_len, 101 * (12 + 16) + 64);
+        assert_eq!(l.acc.s_track, 10 * 5 + 4);
+        assert_eq!(l.state_slots, 12 + 16 + 3);
         assert_eq!(std::mem::size_of::<Dims>(), 96);
+    }
+
+    /// The typed fields and the header's `const`s are one table: every field's value is the
+    /// header's constant of its name.
+    #[test]
+    fn the_header_declares_the_typed_offsets() {
+        let l = Layout::new(5, 100, 2, 64, 40).onchip(3);
+        let header = l.header();
+        let value = |name: &str| -> usize {
+            let line = header
+                .lines()
+                .find(|s| s.starts_with(&format!("const {name}: u32 = ")))
+                .unwrap_or_else(|| panic!("{name} not in the header"));
+            line.rsplit(' ')
+                .next()
+                .unwrap()
+                .trim_end_matches("u;")
+                .parse()
+                .unwrap()
+        };
+        for (name, v) in [
+            ("NOUT", l.nout as usize),
+            ("COEF_COLS", l.coef_cols as usize),
+            ("SHARED_LEN", l.shared_len as usize),
+            ("ACC_SLOTS", l.acc_slots as usize),
+            ("ACC_WORDS", l.acc_words as usize),
+            ("STATE_SLOTS", l.state_slots as usize),
+            ("G", l.g as usize),
+            ("ONCHIP_WORDS", l.onchip_words as usize),
+            ("IPW", l.group_instances() as usize),
+            ("WGO", l.group_invocations() as usize),
+            ("O_FC", l.out.o_fc),
+            ("C_NOISE", l.coef.c_noise),
+            ("SH_INV_GAP", l.shared.sh_inv_gap),
+            ("O_WORST_TOL", l.acc.o_worst_tol),
+            ("B_TOL", l.bounds.b_tol),
+            ("U_INIT_DONE", l.state.init_done),
+            ("W_ACT", l.onchip.w_act),
+        ] {
+            assert_eq!(value(name), v, "{name}");
+        }
+        // the tables are consecutive: each ends where the next range's total begins
+        assert_eq!(l.out.o_fc + l.waves as usize, l.nout as usize);
+        assert_eq!(l.coef.c_noise + 3, l.coef_cols as usize);
+        assert_eq!(
+            l.shared.sh_inv_gap + l.sigma_points as usize,
+            l.shared_len as usize
+        );
+        assert_eq!(l.bounds.b_est, l.acc_slots as usize);
+        assert_eq!(l.onchip.w_act + 1, l.onchip_words as usize);
     }
 }
