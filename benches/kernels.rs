@@ -43,14 +43,7 @@ fn paper_batch(b: usize) -> Batch {
         noise: Default::default(),
         inputs_scale: 1.0,
     };
-    Batch::new(
-        sc,
-        Grid::new(100, 1e-3, 0.02).unwrap(),
-        vec![inst; b],
-        None,
-        false,
-    )
-    .unwrap()
+    Batch::new(sc, Grid::new(100, 1e-3, 0.02).unwrap(), vec![inst; b]).unwrap()
 }
 
 #[divan::bench(args = [16, 256, 4096], sample_count = 10)]

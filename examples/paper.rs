@@ -16,8 +16,7 @@ fn main() -> Result<(), pdesync::Error> {
         inputs_scale: 1.0,
     };
     let grid = Grid::new(100, 1e-3, 10.0)?;
-    let batch =
-        Batch::new(scenario, grid, vec![instance], None, false)?.with_trace(vec![0], 0.5, false)?;
+    let batch = Batch::new(scenario, grid, vec![instance])?.with_trace(vec![0], 0.5, false)?;
     let result = simulate(&batch, Precision::F64, None)?;
     let at = |t: f64| {
         result.traces[0]

@@ -31,7 +31,9 @@ pub mod sweep;
 pub mod theory;
 
 pub use backend::simulate;
-pub use batch::{Batch, BatchResult, Precision};
+pub use batch::{Batch, BatchOptions, BatchResult, Precision};
 pub use discretisation::Grid;
 pub use error::{Error, Result};
-pub use model::{Amplitudes, Instance, NoiseAmplitudes, PhaseShifts, Scenario, SystemParams};
+pub use model::{
+    Amplitudes, GainRange, Instance, NoiseAmplitudes, PhaseShifts, Scenario, SystemParams,
+};

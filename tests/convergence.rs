@@ -53,7 +53,7 @@ fn errors(m: usize, dt: f64) -> (f64, f64) {
     );
     let inst = unit_instance(&sc);
     let grid = Grid::new(m, dt, T).unwrap();
-    let batch = Batch::new(sc, grid, vec![inst.clone()], None, false)
+    let batch = Batch::new(sc, grid, vec![inst.clone()])
         .unwrap()
         .with_trace(vec![0], T, true)
         .unwrap();
@@ -77,7 +77,7 @@ fn errors(m: usize, dt: f64) -> (f64, f64) {
         sine(1.0, nu, std::f64::consts::FRAC_PI_2),
         zero,
     );
-    let batch = Batch::new(sc, grid, vec![inst], None, false)
+    let batch = Batch::new(sc, grid, vec![inst])
         .unwrap()
         .with_trace(vec![0], T, true)
         .unwrap();

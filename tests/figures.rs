@@ -109,7 +109,7 @@ fn figures_are_complete_and_hold_the_simulated_numbers() {
             inputs_scale: 1.0,
         };
         let grid = Grid::new(s.grid, s.dt, s.t_end).unwrap();
-        let b = Batch::new(sc.clone(), grid, vec![inst], None, false)
+        let b = Batch::new(sc.clone(), grid, vec![inst])
             .unwrap()
             .with_trace(vec![0], every, fields)
             .unwrap();

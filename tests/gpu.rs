@@ -558,14 +558,7 @@ fn a_million_instances_run_in_chunks_within_the_binding_limit() {
             inst
         })
         .collect();
-    let mut batch = Batch::new(
-        sc,
-        pdesync::Grid::new(4, 1e-3, 0.003).unwrap(),
-        instances,
-        None,
-        false,
-    )
-    .unwrap();
+    let mut batch = Batch::new(sc, pdesync::Grid::new(4, 1e-3, 0.003).unwrap(), instances).unwrap();
     batch.theorems = None;
     let res = run_gpu(gpu, &batch, GpuOptions::default());
     let layout = Layout::new(2, 4, 0, 1, 0);

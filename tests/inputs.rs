@@ -40,16 +40,10 @@ fn batch(amplitude: f64) -> Batch {
         noise: Default::default(),
         inputs_scale: 1.0,
     };
-    Batch::new(
-        sc,
-        Grid::new(M, DT, T_END).unwrap(),
-        vec![inst],
-        None,
-        false,
-    )
-    .unwrap()
-    .with_trace(vec![0], 0.05, true)
-    .unwrap()
+    Batch::new(sc, Grid::new(M, DT, T_END).unwrap(), vec![inst])
+        .unwrap()
+        .with_trace(vec![0], 0.05, true)
+        .unwrap()
 }
 
 /// The closed-form signals of `scenario()` at t_n = n dt, as the kernel evaluates them: a sine

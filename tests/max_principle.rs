@@ -63,7 +63,7 @@ fn zero_inputs_never_grow_the_max_norms() {
         let m = [7, 20, 50][case % 3];
         let dt = [1e-3, 1e-2, 1e-4][case % 3];
         let grid = Grid::new(m, dt, 200.0 * dt).unwrap();
-        let batch = Batch::new(sc.clone(), grid, vec![inst.clone()], None, false)
+        let batch = Batch::new(sc.clone(), grid, vec![inst.clone()])
             .unwrap()
             .with_trace(vec![0], dt, true)
             .unwrap();
@@ -96,7 +96,7 @@ fn zero_inputs_never_grow_the_max_norms() {
         let mut rest = sc.clone();
         rest.initial.v = rest.initial.u.clone();
         rest.initial.qh = vec![Signal::zero(); n];
-        let batch = Batch::new(rest, grid, vec![inst], None, false)
+        let batch = Batch::new(rest, grid, vec![inst])
             .unwrap()
             .with_trace(vec![0], dt, false)
             .unwrap();

@@ -53,7 +53,7 @@ fn the_kernel_adds_the_documented_draws() {
     let grid = Grid::new(12, 1e-3, 0.05).unwrap();
     // ids cross 2^32: the counter's high word is used
     let first_id = u32::MAX as u64 - 1;
-    let batch = Batch::new(sc, grid, instances, None, false)
+    let batch = Batch::new(sc, grid, instances)
         .unwrap()
         .with_noise(77, 3e-3, first_id)
         .unwrap();
@@ -106,7 +106,7 @@ fn each_step_applies_the_value_of_its_hold_interval() {
     };
     let grid = Grid::new(10, 1e-3, 0.03).unwrap();
     let id = 41u64;
-    let batch = Batch::new(sc.clone(), grid, vec![quiet_instance(&sc, z)], None, false)
+    let batch = Batch::new(sc.clone(), grid, vec![quiet_instance(&sc, z)])
         .unwrap()
         .with_noise(0x1234_5678_9abc, 3e-3, id)
         .unwrap()
@@ -144,7 +144,7 @@ fn a_held_value_acts_as_the_same_constant_disturbance() {
     };
     let grid = Grid::new(30, 1e-3, 0.4).unwrap();
     let hold = (grid.steps + 1) as f64 * grid.dt;
-    let noisy = Batch::new(sc.clone(), grid, vec![quiet_instance(&sc, z)], None, false)
+    let noisy = Batch::new(sc.clone(), grid, vec![quiet_instance(&sc, z)])
         .unwrap()
         .with_noise(5, hold, 9)
         .unwrap();
@@ -161,7 +161,7 @@ fn a_held_value_acts_as_the_same_constant_disturbance() {
     inst.amplitudes.A0 = 1.0;
     inst.amplitudes.A1 = 1.0;
     inst.amplitudes.A = 1.0;
-    let plain = Batch::new(sc, grid, vec![inst], None, false).unwrap();
+    let plain = Batch::new(sc, grid, vec![inst]).unwrap();
     let a = cpu_run(&noisy, Precision::F64, None).unwrap();
     let b = cpu_run(&plain, Precision::F64, None).unwrap();
     assert_eq!(numbers(&a.metrics[0]), numbers(&b.metrics[0]));
@@ -173,8 +173,6 @@ fn a_held_value_acts_as_the_same_constant_disturbance() {
             &Scenario::paper(5).unwrap(),
             NoiseAmplitudes::default(),
         )],
-        None,
-        false,
     )
     .unwrap();
     let q = cpu_run(&quiet, Precision::F64, None).unwrap();
@@ -269,7 +267,7 @@ fn bad_noise_settings_are_refused() {
             f: 0.0,
         },
     );
-    let e = Batch::new(sc.clone(), grid, vec![inst], None, false).unwrap_err();
+    let e = Batch::new(sc.clone(), grid, vec![inst]).unwrap_err();
     assert!(e.to_string().contains("noise d0"), "{e}");
     let inst = quiet_instance(
         &sc,
@@ -279,14 +277,12 @@ fn bad_noise_settings_are_refused() {
             f: 0.0,
         },
     );
-    let e = Batch::new(sc.clone(), grid, vec![inst], None, false).unwrap_err();
+    let e = Batch::new(sc.clone(), grid, vec![inst]).unwrap_err();
     assert!(e.to_string().contains("noise d1"), "{e}");
     let ok = Batch::new(
         sc.clone(),
         grid,
         vec![quiet_instance(&sc, NoiseAmplitudes::default())],
-        None,
-        false,
     )
     .unwrap();
     let e = ok.clone().with_noise(1, 1.5e-3, 0).unwrap_err();

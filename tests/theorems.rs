@@ -4,6 +4,7 @@
 mod common;
 
 use common::{paper_batch, random_batch};
+use pdesync::GainRange;
 use pdesync::backend::cpu::run as cpu_run;
 use pdesync::theory::check::CheckSpec;
 use pdesync::theory::{BoundData, Constants, InitialNorms, InputMeasures};
@@ -79,7 +80,8 @@ fn worst_ratio_is_observed_over_the_sigma_minimised_bound() {
     let data = BoundData {
         lambda: sc.system.lambda,
         l: sc.system.l,
-        constants: Constants::new(&batch.instances[0].gains, sc.system.l, false).unwrap(),
+        constants: Constants::new(&batch.instances[0].gains, sc.system.l, GainRange::Proven)
+            .unwrap(),
         initial: InitialNorms::new(&u, &v, &qh, &field(0)),
     };
     let upto: Vec<_> = tr

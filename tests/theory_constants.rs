@@ -4,6 +4,7 @@
 mod common;
 
 use common::TestRng;
+use pdesync::GainRange;
 use pdesync::theory::Constants;
 use std::process::Command;
 
@@ -45,7 +46,7 @@ fn constants_agree_with_the_unrolled_recursions() {
         let n = 2 + case % 7;
         let l = rng.range(0.2, 4.0);
         let gains: Vec<f64> = (0..n).map(|_| rng.range(0.01, 0.99) * l).collect();
-        let c = Constants::new(&gains, l, false).unwrap();
+        let c = Constants::new(&gains, l, GainRange::Proven).unwrap();
         let cal_n = gains.iter().product::<f64>() / l.powi(n as i32);
         assert!((c.cal_n - cal_n).abs() <= 1e-15 * cal_n.max(1.0));
         let x = recursion_fixed_point(&gains, l);
@@ -181,7 +182,7 @@ fn large_n_constants_are_finite_and_agree_with_log_space() {
     for (what, lo, hi) in [("near l", 0.998, 0.9995), ("small", 0.001, 0.01)] {
         for l in [1.0, 3.0, 0.25] {
             let gains: Vec<f64> = (0..n).map(|_| rng.range(lo, hi) * l).collect();
-            let c = Constants::new(&gains, l, false).unwrap();
+            let c = Constants::new(&gains, l, GainRange::Proven).unwrap();
             let lr: Vec<f64> = gains.iter().map(|k| (k / l).ln()).collect();
             let cal_n = log_sum(lr.iter().copied()).exp();
             // both sides round N times (log sums, sorted term sums; recursion): measured below 1e-13

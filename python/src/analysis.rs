@@ -83,8 +83,13 @@ pub fn gains(
 #[pyfunction]
 #[pyo3(signature = (gains, l=1.0, alpha=1.0, allow_unproven=false))]
 pub fn constants(gains: Vec<f64>, l: f64, alpha: f64, allow_unproven: bool) -> PyResult<String> {
-    let v = pdesync::theory::constants_report(&gains, l, alpha, allow_unproven)
-        .map_err(crate::errors::to_py)?;
+    let v = pdesync::theory::constants_report(
+        &gains,
+        l,
+        alpha,
+        pdesync::GainRange::allowing_unproven(allow_unproven),
+    )
+    .map_err(crate::errors::to_py)?;
     Ok(v.to_string())
 }
 

@@ -4,6 +4,8 @@
 use crate::detach;
 use crate::errors::{input, to_py};
 use numpy::{PyArray2, PyReadonlyArray2};
+use pdesync::BatchOptions;
+use pdesync::GainRange;
 use pdesync::backend::gpu::GpuKernel;
 use pdesync::backend::{BackendChoice, Engine};
 use pdesync::batch::Cancel;
@@ -133,8 +135,16 @@ fn batch_of(
     let sc = model.scenario()?;
     let grid = Grid::new(model.grid, model.dt, model.t_end)?;
     let lambda = sc.system.lambda;
-    let mut batch = Batch::new(sc, grid, instances, model.t_settle, model.allow_unproven)?
-        .with_noise(noise.seed, noise.hold.unwrap_or(model.dt), 0)?;
+    let mut batch = Batch::with_options(
+        sc,
+        grid,
+        instances,
+        BatchOptions {
+            t_settle: model.t_settle,
+            gains: GainRange::allowing_unproven(model.allow_unproven),
+        },
+    )?
+    .with_noise(noise.seed, noise.hold.unwrap_or(model.dt), 0)?;
     batch.theorems = check.spec(lambda)?;
     Ok(batch)
 }

@@ -13,7 +13,7 @@ pub use cancel::Cancel;
 use crate::discretisation::{Grid, steps_in};
 use crate::error::{Error, Result};
 use crate::metrics::{InstanceMetrics, Trace};
-use crate::model::{Instance, Scenario};
+use crate::model::{GainRange, Instance, Scenario};
 use crate::signals::noise::NoiseSpec;
 use crate::signals::table::{InputTable, StepInputs};
 use crate::theory::SigmaGrid;
@@ -73,22 +73,36 @@ pub struct Batch {
     pub cancel: Option<Cancel>,
 }
 
+/// What [`Batch::with_options`] takes beyond the scenario, grid and instances.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct BatchOptions {
+    /// Start of the settled window [t_settle, T] (default T/2); must lie in [0, T), rounded up
+    /// to the next step.
+    pub t_settle: Option<f64>,
+    /// Which gains the instances may have (default: the theorems' range (0, l)).
+    pub gains: GainRange,
+}
+
 impl Batch {
-    /// Validates everything and builds the batch. `t_settle` defaults to T/2 and must lie in
-    /// [0, T); it is rounded up to the next step.
-    pub fn new(
+    /// Validates everything and builds the batch, with the default [`BatchOptions`] (settled
+    /// window from T/2, gains in (0, l)).
+    pub fn new(scenario: Scenario, grid: Grid, instances: Vec<Instance>) -> Result<Batch> {
+        Batch::with_options(scenario, grid, instances, BatchOptions::default())
+    }
+
+    /// Validates everything and builds the batch.
+    pub fn with_options(
         scenario: Scenario,
         grid: Grid,
         instances: Vec<Instance>,
-        t_settle: Option<f64>,
-        allow_unproven: bool,
+        options: BatchOptions,
     ) -> Result<Batch> {
         scenario.validate()?;
         if instances.is_empty() {
             return Err(Error::input("a batch needs at least one instance"));
         }
         for (b, inst) in instances.iter().enumerate() {
-            inst.validate(&scenario.system, allow_unproven)
+            inst.validate(&scenario.system, options.gains)
                 .map_err(|e| match e {
                     Error::Input(m) if instances.len() > 1 => {
                         Error::input(format!("instance {b}: {m}"))
@@ -97,7 +111,7 @@ impl Batch {
                 })?;
         }
         let t_end = grid.t_end();
-        let t_settle = t_settle.unwrap_or(t_end / 2.0);
+        let t_settle = options.t_settle.unwrap_or(t_end / 2.0);
         if !t_settle.is_finite() || t_settle < 0.0 || t_settle >= t_end {
             return Err(Error::input(format!(
                 "t-settle = {t_settle} must lie in [0, t-end) = [0, {t_end})"

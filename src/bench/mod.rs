@@ -297,7 +297,7 @@ fn scaling_batch(
         inputs_scale: 1.0,
     };
     let grid = Grid::new(m, spec.dt, steps as f64 * spec.dt)?;
-    let mut batch = Batch::new(sc, grid, vec![inst; b], None, false)?;
+    let mut batch = Batch::new(sc, grid, vec![inst; b])?;
     if !theorems {
         batch.theorems = None;
     }
@@ -388,7 +388,7 @@ mod tests {
         );
         assert!(vary(false, true, 1).iter().all(|i| i.phases == base.phases));
         let grid = Grid::new(10, 1e-3, 0.003).unwrap();
-        let batch = Batch::new(sc, grid, v, None, false).unwrap();
+        let batch = Batch::new(sc, grid, v).unwrap();
         let r = Engine::Cpu.simulate(&batch, Precision::F64, None).unwrap();
         assert_eq!(r.metrics.len(), 200);
         assert!(r.metrics.windows(2).any(|w| w[0].sup.j != w[1].sup.j));

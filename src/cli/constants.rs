@@ -1,6 +1,7 @@
 //! `pdesync constants`: the theorem constants for given gains.
 
 use crate::error::Result;
+use crate::model::GainRange;
 use crate::theory::{Constants, LogDet};
 use clap::Args;
 
@@ -174,11 +175,20 @@ mod tests {
 
 pub fn constants(a: &ConstantsArgs) -> Result<()> {
     if a.json {
-        let v = crate::theory::constants_report(&a.gains, a.l, a.alpha, a.allow_unproven)?;
+        let v = crate::theory::constants_report(
+            &a.gains,
+            a.l,
+            a.alpha,
+            GainRange::allowing_unproven(a.allow_unproven),
+        )?;
         println!("{v}");
     } else {
         crate::model::positive("alpha", a.alpha)?;
-        let c = Constants::new(&a.gains, a.l, a.allow_unproven)?;
+        let c = Constants::new(
+            &a.gains,
+            a.l,
+            GainRange::allowing_unproven(a.allow_unproven),
+        )?;
         let det = LogDet::new(&a.gains, a.l, a.alpha);
         print!("{}", table(&c, &a.gains, a.l, &det));
     }

@@ -12,7 +12,9 @@ pub mod sweep;
 
 use crate::backend::gpu::GpuKernel;
 use crate::backend::{BackendChoice, Engine};
+use crate::batch::BatchOptions;
 use crate::error::{Error, Result};
+use crate::model::GainRange;
 use crate::model::{Amplitudes, Instance, NoiseAmplitudes, PhaseShifts, Scenario};
 use crate::theory::SigmaGrid;
 use crate::theory::check::CheckSpec;
@@ -250,13 +252,21 @@ impl SystemArgs {
         let m = &self.model;
         let grid = Grid::new(m.grid, m.dt, t_end)?;
         let inst = self.instance(&sc);
-        inst.validate(&sc.system, m.allow_unproven)?;
+        inst.validate(&sc.system, GainRange::allowing_unproven(m.allow_unproven))?;
         if copies == 0 {
             return Err(Error::input("the batch must hold at least one instance"));
         }
         // copies draw independent noise (instance b is generator instance b)
-        let mut batch = Batch::new(sc, grid, vec![inst; copies], t_settle, m.allow_unproven)?
-            .with_noise(self.seed, self.noise_hold.unwrap_or(m.dt), 0)?;
+        let mut batch = Batch::with_options(
+            sc,
+            grid,
+            vec![inst; copies],
+            BatchOptions {
+                t_settle,
+                gains: GainRange::allowing_unproven(m.allow_unproven),
+            },
+        )?
+        .with_noise(self.seed, self.noise_hold.unwrap_or(m.dt), 0)?;
         batch.theorems = self.check_spec(batch.scenario.system.lambda)?;
         Ok(batch)
     }

@@ -9,9 +9,11 @@
 use super::impulse::{self, Family, LANES, Source, System};
 use super::{GainsReport, GainsSpec};
 use crate::backend::Engine;
+use crate::batch::BatchOptions;
 use crate::batch::{Batch, Precision};
 use crate::discretisation::Grid;
 use crate::error::{Error, Result};
+use crate::model::GainRange;
 use crate::model::{Amplitudes, Instance, Scenario};
 use crate::signals::Signal;
 use crate::signals::table::{Channel, InputTable};
@@ -139,9 +141,17 @@ pub(crate) fn certify(
             grid.steps
         )));
     }
-    let mut batch = Batch::new(sc, grid, vec![inst], None, spec.allow_unproven)?
-        .with_inputs(&table)?
-        .with_trace(vec![0], t_end, true)?;
+    let mut batch = Batch::with_options(
+        sc,
+        grid,
+        vec![inst],
+        BatchOptions {
+            gains: GainRange::allowing_unproven(spec.allow_unproven),
+            ..Default::default()
+        },
+    )?
+    .with_inputs(&table)?
+    .with_trace(vec![0], t_end, true)?;
     batch.theorems = None;
     // f's worst case is per node: the cpu backend (in the requested precision) takes it
     let res = match (engine, family) {

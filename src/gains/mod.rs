@@ -26,6 +26,7 @@ pub use impulse::Family;
 use crate::batch::memory::Footprint;
 use crate::discretisation::{Grid, Operators};
 use crate::error::{Error, Result};
+use crate::model::GainRange;
 use crate::model::SystemParams;
 use crate::theory::Constants;
 use impulse::{LANES, Source, Sums, System};
@@ -264,7 +265,11 @@ fn system(spec: &GainsSpec) -> Result<(System, Constants)> {
             spec.gains.len()
         )));
     }
-    let constants = Constants::new(&spec.gains, spec.system.l, spec.allow_unproven)?;
+    let constants = Constants::new(
+        &spec.gains,
+        spec.system.l,
+        GainRange::allowing_unproven(spec.allow_unproven),
+    )?;
     if spec.grid < 2 {
         return Err(Error::input(format!(
             "grid must be at least 2 intervals, got {}",

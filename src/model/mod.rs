@@ -177,11 +177,45 @@ fn one() -> f64 {
     1.0
 }
 
+/// Which coupling gains a batch, the theorem constants or the exact gains accept.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum GainRange {
+    /// k_i in (0, l), what Theorems 1-4 assume (the default).
+    #[default]
+    Proven,
+    /// Any finite gains (`--allow-unproven`): the theorems' formulas outside their assumptions,
+    /// as long as the cycle still contracts.
+    Unproven,
+}
+
+impl GainRange {
+    /// `Unproven` where a command's `--allow-unproven` (a spec's or Python's key) is set.
+    pub fn allowing_unproven(allow_unproven: bool) -> GainRange {
+        if allow_unproven {
+            GainRange::Unproven
+        } else {
+            GainRange::Proven
+        }
+    }
+
+    /// Checks gain k_{i+1}: finite always, in (0, l) unless `Unproven`.
+    pub fn check(self, i: usize, k: f64, l: f64) -> Result<()> {
+        finite(&format!("gain k{}", i + 1), k)?;
+        if self == GainRange::Proven && !(k > 0.0 && k < l) {
+            return Err(Error::input(format!(
+                "gain k{} = {k} is outside (0, l) = (0, {l}); the theorems assume it (pass --allow-unproven to run anyway)",
+                i + 1
+            )));
+        }
+        Ok(())
+    }
+}
+
 impl Instance {
-    /// Checks the gains against N and l. Gains outside (0, l) are refused unless
-    /// `allow_unproven`; the cycle must still close (prod |k_i psi_M| < 1 holds for |k_i| < l
-    /// only, so gains outside the range may fail later with a clear error).
-    pub fn validate(&self, system: &SystemParams, allow_unproven: bool) -> Result<()> {
+    /// Checks the gains against N and l ([`GainRange::check`]); the cycle must still close
+    /// (prod |k_i psi_M| < 1 holds for |k_i| < l only, so gains outside the range may fail
+    /// later with a clear error).
+    pub fn validate(&self, system: &SystemParams, gains: GainRange) -> Result<()> {
         if self.gains.len() != system.n_agents {
             return Err(Error::input(format!(
                 "expected {} gains (one per agent), got {}",
@@ -190,14 +224,7 @@ impl Instance {
             )));
         }
         for (i, &k) in self.gains.iter().enumerate() {
-            finite(&format!("gain k{}", i + 1), k)?;
-            if !allow_unproven && !(k > 0.0 && k < system.l) {
-                return Err(Error::input(format!(
-                    "gain k{} = {k} is outside (0, l) = (0, {}); the theorems assume it (pass --allow-unproven to run anyway)",
-                    i + 1,
-                    system.l
-                )));
-            }
+            gains.check(i, k, system.l)?;
         }
         self.amplitudes.validate()?;
         self.noise.validate()?;

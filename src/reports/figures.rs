@@ -146,14 +146,11 @@ fn batch(cases: &[usize], s: &FigureSettings, every: f64, fields: bool) -> Resul
         })
         .collect();
     let n = instances.len();
-    let mut b = Batch::new(
-        sc,
-        Grid::new(s.grid, s.dt, s.t_end)?,
-        instances,
-        None,
-        false,
-    )?
-    .with_trace((0..n).collect(), every, fields)?;
+    let mut b = Batch::new(sc, Grid::new(s.grid, s.dt, s.t_end)?, instances)?.with_trace(
+        (0..n).collect(),
+        every,
+        fields,
+    )?;
     b.theorems = None;
     Ok(b)
 }

@@ -29,11 +29,13 @@ pub use structure::{CellParams, StructureSpec};
 pub use traces::{TraceSpec, TracedInstance};
 
 use crate::backend::{BackendChoice, Engine};
+use crate::batch::BatchOptions;
 use crate::batch::memory::Footprint;
 use crate::batch::{Batch, Cancel};
 use crate::discretisation::Grid;
 use crate::error::{Error, Result};
 use crate::gains::GainsSpec;
+use crate::model::GainRange;
 use crate::model::{Instance, Scenario};
 use crate::reports::{self, gains_table, sweep_table};
 use crate::signals::table::InputTable;
@@ -208,12 +210,14 @@ impl Cell {
     /// ids starting at `first_draw` (draw ids are contiguous within a cell).
     fn batch(&self, instances: Vec<Instance>, first_draw: u64) -> Result<Batch> {
         let s = &self.spec;
-        let mut batch = Batch::new(
+        let mut batch = Batch::with_options(
             self.scenario.clone(),
             self.grid,
             instances,
-            s.t_settle,
-            s.allow_unproven,
+            BatchOptions {
+                t_settle: s.t_settle,
+                gains: GainRange::allowing_unproven(s.allow_unproven),
+            },
         )?
         .with_noise(s.seed, s.noise_hold(), first_draw)?;
         batch.theorems = self.check.clone();

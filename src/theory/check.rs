@@ -641,6 +641,7 @@ fn descend(k: &mut usize, len: usize, f: impl Fn(usize) -> f64) -> f64 {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::model::GainRange;
     use crate::theory::{Constants, InitialNorms};
 
     /// SplitMix64, uniform in [0, 1).
@@ -699,7 +700,7 @@ mod tests {
                 3 => gains.iter_mut().for_each(|k| *k *= rng.range(0.3, 1.8)),
                 _ => {}
             }
-            let Ok(c) = Constants::new(&gains, l, true) else {
+            let Ok(c) = Constants::new(&gains, l, GainRange::Unproven) else {
                 continue;
             };
             let pairs = dominant_pairs(&c);

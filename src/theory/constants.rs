@@ -320,6 +320,7 @@ pub(crate) mod reference {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::model::GainRange;
     use crate::theory::Constants;
 
     /// SplitMix64, uniform in [0, 1).
@@ -348,7 +349,7 @@ mod tests {
     /// Every constant against today's O(N^4) formulas, relative 1e-12 (zeros exactly).
     fn assert_matches_reference(gains: &[f64], l: f64, what: &str) {
         let n = gains.len();
-        let c = Constants::new(gains, l, true).unwrap();
+        let c = Constants::new(gains, l, GainRange::Unproven).unwrap();
         let (cal_n, m, h) = reference::printed(gains, l);
         let tol = 1e-12;
         assert!(

@@ -9,6 +9,7 @@ pub mod check;
 mod constants;
 
 use crate::error::{Error, Result};
+use crate::model::GainRange;
 use serde::Serialize;
 
 /// The constants of Theorems 2 and 3 for gains k_1..k_N and Robin coefficient l.
@@ -35,8 +36,8 @@ pub struct Constants {
 }
 
 impl Constants {
-    /// The constants for `gains` (k_i in (0, l) unless `allow_unproven`; 𝒩 < 1 always).
-    pub fn new(gains: &[f64], l: f64, allow_unproven: bool) -> Result<Constants> {
+    /// The constants for `gains` (k_i in (0, l) unless `range` is `Unproven`; 𝒩 < 1 always).
+    pub fn new(gains: &[f64], l: f64, range: GainRange) -> Result<Constants> {
         let n = gains.len();
         if n < 2 {
             return Err(Error::input(format!(
@@ -45,13 +46,7 @@ impl Constants {
         }
         crate::model::positive("l", l)?;
         for (i, &k) in gains.iter().enumerate() {
-            crate::model::finite(&format!("gain k{}", i + 1), k)?;
-            if !allow_unproven && !(k > 0.0 && k < l) {
-                return Err(Error::input(format!(
-                    "gain k{} = {k} is outside (0, l) = (0, {l}); the theorems assume it (pass --allow-unproven to run anyway)",
-                    i + 1
-                )));
-            }
+            range.check(i, k, l)?;
         }
         // O(N^2) by the proof's recursion, every product range-safe (see `constants`)
         let cycle = constants::Cycle::new(gains, l);
@@ -102,10 +97,10 @@ pub fn constants_report(
     gains: &[f64],
     l: f64,
     alpha: f64,
-    allow_unproven: bool,
+    range: GainRange,
 ) -> Result<serde_json::Value> {
     crate::model::positive("alpha", alpha)?;
-    let c = Constants::new(gains, l, allow_unproven)?;
+    let c = Constants::new(gains, l, range)?;
     let det = LogDet::new(gains, l, alpha);
     let mut v = serde_json::to_value(&c).expect("plain numbers serialise");
     v["gains"] = serde_json::json!(gains);
@@ -392,7 +387,7 @@ mod tests {
 
     #[test]
     fn paper_constants_match_design() {
-        let c = Constants::new(&PAPER, 1.0, false).unwrap();
+        let c = Constants::new(&PAPER, 1.0, GainRange::Proven).unwrap();
         assert_relative_eq!(c.cal_n, 0.0012, epsilon = 1e-15);
         for (got, want) in c.m.iter().zip([1.176, 1.234, 1.369, 1.5464, 1.7732]) {
             assert_relative_eq!(*got, want, epsilon = 1e-12);
@@ -504,12 +499,12 @@ mod tests {
 
     #[test]
     fn bad_gains_and_grids_are_refused() {
-        assert!(Constants::new(&[0.1], 1.0, false).is_err());
-        assert!(Constants::new(&[0.1, 1.0], 1.0, false).is_err());
-        assert!(Constants::new(&[0.1, -0.2], 1.0, false).is_err());
-        assert!(Constants::new(&[0.1, 1.5], 1.0, true).is_ok());
+        assert!(Constants::new(&[0.1], 1.0, GainRange::Proven).is_err());
+        assert!(Constants::new(&[0.1, 1.0], 1.0, GainRange::Proven).is_err());
+        assert!(Constants::new(&[0.1, -0.2], 1.0, GainRange::Proven).is_err());
+        assert!(Constants::new(&[0.1, 1.5], 1.0, GainRange::Unproven).is_ok());
         assert!(
-            Constants::new(&[3.0, 1.5], 1.0, true).is_err(),
+            Constants::new(&[3.0, 1.5], 1.0, GainRange::Unproven).is_err(),
             "prod k / l^N >= 1"
         );
         assert!(SigmaGrid::even(5.0, 0).is_err());

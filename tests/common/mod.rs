@@ -17,16 +17,10 @@ pub fn paper_batch(amps: Amplitudes, m: usize, dt: f64, t_end: f64, sample_every
         noise: Default::default(),
         inputs_scale: 1.0,
     };
-    Batch::new(
-        sc,
-        Grid::new(m, dt, t_end).unwrap(),
-        vec![inst],
-        None,
-        false,
-    )
-    .unwrap()
-    .with_trace(vec![0], sample_every, false)
-    .unwrap()
+    Batch::new(sc, Grid::new(m, dt, t_end).unwrap(), vec![inst])
+        .unwrap()
+        .with_trace(vec![0], sample_every, false)
+        .unwrap()
 }
 
 /// The observables of instance 0 at time t (which must be a sample time).
@@ -150,14 +144,7 @@ pub fn random_batch(b: usize, seed: u64, m: usize, t_end: f64) -> Batch {
             inputs_scale: 1.0,
         })
         .collect();
-    Batch::new(
-        sc,
-        pdesync::Grid::new(m, 1e-3, t_end).unwrap(),
-        instances,
-        None,
-        false,
-    )
-    .unwrap()
+    Batch::new(sc, pdesync::Grid::new(m, 1e-3, t_end).unwrap(), instances).unwrap()
 }
 
 use pdesync::metrics::{InstanceMetrics, Snapshot};

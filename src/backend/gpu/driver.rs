@@ -12,6 +12,7 @@ use crate::backend::shared::Shared;
 use crate::batch::{Batch, BatchResult};
 use crate::error::{Error, Result};
 use crate::metrics::{FieldSample, Inputs, InstanceMetrics, Snapshot, Sups, Trace};
+use crate::model::GainRange;
 use crate::theory::check::{CheckSpec, TheoremCheck, TheoremOutcome};
 use crate::theory::{BoundData, Constants, InitialNorms, InputMeasures};
 use std::time::{Duration, Instant};
@@ -271,7 +272,12 @@ impl<'a> Plan<'a> {
     /// The theorem constants of one instance (None where the check does not apply).
     fn constants(&self, b: usize) -> Option<Constants> {
         self.spec?;
-        Constants::new(&self.batch.instances[b].gains, self.sh.l, true).ok()
+        Constants::new(
+            &self.batch.instances[b].gains,
+            self.sh.l,
+            GainRange::Unproven,
+        )
+        .ok()
     }
 
     /// Coefficient columns of instances first..first+count, interleaved with `stride`.

@@ -316,7 +316,7 @@ mod tests {
         };
         inst.gains[0] = 0.15;
         let grid = Grid::new(20, 1e-2, 0.1).unwrap();
-        let batch = Batch::new(sc.clone(), grid.clone(), vec![inst.clone()], None, false).unwrap();
+        let batch = Batch::new(sc.clone(), grid.clone(), vec![inst.clone()]).unwrap();
         let sh = Shared::<f64>::new(&batch);
         let p = SignalProgram::new(&sh, &batch);
         let n = 5;

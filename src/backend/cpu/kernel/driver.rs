@@ -2,6 +2,7 @@
 //! step by step, with the theorem check, traces, snapshots and cancellation.
 
 use super::*;
+use crate::model::GainRange;
 
 /// Runs instances `first..first + count` (count <= L) over the whole horizon; `ISA`: the
 /// instruction set the caller is compiled for and the processor has (`simd`).
@@ -53,7 +54,7 @@ pub(crate) fn run_chunk<R: Real, const L: usize, const ISA: u8>(
             check_of[lane - 1]
         } else {
             spec.and_then(|spec| {
-                let constants = Constants::new(gains, sh.l, true).ok()?;
+                let constants = Constants::new(gains, sh.l, GainRange::Unproven).ok()?;
                 let data = BoundData {
                     lambda: sh.lambda,
                     l: sh.l,

@@ -52,7 +52,7 @@ fn paper_batch(lanes: usize) -> Result<Batch> {
             inputs_scale: 1.0,
         })
         .collect();
-    Batch::new(sc, Grid::new(100, 1e-3, 0.4)?, instances, None, false)
+    Batch::new(sc, Grid::new(100, 1e-3, 0.4)?, instances)
 }
 
 #[target_feature(enable = "avx512f,avx512vl,avx512dq,avx2,fma")]

@@ -55,7 +55,7 @@ fn lane_blocks_combine_and_observe_as_the_node_walk() {
         let sc = Scenario::paper(n).unwrap();
         let instances = differing_instances(&sc, L);
         let grid = Grid::new(m, 1e-3, 0.05).unwrap();
-        let batch = Batch::new(sc, grid, instances, None, false).unwrap();
+        let batch = Batch::new(sc, grid, instances).unwrap();
         let sh = Shared::<R>::new(&batch);
         let mut chunk = Chunk::<R, L>::new(&sh, &batch, 0, L);
         chunk.eval_signals(0.0, 0);
@@ -156,7 +156,7 @@ fn sources_batch(lanes: usize, tabulated: bool, kinds: &[usize]) -> Batch {
         })
         .collect();
     let grid = Grid::new(m, 1e-3, 0.01).unwrap();
-    let mut batch = Batch::new(sc, grid, instances, None, false).unwrap();
+    let mut batch = Batch::new(sc, grid, instances).unwrap();
     if tabulated {
         let steps = batch.grid.steps + 1;
         let column = |c: usize| (0..steps).map(|s| 0.01 * (s * c) as f64 - 0.2).collect();
@@ -320,7 +320,7 @@ fn every_state_array_starts_on_a_cache_line() {
         let sc = Scenario::paper(5).unwrap();
         let instances = differing_instances(&sc, L);
         let grid = Grid::new(40, 1e-3, 0.05).unwrap();
-        let batch = Batch::new(sc, grid, instances, None, false).unwrap();
+        let batch = Batch::new(sc, grid, instances).unwrap();
         let sh = Shared::<R>::new(&batch);
         // an odd allocation first, as the theorem check's come before the chunk's
         let _before = vec![0u8; 4099];
@@ -356,7 +356,7 @@ fn initial_norms_of_all_lanes_equal_each_lanes() {
         let sc = Scenario::paper(5).unwrap();
         let instances = differing_instances(&sc, L);
         let grid = Grid::new(40, 1e-3, 0.05).unwrap();
-        let batch = Batch::new(sc, grid, instances, None, false).unwrap();
+        let batch = Batch::new(sc, grid, instances).unwrap();
         let sh = Shared::<R>::new(&batch);
         let mut chunk = Chunk::<R, L>::new(&sh, &batch, 0, L);
         chunk.eval_signals(0.0, 0);

@@ -1,6 +1,7 @@
 //! Checks and observations the lane check's tests and its speed probe share.
 
 use super::*;
+use crate::model::GainRange;
 use crate::theory::{BoundData, Constants};
 
 /// The check of one instance with `gains` (l = 1, lambda = 2, h = 0.01) on a grid of
@@ -9,7 +10,7 @@ pub(super) fn check_of(gains: &[f64], points: usize) -> TheoremCheck {
     let data = BoundData {
         lambda: 2.0,
         l: 1.0,
-        constants: Constants::new(gains, 1.0, false).expect("gains in (0, l)"),
+        constants: Constants::new(gains, 1.0, GainRange::Proven).expect("gains in (0, l)"),
         initial: InitialNorms::default(),
     };
     TheoremCheck::new(data, 0.01, points)

@@ -1,5 +1,6 @@
 use super::fixtures::*;
 use super::*;
+use crate::model::GainRange;
 use crate::theory::check::Observation;
 use crate::theory::{BoundData, Constants, InputMeasures, SigmaGrid};
 
@@ -243,7 +244,7 @@ fn lanes_equal_scalar<const L: usize>(case: u64) {
                 return None;
             }
             let gains: Vec<f64> = (0..n).map(|_| (0.02 + 0.95 * next()) * l).collect();
-            let constants = Constants::new(&gains, l, true).ok()?;
+            let constants = Constants::new(&gains, l, GainRange::Unproven).ok()?;
             let data = BoundData {
                 lambda,
                 l,
