@@ -478,7 +478,8 @@ fn a_gpu_sweep_matches_the_cpu_sweep() {
     assert!(!bad.status.success());
     let err = String::from_utf8_lossy(&bad.stderr);
     assert!(
-        err.contains("gpu_kernel: 'shared' is not one of auto, global, onchip"),
+        err.contains("unknown variant `shared`, expected one of `auto`, `global`, `onchip`")
+            && err.contains("in `gpu_kernel`"),
         "{err}"
     );
     let m: serde_json::Value =

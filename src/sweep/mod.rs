@@ -738,7 +738,7 @@ impl Sweep {
                 )));
             }
         }
-        let choice = BackendChoice::parse(&self.spec.backend).expect("validated with the spec");
+        let choice = self.spec.backend;
         // the gains analysis runs its impulse engine on the cpu in f64 (`crate::gains`)
         let (engine, notice) = match self.spec.analysis {
             Analysis::Simulate => {
@@ -746,9 +746,7 @@ impl Sweep {
             }
             Analysis::Gains => (Engine::Cpu, None),
         };
-        let kernel = crate::backend::gpu::GpuKernel::parse(&self.spec.gpu_kernel)
-            .expect("validated with the spec");
-        let engine = engine.with_gpu_kernel(kernel);
+        let engine = engine.with_gpu_kernel(self.spec.gpu_kernel);
         if let Some(n) = notice {
             on(Event::Notice(&n));
         }
@@ -1236,8 +1234,7 @@ pub fn merge(dir: &Path, formats: Formats, on: &(dyn Fn(Event) + Sync)) -> Resul
     })?;
     let mut summary = sweep.assemble(formats)?;
     if sweep.spec.trace.is_some() {
-        let choice = BackendChoice::parse(&sweep.spec.backend).expect("validated with the spec");
-        let engine = match Engine::select(choice, None, sweep.spec.precision) {
+        let engine = match Engine::select(sweep.spec.backend, None, sweep.spec.precision) {
             Ok((engine, _)) => engine,
             Err(e) => {
                 on(Event::Warning(&format!(
@@ -1246,7 +1243,7 @@ pub fn merge(dir: &Path, formats: Formats, on: &(dyn Fn(Event) + Sync)) -> Resul
                 Engine::Cpu
             }
         };
-        sweep.write_traces(&engine, choice, &mut summary, on)?;
+        sweep.write_traces(&engine, sweep.spec.backend, &mut summary, on)?;
     }
     let mut manifest = first.clone();
     manifest["shard"] = Value::Null;

@@ -2,7 +2,8 @@
 //! per instance from Philox4x32-10 so that an instance depends only on (seed, instance id).
 
 use super::structure::{self, StructureSpec};
-use crate::backend::Precision;
+use crate::backend::gpu::GpuKernel;
+use crate::backend::{BackendChoice, Precision};
 use crate::error::{Error, Result};
 use crate::model::{Amplitudes, Instance, NoiseAmplitudes, PhaseShifts, Scenario};
 use crate::rng::uniform;
@@ -294,12 +295,13 @@ pub struct SweepSpec {
     pub t_settle: Option<f64>,
     #[serde(default = "f32p")]
     pub precision: Precision,
-    #[serde(default = "auto")]
-    pub backend: String,
+    /// auto, cpu or gpu (written as those words, so the fingerprint is a string's).
+    #[serde(default = "auto_backend")]
+    pub backend: BackendChoice,
     /// The GPU kernel variant: auto, global, onchip (docs/gpu.md); not written when auto, so
     /// that the specs of earlier sweeps keep their fingerprint.
-    #[serde(default = "auto", skip_serializing_if = "is_auto")]
-    pub gpu_kernel: String,
+    #[serde(default, skip_serializing_if = "is_auto")]
+    pub gpu_kernel: GpuKernel,
     /// Instances per chunk: the unit of work, of output files and of resumption.
     #[serde(default = "chunk")]
     pub chunk: u64,
@@ -376,12 +378,12 @@ fn t_end() -> f64 {
 fn f32p() -> Precision {
     Precision::F32
 }
-fn is_auto(s: &str) -> bool {
-    s == "auto"
+fn is_auto(k: &GpuKernel) -> bool {
+    *k == GpuKernel::Auto
 }
 
-fn auto() -> String {
-    "auto".into()
+fn auto_backend() -> BackendChoice {
+    BackendChoice::Auto
 }
 fn chunk() -> u64 {
     4096
@@ -465,18 +467,6 @@ impl SweepSpec {
         }
         if self.theorems.from_step == Some(0) {
             return Err(Error::input("theorems.from_step: must be at least 1"));
-        }
-        if crate::backend::BackendChoice::parse(&self.backend).is_none() {
-            return Err(Error::input(format!(
-                "backend: '{}' is not one of auto, cpu, gpu",
-                self.backend
-            )));
-        }
-        if crate::backend::gpu::GpuKernel::parse(&self.gpu_kernel).is_none() {
-            return Err(Error::input(format!(
-                "gpu_kernel: '{}' is not one of auto, global, onchip",
-                self.gpu_kernel
-            )));
         }
         let a = &self.amplitudes;
         for (name, d) in [
