@@ -17,9 +17,10 @@ pub enum Error {
         t: f64,
         step: usize,
     },
-    /// A file or directory that could not be written or read.
-    #[error("cannot write '{}': {source}", path.display())]
+    /// A file or directory that could not be read, written, removed, renamed or locked.
+    #[error("cannot {op} '{}': {source}", path.display())]
     Io {
+        op: IoOp,
         path: PathBuf,
         #[source]
         source: std::io::Error,
@@ -39,10 +40,53 @@ impl Error {
     pub fn input(message: impl Into<String>) -> Self {
         Error::Input(message.into())
     }
-    pub fn io(path: impl Into<PathBuf>, source: std::io::Error) -> Self {
+    fn io(op: IoOp, path: impl Into<PathBuf>, source: std::io::Error) -> Self {
         Error::Io {
+            op,
             path: path.into(),
             source,
         }
+    }
+    /// `path` could not be read (or opened for reading).
+    pub fn read(path: impl Into<PathBuf>, source: std::io::Error) -> Self {
+        Error::io(IoOp::Read, path, source)
+    }
+    /// `path` could not be created or written.
+    pub fn write(path: impl Into<PathBuf>, source: std::io::Error) -> Self {
+        Error::io(IoOp::Write, path, source)
+    }
+    /// `path` could not be removed.
+    pub fn remove(path: impl Into<PathBuf>, source: std::io::Error) -> Self {
+        Error::io(IoOp::Remove, path, source)
+    }
+    /// A finished file could not be renamed to `path`.
+    pub fn rename(path: impl Into<PathBuf>, source: std::io::Error) -> Self {
+        Error::io(IoOp::Rename, path, source)
+    }
+    /// The lock file `path` could not be locked (an error, not another holder).
+    pub fn lock(path: impl Into<PathBuf>, source: std::io::Error) -> Self {
+        Error::io(IoOp::Lock, path, source)
+    }
+}
+
+/// What an [`Error::Io`] was doing: the verb of its message.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum IoOp {
+    Read,
+    Write,
+    Remove,
+    Rename,
+    Lock,
+}
+
+impl std::fmt::Display for IoOp {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(match self {
+            IoOp::Read => "read",
+            IoOp::Write => "write",
+            IoOp::Remove => "remove",
+            IoOp::Rename => "rename",
+            IoOp::Lock => "lock",
+        })
     }
 }

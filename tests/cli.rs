@@ -102,6 +102,35 @@ fn an_unwritable_output_directory_is_refused() {
     assert!(stderr.starts_with("error: cannot write"), "{stderr}");
 }
 
+/// A file that cannot be read says so (not "cannot write"), naming the file, on one line.
+#[test]
+fn a_missing_input_file_is_reported_as_a_read() {
+    let dir = scratch_dir("missing");
+    std::fs::create_dir_all(&dir).unwrap();
+    let spec = dir.join("absent.toml");
+    let table = dir.join("absent.csv");
+    for args in [
+        vec!["sweep", spec.to_str().unwrap()],
+        vec![
+            "run",
+            "--t-end",
+            "0.01",
+            "--inputs",
+            table.to_str().unwrap(),
+        ],
+    ] {
+        let out = pdesync(&args);
+        let stderr = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(2), "{stderr}");
+        assert_eq!(stderr.trim_end().lines().count(), 1, "{stderr}");
+        let name = args.last().unwrap();
+        assert!(
+            stderr.starts_with(&format!("error: cannot read '{name}'")),
+            "{stderr}"
+        );
+    }
+}
+
 #[test]
 fn unproven_gains_run_when_allowed_and_are_recorded() {
     let dir = scratch_dir("unproven");

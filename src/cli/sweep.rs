@@ -206,8 +206,7 @@ fn print_theorems(summary: &Summary) {
 
 pub fn sweep(a: &SweepArgs) -> Result<()> {
     let origin = a.spec.display().to_string();
-    let text = std::fs::read_to_string(&a.spec)
-        .map_err(|e| Error::input(format!("cannot read spec '{origin}': {e}")))?;
+    let text = std::fs::read_to_string(&a.spec).map_err(|e| Error::read(&a.spec, e))?;
     let spec = SweepSpec::parse(&text, &a.sets, &origin)?;
     let dir = a.out.clone().unwrap_or_else(|| {
         PathBuf::from("out").join(

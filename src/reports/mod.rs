@@ -26,9 +26,9 @@ use std::path::{Path, PathBuf};
 
 /// Creates the output directory (and parents) and checks that it can be written.
 pub fn prepare_dir(dir: &Path) -> Result<()> {
-    fs::create_dir_all(dir).map_err(|e| Error::io(dir, e))?;
+    fs::create_dir_all(dir).map_err(|e| Error::write(dir, e))?;
     let probe = dir.join(".pdesync-write-test");
-    fs::write(&probe, b"").map_err(|e| Error::io(dir, e))?;
+    fs::write(&probe, b"").map_err(|e| Error::write(dir, e))?;
     let _ = fs::remove_file(&probe);
     Ok(())
 }
@@ -61,7 +61,7 @@ pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<()> {
     };
     write().map_err(|e| {
         let _ = fs::remove_file(&tmp);
-        Error::io(path, e)
+        Error::write(path, e)
     })
 }
 

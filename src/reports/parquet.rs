@@ -36,7 +36,7 @@ impl ParquetTable {
             .set_compression(Compression::UNCOMPRESSED)
             .set_created_by(format!("pdesync {}", env!("CARGO_PKG_VERSION")))
             .build();
-        let file = File::create(path).map_err(|e| Error::io(path, e))?;
+        let file = File::create(path).map_err(|e| Error::write(path, e))?;
         let writer = SerializedFileWriter::new(file, schema, Arc::new(props)).map_err(enc)?;
         Ok(ParquetTable {
             path: path.to_path_buf(),
@@ -81,6 +81,6 @@ impl ParquetTable {
             path: path.clone(),
             message: e.to_string(),
         })?;
-        file.sync_all().map_err(|e| Error::io(&path, e))
+        file.sync_all().map_err(|e| Error::write(&path, e))
     }
 }

@@ -31,7 +31,7 @@ fn exact_gain(run_dir: &Path) -> Result<Option<(f64, String)>> {
     if !path.exists() {
         return Ok(None);
     }
-    let text = std::fs::read(&path).map_err(|e| Error::io(&path, e))?;
+    let text = std::fs::read(&path).map_err(|e| Error::read(&path, e))?;
     let v: serde_json::Value = serde_json::from_slice(&text)
         .map_err(|e| Error::input(format!("{}: {e}", path.display())))?;
     let gamma = v
@@ -121,7 +121,7 @@ pub fn write_sweep_plots(run_dir: &Path) -> Result<Vec<String>> {
             }
         }
         std::fs::rename(out.join("index.md"), out.join("all-cells.md"))
-            .map_err(|e| Error::io(out.join("all-cells.md"), e))?;
+            .map_err(|e| Error::rename(out.join("all-cells.md"), e))?;
         files.push("all-cells.md".into());
         index.push_str("All cells together: [all-cells.md](all-cells.md).\n\n");
     }

@@ -94,8 +94,7 @@ impl InputTable {
     /// Reads a CSV table (header row of column names, then numbers).
     pub fn read_csv(path: &Path) -> Result<InputTable> {
         let origin = path.display().to_string();
-        let file = std::fs::File::open(path)
-            .map_err(|e| Error::input(format!("cannot read inputs '{origin}': {e}")))?;
+        let file = std::fs::File::open(path).map_err(|e| Error::read(path, e))?;
         Self::from_csv_reader(file, &origin)
     }
 

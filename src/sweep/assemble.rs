@@ -82,8 +82,7 @@ impl Summary {
     /// Reads a run directory's `summary.json`.
     pub fn read(dir: &Path) -> Result<Summary> {
         let path = dir.join("summary.json");
-        let bytes = std::fs::read(&path)
-            .map_err(|e| Error::input(format!("cannot read '{}': {e}", path.display())))?;
+        let bytes = std::fs::read(&path).map_err(|e| Error::read(&path, e))?;
         serde_json::from_slice(&bytes).map_err(|e| Error::input(format!("{}: {e}", path.display())))
     }
 }
@@ -209,7 +208,7 @@ pub fn assemble(
         if on {
             std::fs::rename(tmp, path).map_err(|e| {
                 cleanup();
-                Error::io(path, e)
+                Error::rename(path, e)
             })?;
         }
     }
@@ -228,7 +227,7 @@ fn write_tables(
     parquet_tmp: &Path,
 ) -> Result<u64> {
     let create = |p: &Path| -> Result<std::io::BufWriter<std::fs::File>> {
-        let f = std::fs::File::create(p).map_err(|e| Error::io(p, e))?;
+        let f = std::fs::File::create(p).map_err(|e| Error::write(p, e))?;
         Ok(std::io::BufWriter::new(f))
     };
     let mut out = create(table_tmp)?;
@@ -242,7 +241,7 @@ fn write_tables(
     } else {
         None
     };
-    let io = |e: std::io::Error| Error::io(table_path, e);
+    let io = |e: std::io::Error| Error::write(table_path, e);
     writeln!(out, "{}", header.join(",")).map_err(io)?;
     let mut rows = 0u64;
     for c in 0..chunks {
@@ -265,7 +264,8 @@ fn write_tables(
                         (h.clone(), value)
                     })
                     .collect();
-                writeln!(lines, "{}", Value::Object(obj)).map_err(|e| Error::io(jsonl_path, e))?;
+                writeln!(lines, "{}", Value::Object(obj))
+                    .map_err(|e| Error::write(jsonl_path, e))?;
             }
             Ok(())
         })?;
@@ -279,8 +279,8 @@ fn write_tables(
     let finish = |w: std::io::BufWriter<std::fs::File>, path: &Path| -> Result<()> {
         let f = w
             .into_inner()
-            .map_err(|e| Error::io(path, e.into_error()))?;
-        f.sync_all().map_err(|e| Error::io(path, e))
+            .map_err(|e| Error::write(path, e.into_error()))?;
+        f.sync_all().map_err(|e| Error::write(path, e))
     };
     if let Some(lines) = lines {
         finish(lines, jsonl_path)?;

@@ -27,7 +27,7 @@ fn open(path: &Path) -> Result<File> {
         .truncate(false)
         .write(true)
         .open(path)
-        .map_err(|e| Error::io(path, e))
+        .map_err(|e| Error::write(path, e))
 }
 
 fn refused(dir: &Path, path: &Path) -> Error {
@@ -48,7 +48,7 @@ fn try_lock(dir: &Path, path: &Path, shared: bool) -> Result<File> {
     match got {
         Ok(()) => Ok(f),
         Err(TryLockError::WouldBlock) => Err(refused(dir, path)),
-        Err(TryLockError::Error(e)) => Err(Error::io(path, e)),
+        Err(TryLockError::Error(e)) => Err(Error::lock(path, e)),
     }
 }
 

@@ -283,8 +283,7 @@ impl Sweep {
             None => None,
             Some(p) => {
                 let path = Path::new(p);
-                let bytes = std::fs::read(path)
-                    .map_err(|e| Error::input(format!("inputs: cannot read '{p}': {e}")))?;
+                let bytes = std::fs::read(path).map_err(|e| Error::read(path, e))?;
                 if spec.analysis != Analysis::Simulate {
                     return Err(Error::input(
                         "inputs: apply to simulations (analysis = \"gains\" computes the worst inputs itself)",
@@ -966,7 +965,7 @@ impl Sweep {
             .collect();
         stale.sort();
         for (id, path) in stale {
-            std::fs::remove_dir_all(&path).map_err(|e| Error::io(&path, e))?;
+            std::fs::remove_dir_all(&path).map_err(|e| Error::remove(&path, e))?;
             // a warning, not a notice: files go, and --quiet must not hide that
             on(Event::Warning(&format!(
                 "removed the trace of instance {id} ({}): not among the instances [trace] picks now",
@@ -1129,7 +1128,7 @@ pub fn check_gains_fit(dir: &Path, gains: &GainsSpec) -> Result<()> {
 }
 
 fn read_json(path: &Path) -> Result<Value> {
-    let bytes = std::fs::read(path).map_err(|e| Error::io(path, e))?;
+    let bytes = std::fs::read(path).map_err(|e| Error::read(path, e))?;
     serde_json::from_slice(&bytes).map_err(|e| Error::input(format!("{}: {e}", path.display())))
 }
 

@@ -98,7 +98,7 @@ pub fn remove_part(dir: &Path, chunk: u64) -> Result<()> {
         match std::fs::remove_file(&path) {
             Ok(()) => {}
             Err(e) if e.kind() == std::io::ErrorKind::NotFound => {}
-            Err(e) => return Err(crate::error::Error::io(path, e)),
+            Err(e) => return Err(crate::error::Error::remove(path, e)),
         }
     }
     Ok(())
