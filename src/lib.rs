@@ -16,7 +16,7 @@ pub mod backend;
 pub mod batch;
 pub mod bench;
 #[cfg(feature = "cli")]
-pub mod cli;
+mod cli;
 pub mod discretisation;
 pub mod error;
 pub mod gains;
@@ -32,6 +32,10 @@ pub mod theory;
 
 pub use backend::simulate;
 pub use batch::{Batch, BatchOptions, BatchResult, Precision};
+/// The `pdesync` command line (`src/main.rs` calls only this): parses the arguments, runs the
+/// command, returns the exit code (0 success, 130 interrupted, 2 any other error).
+#[cfg(feature = "cli")]
+pub use cli::main_with_args;
 pub use discretisation::Grid;
 pub use error::{Error, Result};
 pub use model::{

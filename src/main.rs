@@ -1,4 +1,5 @@
-//! The `pdesync` binary: everything happens in [`pdesync::cli`]; main only sets the exit code.
+//! The `pdesync` binary: everything happens in [`pdesync::main_with_args`] (the crate's
+//! private `cli` module); main only sets the exit code.
 
 /// mimalloc for the binary (a library user keeps their own allocator). A run's results are
 /// many small vectors per instance (sups, snapshots, the theorem reports), allocated on the
@@ -9,7 +10,7 @@ static ALLOCATOR: mimalloc::MiMalloc = mimalloc::MiMalloc;
 
 fn main() -> std::process::ExitCode {
     quiet_wayland_probe();
-    let code = pdesync::cli::main_with_args(std::env::args_os());
+    let code = pdesync::main_with_args(std::env::args_os());
     std::process::ExitCode::from(code as u8)
 }
 

@@ -2,13 +2,13 @@
 //!
 //! Without an adapter the GPU tests print a notice and pass, unless `PDESYNC_REQUIRE_GPU=1`
 //! (set by `.ci/run`, where Mesa's llvmpipe is installed), which turns "no adapter" into a
-//! failure. The naga and layout tests need no adapter.
+//! failure. The shader's naga validation and reflection against the host's layout are unit
+//! tests of the crate (src/backend/gpu/shader_tests.rs), where the layout is visible.
 
 mod common;
 
 use common::*;
 use pdesync::backend::cpu::run as cpu_run;
-use pdesync::backend::gpu::layout::{Dims, Kernel, Layout};
 use pdesync::backend::gpu::{self, Gpu, GpuKernel, GpuOptions};
 use pdesync::{Amplitudes, Batch, BatchResult, Error, Precision};
 use std::sync::OnceLock;
@@ -72,104 +72,6 @@ for_both_kernels!(
     gpu_an_instance_without_f_gives_the_same_bits_among_instances_with_f,
 );
 
-fn parse(src: &str) -> naga::Module {
-    naga::front::wgsl::parse_str(src).unwrap_or_else(|e| panic!("{}", e.emit_to_string(src)))
-}
-
-#[test]
-fn naga_validates_the_shader_for_every_layout_shape() {
-    // agents, nodes, waves, sigma points, signal columns: the paper's shape, the smallest
-    // cases, many agents
-    for (n, m, w, p, k) in [
-        (5, 100, 0, 64, 41),
-        (5, 100, 2, 64, 49),
-        (2, 2, 0, 1, 0),
-        (2, 8, 1, 3, 7),
-        (17, 40, 3, 16, 80),
-    ] {
-        for layout in [
-            Layout::new(n, m, w, p, k),
-            Layout::new(n, m, w, p, k).onchip(1),
-            Layout::new(n, m, w, p, k).onchip(3),
-        ] {
-            let src = layout.shader_source();
-            let module = parse(&src);
-            naga::valid::Validator::new(
-                naga::valid::ValidationFlags::all(),
-                naga::valid::Capabilities::empty(),
-            )
-            .validate(&module)
-            .unwrap_or_else(|e| {
-                panic!(
-                    "N = {n}, M = {m}, {:?}: {}",
-                    layout.kernel,
-                    e.emit_to_string(&src)
-                )
-            });
-            let entries: Vec<(&str, [u32; 3])> = module
-                .entry_points
-                .iter()
-                .map(|e| (e.name.as_str(), e.workgroup_size))
-                .collect();
-            // the workgroup the host dispatches for: 64 instances, or IPW instances of G
-            // invocations each
-            let wg = match layout.kernel {
-                Kernel::Global => 64,
-                Kernel::OnChip => layout.group_instances() * (3 * n as u32 + 1),
-            };
-            assert_eq!(entries, [("init", [wg, 1, 1]), ("advance", [wg, 1, 1])]);
-            reflect_bindings_and_workgroup_memory(&module, &layout);
-        }
-    }
-}
-
-/// The storage the shader declares is what the host binds (`layout::BINDINGS`, from which
-/// driver.rs builds the bind-group layout and the bind group: binding, address space, access)
-/// and, on chip, the workgroup memory the host sized the workgroup by
-/// (`Layout::onchip_bytes_per_instance` times IPW).
-fn reflect_bindings_and_workgroup_memory(module: &naga::Module, layout: &Layout) {
-    use naga::{AddressSpace, StorageAccess};
-    use pdesync::backend::gpu::layout::{Access, BINDINGS};
-    let want: Vec<(String, u32, Option<bool>)> = BINDINGS
-        .iter()
-        .enumerate()
-        .map(|(k, b)| {
-            let write = match b.access {
-                Access::Uniform => None,
-                Access::Read => Some(false),
-                Access::ReadWrite => Some(true),
-            };
-            (b.wgsl_name.to_string(), k as u32, write)
-        })
-        .collect();
-    let mut bound = Vec::new();
-    let mut workgroup_bytes = 0;
-    for (_, v) in module.global_variables.iter() {
-        match (v.space, &v.binding) {
-            (AddressSpace::Uniform, Some(b)) => {
-                bound.push((v.name.clone().unwrap(), b.binding, None))
-            }
-            (AddressSpace::Storage { access }, Some(b)) => bound.push((
-                v.name.clone().unwrap(),
-                b.binding,
-                Some(access.contains(StorageAccess::STORE)),
-            )),
-            (AddressSpace::WorkGroup, _) => {
-                workgroup_bytes += module.types[v.ty].inner.size(module.to_ctx());
-            }
-            _ => {}
-        }
-    }
-    assert_eq!(bound, want);
-    match layout.kernel {
-        Kernel::Global => assert_eq!(workgroup_bytes, 0),
-        Kernel::OnChip => assert_eq!(
-            workgroup_bytes as u64,
-            layout.onchip_bytes_per_instance() * layout.group_instances() as u64
-        ),
-    }
-}
-
 /// wgpu's runtime checks (off by default) change nothing but speed: the same bits with them.
 #[test]
 fn runtime_checks_change_no_bits() {
@@ -209,53 +111,6 @@ fn both_kernels_give_the_same_results() {
         // Debug text: the bounds are NaN before the check starts (NaN != NaN for `==`)
         assert_eq!(format!("{:?}", o.traces), format!("{:?}", g.traces));
         assert!(o.traces.iter().all(|t| t.bounds.len() == t.samples.len()));
-    }
-}
-
-#[test]
-fn dims_has_the_size_and_offsets_of_its_wgsl_twin() {
-    let module = parse(&Layout::new(5, 100, 0, 64, 41).shader_source());
-    let (members, span) = module
-        .types
-        .iter()
-        .find_map(|(_, t)| match (&t.name, &t.inner) {
-            (Some(name), naga::TypeInner::Struct { members, span }) if name == "Dims" => {
-                Some((members.clone(), *span))
-            }
-            _ => None,
-        })
-        .expect("struct Dims in the shader");
-    assert_eq!(span as usize, std::mem::size_of::<Dims>());
-    let rust: [(&str, usize); 24] = [
-        ("stride", std::mem::offset_of!(Dims, stride)),
-        ("count", std::mem::offset_of!(Dims, count)),
-        ("first_step", std::mem::offset_of!(Dims, first_step)),
-        ("steps", std::mem::offset_of!(Dims, steps)),
-        ("settle_step", std::mem::offset_of!(Dims, settle_step)),
-        ("check_from", std::mem::offset_of!(Dims, check_from)),
-        ("has_f", std::mem::offset_of!(Dims, has_f)),
-        ("row_width", std::mem::offset_of!(Dims, row_width)),
-        ("dt", std::mem::offset_of!(Dims, dt)),
-        ("two_rh", std::mem::offset_of!(Dims, two_rh)),
-        ("inv_2h", std::mem::offset_of!(Dims, inv_2h)),
-        ("tol", std::mem::offset_of!(Dims, tol)),
-        ("tol_h2", std::mem::offset_of!(Dims, tol_h2)),
-        ("bound_scale", std::mem::offset_of!(Dims, bound_scale)),
-        ("inv_l", std::mem::offset_of!(Dims, inv_l)),
-        ("sigma_start", std::mem::offset_of!(Dims, sigma_start)),
-        ("noise_key_lo", std::mem::offset_of!(Dims, noise_key_lo)),
-        ("noise_key_hi", std::mem::offset_of!(Dims, noise_key_hi)),
-        ("noise_hold", std::mem::offset_of!(Dims, noise_hold)),
-        ("has_noise", std::mem::offset_of!(Dims, has_noise)),
-        ("first_id_lo", std::mem::offset_of!(Dims, first_id_lo)),
-        ("first_id_hi", std::mem::offset_of!(Dims, first_id_hi)),
-        ("bounds_step", std::mem::offset_of!(Dims, bounds_step)),
-        ("pad0", std::mem::offset_of!(Dims, pad0)),
-    ];
-    assert_eq!(members.len(), rust.len());
-    for (m, (name, offset)) in members.iter().zip(rust) {
-        assert_eq!(m.name.as_deref(), Some(name));
-        assert_eq!(m.offset as usize, offset, "offset of {name}");
     }
 }
 
@@ -561,8 +416,7 @@ fn a_million_instances_run_in_chunks_within_the_binding_limit() {
     let mut batch = Batch::new(sc, pdesync::Grid::new(4, 1e-3, 0.003).unwrap(), instances).unwrap();
     batch.theorems = None;
     let res = run_gpu(gpu, &batch, GpuOptions::default());
-    let layout = Layout::new(2, 4, 0, 1, 0);
-    let words = layout.words_per_instance().into_iter().max().unwrap();
+    let bytes = gpu.last_run().unwrap().largest_buffer_bytes_per_instance;
     let limit = gpu
         .limits
         .max_storage_buffer_binding_size
@@ -571,13 +425,17 @@ fn a_million_instances_run_in_chunks_within_the_binding_limit() {
         "{} instances in chunks of {} ({} bytes per buffer, binding limit {limit})",
         res.metrics.len(),
         res.lanes,
-        4 * words * res.lanes as u64
+        bytes * res.lanes as u64
     );
     assert_eq!(res.metrics.len(), 1_000_000);
-    assert!(4 * words * res.lanes as u64 <= limit);
-    if 4 * words * 1_000_000 > limit {
-        // llvmpipe (128 MiB): the binding limit splits the batch
+    // at least the Dirichlet-Robin fields, (M + 1)(2N + 1) = 25 words for N = 2, M = 4
+    assert!(bytes >= 4 * 25, "{bytes}");
+    assert!(bytes * res.lanes as u64 <= limit);
+    if bytes * 1_000_000 > limit {
+        // llvmpipe (128 MiB): the binding limit splits the batch, into the most whole
+        // workgroups of 64 (global kernel) that the largest buffer allows
         assert!(res.lanes < 1_000_000, "more than one chunk");
+        assert_eq!(res.lanes as u64, limit / bytes / 64 * 64);
     } else {
         // a card whose binding limit holds the whole batch: split it by hand, same bits
         let options = GpuOptions {

@@ -4,7 +4,7 @@
 
 pub mod cpu;
 pub mod gpu;
-pub mod shared;
+pub(crate) mod shared;
 
 use serde::{Deserialize, Serialize};
 use std::fmt::Debug;

@@ -225,6 +225,9 @@ pub struct KernelRun {
     pub bytes_per_node_update: f64,
     /// The most steps one dispatch advanced.
     pub steps_per_dispatch: usize,
+    /// Bytes one instance takes in the largest per-instance buffer (what the adapter's binding
+    /// limit divides into the chunk size).
+    pub largest_buffer_bytes_per_instance: u64,
     /// Device time of the run's dispatches (the initial one and the steps') from timestamp
     /// queries (None where the adapter has none).
     pub kernel_s: Option<f64>,

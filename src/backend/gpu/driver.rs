@@ -47,7 +47,7 @@ pub struct GpuOptions {
 /// Instances per chunk: every per-instance buffer within the adapter's binding and buffer
 /// limits, the workgroup count within its dispatch limit, a multiple of the instances per
 /// workgroup.
-pub fn chunk_capacity(
+pub(crate) fn chunk_capacity(
     layout: &Layout,
     limits: &wgpu::Limits,
     batch: usize,
@@ -665,6 +665,11 @@ pub fn run(
         instances_per_workgroup: layout.group_instances(),
         bytes_per_node_update: run.bytes as f64 / run.node_updates.max(1) as f64,
         steps_per_dispatch: run.max_rows,
+        largest_buffer_bytes_per_instance: 4 * layout
+            .words_per_instance()
+            .into_iter()
+            .max()
+            .unwrap_or(1),
         kernel_s: run.kernel_s,
     });
     drop(run);

@@ -60,7 +60,10 @@ pub const ONCHIP_MAX_INVOCATIONS: u64 = 256;
 
 /// Instances per workgroup the on-chip variant can hold on an adapter with `limits`, or why
 /// none fits.
-pub fn onchip_capacity(layout: &Layout, limits: &wgpu::Limits) -> std::result::Result<u32, String> {
+pub(crate) fn onchip_capacity(
+    layout: &Layout,
+    limits: &wgpu::Limits,
+) -> std::result::Result<u32, String> {
     let per = layout.onchip_bytes_per_instance();
     let by_memory = limits.max_compute_workgroup_storage_size as u64 / per;
     let g = layout.g as u64;
@@ -90,7 +93,7 @@ pub fn onchip_capacity(layout: &Layout, limits: &wgpu::Limits) -> std::result::R
 }
 
 /// The layout of the variant that runs: `requested` resolved on an adapter with `limits`.
-pub fn resolve(
+pub(crate) fn resolve(
     requested: GpuKernel,
     layout: Layout,
     limits: &wgpu::Limits,
@@ -115,7 +118,7 @@ pub fn resolve(
 /// variant reads and writes of the per-instance buffers (fields, accumulators, state words,
 /// coefficients). The shared factors and the step's table row are the same words for every
 /// instance (cache-resident after the first workgroup) and are not counted.
-pub fn dispatch_bytes(layout: &Layout, steps: u64) -> u64 {
+pub(crate) fn dispatch_bytes(layout: &Layout, steps: u64) -> u64 {
     let [dr, qh, acc, state, coef] = layout.words_per_instance();
     let (n, m1) = (layout.n as u64, layout.nodes() as u64);
     let f = layout.fields() as u64;

@@ -132,8 +132,7 @@ pub struct Layout {
     pub wg: u32,
     /// The kernel variant the source is generated for.
     pub kernel: Kernel,
-    /// The signal outputs of a step (`SignalProgram`'s order), `NOUT` in all.
-    pub out: OutSlots,
+    /// The signal outputs of a step (`O_*`, in `SignalProgram`'s order), `NOUT` in all.
     pub nout: u32,
     /// The per-instance coefficient columns, `COEF_COLS` in all.
     pub coef: CoefCols,
@@ -150,9 +149,9 @@ pub struct Layout {
     pub state: StateSlots,
     pub state_slots: u32,
     /// Invocations per instance of the on-chip variant (`G`), its workgroup memory per instance
-    /// (`ONCHIP_WORDS` words in all) and instances per workgroup (`IPW`; 0 in the global variant).
+    /// (the `W_*` ranges, `ONCHIP_WORDS` words in all) and instances per workgroup (`IPW`; 0 in
+    /// the global variant).
     pub g: u32,
-    pub onchip: OnChipSlots,
     pub onchip_words: u32,
     ipw: u32,
     consts: Vec<(&'static str, u32)>,
@@ -187,19 +186,6 @@ macro_rules! slot_table {
         }
     };
 }
-
-slot_table!(
-    /// The signal outputs of a step, in the order of `SignalProgram` (signals.rs).
-    OutSlots, |s| {
-        o_r = "O_R": 1,
-        o_q = "O_Q": s.n,
-        o_d0 = "O_D0": s.n,
-        o_d1 = "O_D1": s.n,
-        o_f = "O_F": s.n,
-        o_fs = "O_FS": s.w,
-        o_fc = "O_FC": s.w,
-    }
-);
 
 slot_table!(
     /// The per-instance coefficient columns: the signal coefficients, then the gains and the
@@ -317,22 +303,6 @@ slot_table!(
     }
 );
 
-slot_table!(
-    /// The on-chip variant's workgroup memory, per instance (shaders/onchip.wgsl): the
-    /// Dirichlet-Robin fields and qh_i on the grid, the step's signal values, U0_i and U1_i,
-    /// the column invocations' norms (tracking, |u|, |v|, |qh|, f_max per agent, |u_ref|),
-    /// each invocation's partial sync and f-spread maxima, the instance's live flag.
-    OnChipSlots, |s| {
-        w_dr = "W_DR": s.nodes * (2 * s.n + 1),
-        w_qh = "W_QH": s.nodes * s.n,
-        w_sig = "W_SIG": 1 + 4 * s.n + 2 * s.w,
-        w_ctl = "W_CTL": 2 * s.n,
-        w_obs = "W_OBS": 5 * s.n + 1,
-        w_part = "W_PART": 2 * ((2 * s.n + 1) + s.n),
-        w_act = "W_ACT": 1,
-    }
-);
-
 /// Named consecutive ranges: `push("A_TRACK", n)` returns the offset and advances.
 struct Cursor<'a> {
     at: u32,
@@ -390,8 +360,20 @@ impl Layout {
             ("WG", Self::WORKGROUP),
             ("NOISE_STREAM", crate::signals::noise::STREAM),
         ];
+        // the signal outputs of a step, in the order of `SignalProgram` (signals.rs): only the
+        // shader indexes them
         let mut c = Cursor::new(&mut consts);
-        let out = OutSlots::push(&mut c, &s);
+        for (name, len) in [
+            ("O_R", 1),
+            ("O_Q", n),
+            ("O_D0", n),
+            ("O_D1", n),
+            ("O_F", n),
+            ("O_FS", w),
+            ("O_FC", w),
+        ] {
+            c.push(name, len);
+        }
         let nout = c.at;
         debug_assert_eq!(nout, 1 + 4 * n + 2 * w);
         let mut c = Cursor::new(&mut consts);
@@ -412,8 +394,23 @@ impl Layout {
         // the on-chip variant: the column invocations (one per field) and one per agent's qh_i
         let g = (2 * n + 1) + n;
         consts.push(("G", g));
+        // the on-chip variant's workgroup memory, per instance (shaders/onchip.wgsl): the
+        // Dirichlet-Robin fields and qh_i on the grid, the step's signal values, U0_i and U1_i,
+        // the column invocations' norms (tracking, |u|, |v|, |qh|, f_max per agent, |u_ref|),
+        // each invocation's partial sync and f-spread maxima, the instance's live flag
+        let nodes = m + 1;
         let mut c = Cursor::new(&mut consts);
-        let onchip = OnChipSlots::push(&mut c, &s);
+        for (name, len) in [
+            ("W_DR", nodes * (2 * n + 1)),
+            ("W_QH", nodes * n),
+            ("W_SIG", 1 + 4 * n + 2 * w),
+            ("W_CTL", 2 * n),
+            ("W_OBS", 5 * n + 1),
+            ("W_PART", 2 * g),
+            ("W_ACT", 1),
+        ] {
+            c.push(name, len);
+        }
         let onchip_words = c.close("ONCHIP_WORDS");
         Layout {
             n,
@@ -423,7 +420,6 @@ impl Layout {
             signal_cols: k,
             wg: Self::WORKGROUP,
             kernel: Kernel::Global,
-            out,
             nout,
             coef,
             coef_cols,
@@ -436,7 +432,6 @@ impl Layout {
             state,
             state_slots,
             g,
-            onchip,
             onchip_words,
             ipw: 0,
             consts,
@@ -457,14 +452,6 @@ impl Layout {
         match self.kernel {
             Kernel::Global => self.wg,
             Kernel::OnChip => self.ipw,
-        }
-    }
-
-    /// Invocations per workgroup: the workgroup size, or IPW instances of G invocations each.
-    pub fn group_invocations(&self) -> u32 {
-        match self.kernel {
-            Kernel::Global => self.wg,
-            Kernel::OnChip => self.ipw * self.g,
         }
     }
 
@@ -529,6 +516,18 @@ impl Layout {
                 lead.max(column)
             }
         }
+    }
+
+    /// The value of the header's constant `name` (tests: the typed fields against the header,
+    /// and the offsets only the shader indexes).
+    #[cfg(test)]
+    pub(crate) fn constant(&self, name: &str) -> usize {
+        let (_, v) = self
+            .consts
+            .iter()
+            .find(|(n, _)| *n == name)
+            .unwrap_or_else(|| panic!("no constant {name} in the header"));
+        *v as usize
     }
 
     /// The WGSL `const` header.
@@ -600,23 +599,11 @@ mod tests {
     }
 
     /// The typed fields and the header's `const`s are one table: every field's value is the
-    /// header's constant of its name.
+    /// header's constant of its name, and the tables are consecutive.
     #[test]
     fn the_header_declares_the_typed_offsets() {
         let l = Layout::new(5, 100, 2, 64, 40).onchip(3);
         let header = l.header();
-        let value = |name: &str| -> usize {
-            let line = header
-                .lines()
-                .find(|s| s.starts_with(&format!("const {name}: u32 = ")))
-                .unwrap_or_else(|| panic!("{name} not in the header"));
-            line.rsplit(' ')
-                .next()
-                .unwrap()
-                .trim_end_matches("u;")
-                .parse()
-                .unwrap()
-        };
         for (name, v) in [
             ("NOUT", l.nout as usize),
             ("COEF_COLS", l.coef_cols as usize),
@@ -627,25 +614,26 @@ mod tests {
             ("G", l.g as usize),
             ("ONCHIP_WORDS", l.onchip_words as usize),
             ("IPW", l.group_instances() as usize),
-            ("WGO", l.group_invocations() as usize),
-            ("O_FC", l.out.o_fc),
+            ("WGO", 3 * l.g as usize),
             ("C_NOISE", l.coef.c_noise),
             ("SH_INV_GAP", l.shared.sh_inv_gap),
             ("O_WORST_TOL", l.acc.o_worst_tol),
             ("B_TOL", l.bounds.b_tol),
             ("U_INIT_DONE", l.state.init_done),
-            ("W_ACT", l.onchip.w_act),
         ] {
-            assert_eq!(value(name), v, "{name}");
+            assert_eq!(l.constant(name), v, "{name}");
+            assert!(
+                header.contains(&format!("const {name}: u32 = {v}u;\n")),
+                "{name}"
+            );
         }
-        // the tables are consecutive: each ends where the next range's total begins
-        assert_eq!(l.out.o_fc + l.waves as usize, l.nout as usize);
+        assert_eq!(l.constant("O_FC") + l.waves as usize, l.nout as usize);
         assert_eq!(l.coef.c_noise + 3, l.coef_cols as usize);
         assert_eq!(
             l.shared.sh_inv_gap + l.sigma_points as usize,
             l.shared_len as usize
         );
         assert_eq!(l.bounds.b_est, l.acc_slots as usize);
-        assert_eq!(l.onchip.w_act + 1, l.onchip_words as usize);
+        assert_eq!(l.constant("W_ACT") + 1, l.onchip_words as usize);
     }
 }

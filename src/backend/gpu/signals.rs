@@ -328,27 +328,21 @@ mod tests {
             Output::Signal { family, .. } => Some(family),
             _ => None,
         };
-        let o = &l.out;
-        assert_eq!(family(o.o_r), Some(Family::R));
+        assert_eq!(family(l.constant("O_R")), Some(Family::R));
         for i in 0..n {
-            for (name, at, fam) in [
-                ("O_Q", o.o_q, Family::Q),
-                ("O_D0", o.o_d0, Family::D0),
-                ("O_D1", o.o_d1, Family::D1),
-                ("O_F", o.o_f, Family::F),
+            for (name, fam) in [
+                ("O_Q", Family::Q),
+                ("O_D0", Family::D0),
+                ("O_D1", Family::D1),
+                ("O_F", Family::F),
             ] {
-                assert_eq!(family(at + i), Some(fam), "{name} + {i}");
+                assert_eq!(family(l.constant(name) + i), Some(fam), "{name} + {i}");
             }
         }
         for w in 0..p.waves() {
-            assert!(
-                matches!(p.outputs[o.o_fs + w], Output::WaveSin { .. }),
-                "wave {w}"
-            );
-            assert!(
-                matches!(p.outputs[o.o_fc + w], Output::WaveCos { .. }),
-                "wave {w}"
-            );
+            let at = |name: &str| &p.outputs[l.constant(name) + w];
+            assert!(matches!(at("O_FS"), Output::WaveSin { .. }), "wave {w}");
+            assert!(matches!(at("O_FC"), Output::WaveCos { .. }), "wave {w}");
         }
         let mut row = vec![0.0; p.width()];
         let mut coef = Vec::new();
