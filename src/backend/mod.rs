@@ -12,8 +12,8 @@ use std::ops::{Add, AddAssign, Div, Mul, MulAssign, Neg, Sub};
 
 pub use crate::batch::Precision;
 
-/// The scalar a kernel computes in. Arithmetic is plain IEEE (no fused multiply-add), so every
-/// instruction set gives the same bits.
+/// The scalar a kernel computes in. Every operation is a correctly rounded IEEE one, the fused
+/// multiply-adds included ([`Real::mul_add`]), so every instruction set gives the same bits.
 pub trait Real:
     Copy
     + Into<f64>

@@ -29,33 +29,24 @@ pub const LANES_F32: usize = 16;
 pub const LANES_F64: usize = 8;
 /// Lanes of the wide chunks that batches with at least one wide chunk per worker thread use:
 /// 256 bytes per field and node (four 512-bit or eight 256-bit vectors), so every recurrence
-/// step along x has that many independent vector operations in flight. Measured on the 2-core
-/// AVX2 host, B = 4096, A = 2, A0 = A1 = 3, interleaved: f32 1.31·10⁹ (16 lanes) → 1.65·10⁹
-/// (64); f64 6.7·10⁸ (8 lanes) → 9.1·10⁸ (32). Lanes are independent, so the bits of an
+/// step along x has that many independent vector operations in flight (docs/BENCHMARKS.md,
+/// "Measurements behind the CPU backend's constants"). Lanes are independent, so the bits of an
 /// instance do not depend on the chunk width (tests/precision.rs, tests/sweep.rs).
 pub const WIDE_LANES_F32: usize = 64;
 pub const WIDE_LANES_F64: usize = 32;
 
 /// The largest state (Dirichlet-Robin and observer groups, 3N + 1 fields) of one wide chunk
 /// where the L2 cache per core is unknown or smaller: beyond it the narrow chunks are faster,
-/// because the chunks in flight (one per thread) no longer share the cache. Measured on the
-/// 2-core AVX2 host (M = 100, A = 2, A0 = A1 = 3, check on, B·N = 20 480, node-updates/s, narrow
-/// against wide; the chunks then also held f on the grid, N more fields): N = 10 (0.8 MB wide)
-/// 2.10–2.19 vs 2.12–2.20·10⁹ in f32, 1.22–1.23 vs 1.20–1.21·10⁹ in f64; N = 20 (1.6 MB)
-/// 2.16–2.19 vs 1.97–2.01 and 1.21–1.22 vs 1.09–1.10; N = 50 (3.9 MB) 2.14 vs 1.50–1.55 and
-/// 1.12–1.21 vs 0.93–0.95. (Before the lane-block kernel the narrow chunks were slower up to
-/// N = 50, and the limit was 4 MiB.)
+/// because the chunks in flight (one per thread) no longer share the cache (measured on the
+/// 2-core AVX2 host: docs/BENCHMARKS.md, "Measurements behind the CPU backend's constants").
 pub const WIDE_CHUNK_MAX_BYTES: usize = 1 << 20;
 
 /// The largest wide-chunk state on this machine: a thread's share of an L2 cache (its size over
 /// the logical CPUs that share it) where that is larger than [`WIDE_CHUNK_MAX_BYTES`] (Linux:
-/// sysfs; elsewhere the constant). Measured on a 2-core AVX-512 Xeon with 2 MiB of L2 per core
-/// (two threads, wide against narrow, 10⁹ node-updates/s, best of 3 rounds): N = 20 (1.6 MB
-/// wide) f32 4.85 vs 3.58, f64 1.85 vs 1.75; M = 400 (1.6 MB) 4.03 vs 2.90 and 1.85 vs 1.54;
-/// N = 25 (1.97 MB) 2.87 vs 2.24 and 1.43 vs 1.29; M = 800 (3.3 MB) 3.09 vs 2.89 and 1.45 vs
-/// 1.38; N = 50 (3.9 MB) 2.18 vs 2.49 and 1.22 vs 1.35 (docs/BENCHMARKS.md). So wide up to
-/// about the L2 size there, against about half of it on the AVX2 host. The chunk width never
-/// changes an instance's bits.
+/// sysfs; elsewhere the constant): on a 2-core AVX-512 Xeon with 2 MiB of L2 per core the wide
+/// chunks were faster up to about the L2 size, against about half of it on the AVX2 host
+/// (docs/BENCHMARKS.md, "Measurements behind the CPU backend's constants"). The chunk width
+/// never changes an instance's bits.
 pub fn wide_chunk_max_bytes() -> usize {
     static BYTES: std::sync::OnceLock<usize> = std::sync::OnceLock::new();
     *BYTES.get_or_init(|| {
