@@ -30,7 +30,7 @@ pub mod signals;
 pub mod sweep;
 pub mod theory;
 
-pub use backend::simulate;
+pub use backend::{BackendChoice, Engine, simulate};
 pub use batch::{Batch, BatchOptions, BatchResult, Precision};
 /// The `pdesync` command line (`src/main.rs` calls only this): parses the arguments, runs the
 /// command, returns the exit code (0 success, 130 interrupted, 2 any other error).
