@@ -50,7 +50,6 @@ pub(crate) struct Shared<R> {
     /// Norms of the initial data for the theorems' bounds.
     pub(crate) initial_norms: InitialNorms,
     pub(crate) lambda: f64,
-    pub(crate) alpha: f64,
     pub(crate) l: f64,
     pub(crate) h: f64,
 }
@@ -130,7 +129,6 @@ impl<R: Real> Shared<R> {
             init_qh: sc.initial.qh.iter().map(on_grid).collect(),
             initial_norms: InitialNorms::default(),
             lambda: sys.lambda,
-            alpha: sys.alpha,
             l: sys.l,
             h: ops.h,
         };

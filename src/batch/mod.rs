@@ -133,6 +133,23 @@ impl Batch {
         })
     }
 
+    /// The first step the theorem check applies, t0 = step dt (>= 1): the spec's `start_step`,
+    /// else [`CheckSpec::default_start_step`]; `None` without the check. Both backends start
+    /// their checks here.
+    pub fn check_start_step(&self) -> Option<usize> {
+        self.theorems.as_ref().map(|s| {
+            s.start_step
+                .unwrap_or_else(|| {
+                    CheckSpec::default_start_step(
+                        self.grid.h(),
+                        self.scenario.system.alpha,
+                        self.grid.dt,
+                    )
+                })
+                .max(1)
+        })
+    }
+
     /// Draws the noise with key `seed`, each value held for `hold` time units (a whole number
     /// of steps); instance b is instance `first_id + b` of the generator.
     pub fn with_noise(mut self, seed: u64, hold: f64, first_id: u64) -> Result<Batch> {
@@ -254,4 +271,42 @@ pub struct BatchResult {
     pub backend: &'static str,
     /// The GPU adapter's name (None on the CPU).
     pub adapter: Option<String>,
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::model::{Amplitudes, PhaseShifts};
+
+    fn paper_batch(m: usize, dt: f64) -> Batch {
+        let sc = Scenario::paper(5).unwrap();
+        let inst = Instance {
+            gains: sc.gains.clone(),
+            amplitudes: Amplitudes::default(),
+            phases: PhaseShifts::default(),
+            noise: Default::default(),
+            inputs_scale: 1.0,
+        };
+        Batch::new(sc, Grid::new(m, dt, 10.0 * dt).unwrap(), vec![inst]).unwrap()
+    }
+
+    /// The check starts at t0 = max(2 dt, 25 h^2 / alpha) by default, at an explicit step
+    /// (at least 1) when given, and nowhere without the check.
+    #[test]
+    fn the_check_starts_where_the_spec_or_the_default_says() {
+        let mut b = paper_batch(100, 1e-3);
+        let alpha = b.scenario.system.alpha;
+        // 25 h^2 / alpha / dt steps, rounded up, at least 2
+        let want = ((25.0 * 1e-4 / alpha / 1e-3 - 1e-9_f64).ceil() as usize).max(2);
+        assert_eq!(b.check_start_step(), Some(want));
+        // a time step far above 25 h^2 / alpha: 2 dt
+        assert!(25.0 * 0.0625 / alpha < 10.0);
+        assert_eq!(paper_batch(4, 10.0).check_start_step(), Some(2));
+        b.theorems.as_mut().unwrap().start_step = Some(7);
+        assert_eq!(b.check_start_step(), Some(7));
+        b.theorems.as_mut().unwrap().start_step = Some(0);
+        assert_eq!(b.check_start_step(), Some(1));
+        b.theorems = None;
+        assert_eq!(b.check_start_step(), None);
+    }
 }

@@ -69,11 +69,7 @@ pub(crate) fn run_chunk<R: Real, const L: usize, const ISA: u8>(
     }
     let checks: Vec<Option<&TheoremCheck>> =
         check_of.iter().map(|k| k.map(|k| &distinct[k])).collect();
-    let start_step = spec.map_or(1, |s| {
-        s.start_step
-            .unwrap_or_else(|| CheckSpec::default_start_step(sh.h, sh.alpha, sh.t0_dt))
-            .max(1)
-    });
+    let start_step = batch.check_start_step().unwrap_or(1);
     let mut measures = InputMeasures {
         f: vec![0.0; n],
         q: vec![0.0; n],

@@ -34,7 +34,7 @@ use crate::metrics::{FieldSample, Inputs, InstanceMetrics, Snapshot, Sups, Trace
 use crate::model::Instance;
 use crate::signals::Signal;
 use crate::signals::noise::{NoiseSpec, unit_signed};
-use crate::theory::check::{CheckSpec, TheoremCheck};
+use crate::theory::check::TheoremCheck;
 use crate::theory::{BoundData, Constants, InitialNorms, InputMeasures};
 
 mod combine;

@@ -27,11 +27,7 @@ impl<'a> Plan<'a> {
         let spec = batch.theorems.as_ref();
         let sigma_points = spec.map_or(1, |s| s.sigma.sigma.len());
         let layout = Layout::new(sh.n, sh.m, program.waves(), sigma_points, program.width());
-        let check_from = spec.map_or(u32::MAX, |s| {
-            s.start_step
-                .unwrap_or_else(|| CheckSpec::default_start_step(sh.h, sh.alpha, sh.t0_dt))
-                .max(1) as u32
-        });
+        let check_from = batch.check_start_step().map_or(u32::MAX, |s| s as u32);
         Plan {
             batch,
             sh,
