@@ -4,9 +4,11 @@
 //!
 //! Layout, every dependency pointing down: [`rng`] (Philox), `aligned` (cache-line aligned
 //! arrays for the CPU kernel and the lane check), [`signals`] (inputs as data),
-//! [`model`] (the system and scenarios), [`discretisation`] (the scheme), [`theory`] (the
-//! theorems' constants, bounds and check), [`metrics`] (what is measured), [`batch`] (what every
-//! backend consumes and returns), [`backend`] (CPU and GPU), [`reports`] (files written),
+//! [`model`] (the system and scenarios), [`discretisation`] (the scheme's operators),
+//! [`theory`] (the theorems' constants, bounds and check), [`metrics`] (what is measured),
+//! [`batch`] (what every backend consumes and returns), [`scheme`] (one readable reference of
+//! the scheme: one instance, f64, node by node, what every backend is tested against),
+//! [`backend`] (CPU and GPU), [`reports`] (files written),
 //! [`sweep`] (Monte Carlo sweeps over a run directory: run, resume, shards, merge), and `cli`
 //! (the command line, behind the default cargo feature `cli`; `default-features = false` gives
 //! the library without clap and indicatif).
@@ -26,6 +28,7 @@ pub mod model;
 pub mod probes;
 pub mod reports;
 pub mod rng;
+pub mod scheme;
 pub mod signals;
 pub mod sweep;
 pub mod theory;

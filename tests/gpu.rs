@@ -184,6 +184,21 @@ fn assert_parity(gpu: &Gpu, kernel: GpuKernel, batch: &Batch, what: &str) {
         d64 <= TOL_F64,
         "{what}: gpu vs cpu f64 differ by {d64:e} at {w64}"
     );
+    // and against the reference scheme (pdesync::scheme, node by node in f64), which takes
+    // the closed-form signals only: CPU f64 meets it to 1e-15 of the scale (tests/scheme.rs),
+    // so the GPU's tolerance is the one against CPU f64
+    if batch.inputs.is_none() && batch.instances.iter().all(|i| i.noise.is_zero()) {
+        let reference = BatchResult {
+            metrics: pdesync::scheme::simulate(batch).unwrap(),
+            ..c64
+        };
+        let (dr, wr) = worst_difference(&g, &reference);
+        eprintln!("{what} ({kernel:?}): gpu vs the reference scheme {dr:e} ({wr})");
+        assert!(
+            dr <= TOL_F64,
+            "{what}: gpu vs the reference scheme differ by {dr:e} at {wr}"
+        );
+    }
 }
 
 fn gpu_agrees_with_cpu_on_the_paper_scenarios(kernel: GpuKernel) {
