@@ -1,6 +1,6 @@
 //! Micro-benchmarks: one factored tridiagonal solve, and whole batches over a few steps.
 //! `cargo bench` runs them; `pdesync bench` is the throughput figure recorded in
-//! docs/BENCHMARKS.md.
+//! docs/benchmarks-log.md.
 
 use pdesync::backend::cpu::run as cpu_run;
 use pdesync::discretisation::{Grid, Operators};

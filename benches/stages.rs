@@ -2,7 +2,7 @@
 //! (one thread): `cargo bench --features probes --bench stages`. For profiling, where perf
 //! cannot tell the inlined stages apart. `PDESYNC_STAGES_ISA=avx2` times the AVX2 path on a
 //! processor with AVX-512; `PDESYNC_STAGES_REPS=8` prints each stage's minimum over 8
-//! repetitions (default 3). docs/BENCHMARKS.md records what it printed.
+//! repetitions (default 3). docs/benchmarks-log.md records what it printed.
 
 use pdesync::Precision;
 use pdesync::probes::{STAGES, kernel_stages, lane_check_observe};

@@ -2,7 +2,7 @@
 //! of 64 bytes they load as one vector (one 512-bit or two 256-bit registers) is then one cache
 //! line. A `Vec` starts wherever the allocator puts it (16 bytes past a line in most chunks of
 //! a run with the theorem check on, whose allocations come first), and then every such load
-//! straddles two lines, which cost a measurable share of a run (docs/BENCHMARKS.md, "CPU kernel:
+//! straddles two lines, which cost a measurable share of a run (docs/benchmarks-log.md, "CPU kernel:
 //! aligned arrays").
 
 use aligned_vec::{AVec, ConstAlign};

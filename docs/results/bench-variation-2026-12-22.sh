@@ -1,5 +1,5 @@
 #!/bin/bash
-# Lanes that differ against uniform lanes (issue 32 item 2; docs/BENCHMARKS.md, 2026-12-22):
+# Lanes that differ against uniform lanes (issue 32 item 2; docs/benchmarks-log.md, 2026-12-22):
 # uniform, --random-phases and --random-amplitudes in turn, order rotated every round.
 # BIN=target/release/pdesync ROUNDS=4 bash bench-variation-2026-12-22.sh
 BIN=${BIN:-target/release/pdesync}; ROUNDS=${ROUNDS:-4}

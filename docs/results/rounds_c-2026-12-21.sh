@@ -1,5 +1,5 @@
 #!/bin/bash
-# Interleaved rounds (docs/BENCHMARKS.md, 2026-12-21): the pdesync binaries in $BINS and the C
+# Interleaved rounds (docs/benchmarks-log.md, 2026-12-21): the pdesync binaries in $BINS and the C
 # peer (CPEER_LIB from c_peer/build.sh, peers venv at /work/peervenv), order reversed every round.
 # BINS="old/pdesync new/pdesync" ROUNDS=6 bash rounds_c-2026-12-21.sh
 ROUNDS=${ROUNDS:-4}; B=4096; T=2

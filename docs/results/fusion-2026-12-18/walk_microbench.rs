@@ -1,4 +1,4 @@
-// Stand-alone loop of the fused combination + forward walk (docs/BENCHMARKS.md, section "the
+// Stand-alone loop of the fused combination + forward walk (docs/benchmarks-log.md, section "the
 // combination of step n fused with the forward sweep of step n + 1, tried and not kept").
 // Build: `cargo new walk && cp walk_microbench.rs walk/src/main.rs`, edition 2024, no
 // dependencies, `[profile.release] codegen-units = 1`; run `cargo run --release` on an AVX-512

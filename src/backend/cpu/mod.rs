@@ -29,7 +29,7 @@ pub const LANES_F32: usize = 16;
 pub const LANES_F64: usize = 8;
 /// Lanes of the wide chunks that batches with at least one wide chunk per worker thread use:
 /// 256 bytes per field and node (four 512-bit or eight 256-bit vectors), so every recurrence
-/// step along x has that many independent vector operations in flight (docs/BENCHMARKS.md,
+/// step along x has that many independent vector operations in flight (docs/benchmarks-log.md,
 /// "Measurements behind the CPU backend's constants"). Lanes are independent, so the bits of an
 /// instance do not depend on the chunk width (tests/precision.rs, tests/sweep.rs).
 pub const WIDE_LANES_F32: usize = 64;
@@ -38,14 +38,14 @@ pub const WIDE_LANES_F64: usize = 32;
 /// The largest state (Dirichlet-Robin and observer groups, 3N + 1 fields) of one wide chunk
 /// where the L2 cache per core is unknown or smaller: beyond it the narrow chunks are faster,
 /// because the chunks in flight (one per thread) no longer share the cache (measured on the
-/// 2-core AVX2 host: docs/BENCHMARKS.md, "Measurements behind the CPU backend's constants").
+/// 2-core AVX2 host: docs/benchmarks-log.md, "Measurements behind the CPU backend's constants").
 pub const WIDE_CHUNK_MAX_BYTES: usize = 1 << 20;
 
 /// The largest wide-chunk state on this machine: a thread's share of an L2 cache (its size over
 /// the logical CPUs that share it) where that is larger than [`WIDE_CHUNK_MAX_BYTES`] (Linux:
 /// sysfs; elsewhere the constant): on a 2-core AVX-512 Xeon with 2 MiB of L2 per core the wide
 /// chunks were faster up to about the L2 size, against about half of it on the AVX2 host
-/// (docs/BENCHMARKS.md, "Measurements behind the CPU backend's constants"). The chunk width
+/// (docs/benchmarks-log.md, "Measurements behind the CPU backend's constants"). The chunk width
 /// never changes an instance's bits.
 pub fn wide_chunk_max_bytes() -> usize {
     static BYTES: std::sync::OnceLock<usize> = std::sync::OnceLock::new();

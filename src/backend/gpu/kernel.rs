@@ -10,7 +10,7 @@
 //!
 //! `auto` takes `onchip` on hardware adapters when one instance fits, else `global`: on a
 //! software adapter (llvmpipe) workgroup memory is ordinary memory and the barriers cost more
-//! than they save (docs/BENCHMARKS.md has both on llvmpipe).
+//! than they save (docs/benchmarks-log.md has both on llvmpipe).
 
 use super::layout::{Kernel, Layout};
 use crate::error::{Error, Result};

@@ -43,7 +43,7 @@ impl<'a, R: Real, const L: usize> Chunk<'a, R, L> {
     /// per norm): AVX2 has 16 vector registers, and four norms of 64 f32 lanes (32 vectors)
     /// were spilled at every node; f64 takes 8 lanes there since ||qh_i|| moved to the
     /// observer (three norms).
-    /// The widths were measured per path (docs/BENCHMARKS.md: 2026-12-14 on AVX-512, 2026-12-21
+    /// The widths were measured per path (docs/benchmarks-log.md: 2026-12-14 on AVX-512, 2026-12-21
     /// and 2026-12-22 on AVX2).
     #[inline(always)]
     pub(super) fn combine_and_observe<const ISA: u8>(&mut self, after_step: bool) {

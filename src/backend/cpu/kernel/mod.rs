@@ -189,7 +189,7 @@ struct Chunk<'a, R: Real, const L: usize> {
 /// fields, plus one cache line of zeros where they fill an even number of lines. A lane block's
 /// values at successive nodes then fall into every set of the L1 cache: with rows of 44 lines
 /// (64 f32 or 32 f64 lanes, N = 5) a walk along x used 16 of a 32 KiB L1's 64 sets
-/// (44 = 4 · 11), a quarter of its capacity (docs/BENCHMARKS.md, 2026-12-22: whole runs 5-13 %
+/// (44 = 4 · 11), a quarter of its capacity (docs/benchmarks-log.md, 2026-12-22: whole runs 5-13 %
 /// faster padded).
 fn node_stride<R: Real, const L: usize>(fields: usize) -> usize {
     let line = 64 / size_of::<R>();
@@ -252,7 +252,7 @@ fn raise_abs<R: Real, const V: usize, const ISA: u8>(acc: &mut [R; V], x: [R; V]
 /// `max` and a plain store (`Real::raise_avx`, the same bits): the compiler turns
 /// `*acc = raise(*acc, x)` into a compare and an AVX `vmaskmov` store of x where it is larger,
 /// which AMD's Zen cores run microcoded — about 20 % of a one-thread f32 run's samples on a
-/// Zen 3 EPYC, in the spread rows of the forward walks (docs/BENCHMARKS.md, 2026-12-21). AVX-512's
+/// Zen 3 EPYC, in the spread rows of the forward walks (docs/benchmarks-log.md, 2026-12-21). AVX-512's
 /// masked stores are fast; there, and on the baseline path, the plain loop.
 #[inline(always)]
 fn raise_stored<R: Real, const V: usize, const ISA: u8>(acc: &mut [R; V], x: [R; V]) {
@@ -365,7 +365,7 @@ fn sweep_forward<R: Real>(v: &mut [R], stride: usize, width: usize, m: &[R]) {
 /// `add_scaled` of four successive rows from `prev` up (`m` indexed from the lowest), block by
 /// block, so that each block's value stays in registers from one row to the next: a load of
 /// the previous row per block and row fewer, and a loop over blocks a quarter as long
-/// (docs/BENCHMARKS.md, 2026-12-22). The same operations in the same order: the same bits.
+/// (docs/benchmarks-log.md, 2026-12-22). The same operations in the same order: the same bits.
 #[inline(always)]
 fn forward4<R: Real, const V: usize>(
     prev: &[R],

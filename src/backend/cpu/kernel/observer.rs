@@ -46,7 +46,7 @@ fn back_substitute_norm<R: Real, const V: usize, const ISA: u8>(
 /// = row j - 3, `p`/`s` indexed the same way), each block's norm raised in registers from all
 /// four and stored once: a load and a store of `norm` per four nodes where there were one of
 /// each per node (the observer 95 -> 85 ns per instance-step in f32 on a Zen 3 EPYC,
-/// docs/BENCHMARKS.md, 2026-12-22). The same operations in the same order as four calls of
+/// docs/benchmarks-log.md, 2026-12-22). The same operations in the same order as four calls of
 /// `back_substitute_norm`, so the same bits.
 #[inline(always)]
 #[allow(clippy::too_many_arguments)]
