@@ -183,3 +183,28 @@ fn run_inputs_reads_a_csv_and_says_what_is_wrong() {
     assert_eq!(err.lines().count(), 1, "{err}");
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// Tabulated f per node is the one kind of input only the CPU backend takes: the batch says so
+/// (`Batch::cpu_only`, with the table's name), `auto` then picks the CPU without opening a
+/// device (`Engine::select_for`), and per-step values alone leave every backend open.
+#[test]
+fn f_per_node_is_routed_to_the_cpu() {
+    use pdesync::{BackendChoice, Engine};
+    let per_node = batch(0.0).with_inputs(&table()).unwrap();
+    let why = per_node.cpu_only().expect("f per node is cpu only");
+    assert!(
+        why.contains("per node") && why.contains("'closed forms'"),
+        "{why}"
+    );
+    let (engine, notice) =
+        Engine::select_for(BackendChoice::Auto, None, Precision::F32, true).unwrap();
+    assert_eq!((engine.name(), notice), ("cpu", None));
+    let res = pdesync::simulate(&per_node, Precision::F32, None).unwrap();
+    assert_eq!(res.backend, "cpu");
+
+    let steps = (T_END / DT).round() as usize;
+    let per_step =
+        InputTable::per_step(vec![(Channel::F(0), vec![0.5; steps + 1])], "per step").unwrap();
+    assert_eq!(batch(0.0).with_inputs(&per_step).unwrap().cpu_only(), None);
+    assert_eq!(batch(1.0).cpu_only(), None);
+}

@@ -107,14 +107,16 @@ impl Backend {
         })
     }
 
-    /// The engine, and auto's fallback notice; tabulated f per node runs on the CPU under auto.
+    /// The engine, and auto's fallback notice; a batch only the CPU takes (tabulated f per
+    /// node, `Batch::cpu_only`) runs on the CPU under auto.
     pub fn engine(&self, batch: &Batch) -> pdesync::Result<(Engine, Option<String>)> {
-        let per_node = batch.inputs.as_ref().is_some_and(|t| t.f_node.is_some());
-        if per_node && self.choice == BackendChoice::Auto {
-            return Ok((Engine::Cpu, None));
-        }
-        let (engine, notice) =
-            Engine::select(self.choice, self.adapter.as_deref(), self.precision)?;
+        let cpu_only = batch.cpu_only().is_some();
+        let (engine, notice) = Engine::select_for(
+            self.choice,
+            self.adapter.as_deref(),
+            self.precision,
+            cpu_only,
+        )?;
         Ok((engine.with_gpu_kernel(self.gpu_kernel), notice))
     }
 }

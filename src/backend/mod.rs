@@ -287,6 +287,21 @@ impl Engine {
         }
     }
 
+    /// [`Engine::select`] for batches of which some only the CPU backend takes
+    /// ([`Batch::cpu_only`](crate::Batch::cpu_only)): `auto` then picks the CPU without
+    /// opening a device; an explicit `gpu` is left to refuse them with the reason.
+    pub fn select_for(
+        choice: BackendChoice,
+        adapter: Option<&str>,
+        precision: Precision,
+        cpu_only: bool,
+    ) -> crate::Result<(Engine, Option<String>)> {
+        if cpu_only && choice == BackendChoice::Auto {
+            return Ok((Engine::Cpu, None));
+        }
+        Engine::select(choice, adapter, precision)
+    }
+
     pub fn name(&self) -> &'static str {
         match self {
             Engine::Cpu => "cpu",
@@ -383,9 +398,7 @@ pub fn simulate(
     precision: Precision,
     progress: Option<&(dyn Fn(usize) + Sync)>,
 ) -> crate::Result<crate::BatchResult> {
-    if batch.inputs.as_ref().is_some_and(|t| t.f_node.is_some()) {
-        return cpu::run(batch, precision, progress);
-    }
-    let (engine, _notice) = Engine::select(BackendChoice::Auto, None, precision)?;
+    let cpu_only = batch.cpu_only().is_some();
+    let (engine, _notice) = Engine::select_for(BackendChoice::Auto, None, precision, cpu_only)?;
     engine.simulate(batch, precision, progress)
 }

@@ -175,6 +175,13 @@ impl Batch {
         Ok(self)
     }
 
+    /// Why only the CPU backend takes this batch, if it does ([`StepInputs::cpu_only`]):
+    /// [`Engine::select_for`](crate::Engine::select_for) routes `auto` to the CPU by it, and
+    /// the GPU backend refuses such a batch with this text.
+    pub fn cpu_only(&self) -> Option<String> {
+        self.inputs.as_deref().and_then(StepInputs::cpu_only)
+    }
+
     /// Stops the run with [`Error::Interrupted`] once `cancel` is set (polled, see [`Cancel`]).
     pub fn with_cancel(mut self, cancel: Cancel) -> Batch {
         self.cancel = Some(cancel);

@@ -84,7 +84,18 @@ pub struct BackendArgs {
 impl BackendArgs {
     /// Resolves the backend; prints auto's fallback notice unless `quiet`.
     pub fn engine(&self, precision: crate::Precision, quiet: bool) -> Result<Engine> {
-        let (engine, notice) = Engine::select(self.backend, self.adapter.as_deref(), precision)?;
+        self.engine_for(precision, quiet, false)
+    }
+
+    /// `engine` for batches only the CPU backend may take (`Engine::select_for`).
+    pub fn engine_for(
+        &self,
+        precision: crate::Precision,
+        quiet: bool,
+        cpu_only: bool,
+    ) -> Result<Engine> {
+        let adapter = self.adapter.as_deref();
+        let (engine, notice) = Engine::select_for(self.backend, adapter, precision, cpu_only)?;
         let engine = engine.with_gpu_kernel(self.gpu_kernel);
         if let Some(n) = notice
             && !quiet

@@ -1,7 +1,7 @@
 //! `pdesync run`: one instance, traced, with its summary and manifest.
 
 use super::{BackendArgs, SystemArgs, backend_json};
-use crate::backend::{BackendChoice, Precision};
+use crate::backend::Precision;
 use crate::error::Result;
 use crate::metrics::max_of;
 use crate::reports;
@@ -60,13 +60,10 @@ pub fn run(a: &RunArgs) -> Result<()> {
     }
     reports::dir_kind::check_dir(&a.out, "run", a.force)?;
     reports::prepare_dir(&a.out)?;
-    // tabulated f per node runs on the cpu: auto picks it, an explicit gpu is refused by the backend
-    let per_node = batch.inputs.as_ref().is_some_and(|t| t.f_node.is_some());
-    let engine = if per_node && a.backend.backend == BackendChoice::Auto {
-        crate::backend::Engine::Cpu
-    } else {
-        a.backend.engine(a.precision, a.quiet)?
-    };
+    // a batch only the cpu takes (tabulated f per node): auto picks the cpu, an explicit gpu
+    // is refused by the backend
+    let cpu_only = batch.cpu_only().is_some();
+    let engine = a.backend.engine_for(a.precision, a.quiet, cpu_only)?;
     let backend = engine.name();
     let res = engine.simulate(&batch, a.precision, None)?;
     let settings = reports::run_dir::RunSettings {

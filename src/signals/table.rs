@@ -305,6 +305,19 @@ impl StepInputs {
     pub fn has_f(&self) -> bool {
         self.f.is_some() || self.f_node.is_some()
     }
+
+    /// Why only the CPU backend takes these inputs, if it does: f per node (`f_i_j` columns;
+    /// the GPU kernels form f from waves and per-step values only). The one place of this
+    /// rule: `Engine::select_for` routes `auto` to the CPU by it (through
+    /// `Batch::cpu_only`), and the GPU backend refuses such a batch with this text.
+    pub fn cpu_only(&self) -> Option<String> {
+        self.f_node.as_ref().map(|_| {
+            format!(
+                "tabulated f per node (f_i_j columns of '{}') runs on the cpu backend only: use --backend cpu",
+                self.origin
+            )
+        })
+    }
 }
 
 #[cfg(test)]

@@ -741,7 +741,11 @@ impl Sweep {
         // the gains analysis runs its impulse engine on the cpu in f64 (`crate::gains`)
         let (engine, notice) = match self.spec.analysis {
             Analysis::Simulate => {
-                Engine::select(choice, self.adapter.as_deref(), self.spec.precision)?
+                // a cell's batch only the cpu takes (tabulated f per node): auto picks the cpu
+                let cpu_only = (self.cells.iter())
+                    .any(|c| c.inputs.as_deref().is_some_and(|t| t.cpu_only().is_some()));
+                let adapter = self.adapter.as_deref();
+                Engine::select_for(choice, adapter, self.spec.precision, cpu_only)?
             }
             Analysis::Gains => (Engine::Cpu, None),
         };

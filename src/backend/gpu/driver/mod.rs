@@ -92,11 +92,8 @@ pub fn run(
 ) -> Result<BatchResult> {
     let start = Instant::now();
     let steps = batch.grid.steps;
-    if let Some(tab) = batch.inputs.as_deref().filter(|t| t.f_node.is_some()) {
-        return Err(Error::input(format!(
-            "tabulated f per node (f_i_j columns of '{}') runs on the cpu backend only: use --backend cpu",
-            tab.origin
-        )));
+    if let Some(why) = batch.cpu_only() {
+        return Err(Error::input(why));
     }
     if steps >= u32::MAX as usize {
         return Err(Error::input(format!(
