@@ -405,9 +405,9 @@ fn sweep_back<R: Real>(v: &mut [R], stride: usize, width: usize, p: &[R], s: &[R
             [s[j], s[j + 1], s[j + 2], s[j + 3]],
         );
         if size_of::<R>() == 4 {
-            back4::<R, 16>((r3, r2, r1, r0), next, ps, ss);
+            back4::<R, 16, { simd::BASELINE }, false>((r3, r2, r1, r0), next, ps, ss, &mut []);
         } else {
-            back4::<R, 8>((r3, r2, r1, r0), next, ps, ss);
+            back4::<R, 8, { simd::BASELINE }, false>((r3, r2, r1, r0), next, ps, ss, &mut []);
         }
     }
     for j in (first..j).rev() {
@@ -418,29 +418,62 @@ fn sweep_back<R: Real>(v: &mut [R], stride: usize, width: usize, p: &[R], s: &[R
 
 /// `back_substitute` of four successive rows from the top one down (row j, j - 1, j - 2,
 /// j - 3; `p`/`s` indexed from the lowest), block by block, each block's value in registers
-/// from one row to the next (see `forward4`). The same operations in the same order.
+/// from one row to the next (see `forward4`). The same operations in the same order. With
+/// `NORM` (the observer), each block's running max |x| in `norm` is raised from all four rows
+/// in registers and stored once (`back_substitute_norm` four times, the same bits): a load and
+/// a store of `norm` per four nodes where there were one of each per node (the observer
+/// 95 -> 85 ns per instance-step in f32 on a Zen 3 EPYC, docs/benchmarks-log.md, 2026-12-22).
+/// Without `NORM`, `norm` is not touched and `ISA` does not matter.
 #[inline(always)]
-fn back4<R: Real, const V: usize>(
+fn back4<R: Real, const V: usize, const ISA: u8, const NORM: bool>(
     (r3, r2, r1, r0): (&mut [R], &mut [R], &mut [R], &mut [R]),
     next: &[R],
     p: [R; 4],
     s: [R; 4],
+    norm: &mut [R],
 ) {
     assert!(next.len().is_multiple_of(V), "whole lane blocks");
     let rows = r3
         .chunks_exact_mut(V)
         .zip(r2.chunks_exact_mut(V))
         .zip(r1.chunks_exact_mut(V).zip(r0.chunks_exact_mut(V)));
-    for (((c3, c2), (c1, c0)), x) in rows.zip(next.chunks_exact(V)) {
-        let mut nx: [R; V] = x.try_into().expect("one block");
-        for (c, k) in [(c3, 3), (c2, 2), (c1, 1), (c0, 0)] {
-            let mut v: [R; V] = (&*c).try_into().expect("one block");
-            for l in 0..V {
-                v[l] = p[k].mul_add(v[l], s[k] * nx[l]);
-            }
-            c.copy_from_slice(&v);
-            nx = v;
+    let blocks = rows.zip(next.chunks_exact(V));
+    if NORM {
+        assert!(norm.len() == next.len(), "a norm per lane");
+        for ((((c3, c2), (c1, c0)), x), a) in blocks.zip(norm.chunks_exact_mut(V)) {
+            let mut acc: [R; V] = (&*a).try_into().expect("one block");
+            back_block4::<R, V, ISA, true>([c3, c2, c1, c0], x, p, s, &mut acc);
+            a.copy_from_slice(&acc);
         }
+    } else {
+        for (((c3, c2), (c1, c0)), x) in blocks {
+            let mut unused = [R::ZERO; V];
+            back_block4::<R, V, ISA, false>([c3, c2, c1, c0], x, p, s, &mut unused);
+        }
+    }
+}
+
+/// One lane block of `back4`: rows j down to j - 3 from the block `x` of row j + 1, with
+/// `NORM` each result raised into `acc`.
+#[inline(always)]
+fn back_block4<R: Real, const V: usize, const ISA: u8, const NORM: bool>(
+    rows: [&mut [R]; 4],
+    x: &[R],
+    p: [R; 4],
+    s: [R; 4],
+    acc: &mut [R; V],
+) {
+    let mut nx: [R; V] = x.try_into().expect("one block");
+    for (c, k) in rows.into_iter().zip([3, 2, 1, 0]) {
+        let mut v: [R; V] = (&*c).try_into().expect("one block");
+        for l in 0..V {
+            v[l] = p[k].mul_add(v[l], s[k] * nx[l]);
+        }
+        c.copy_from_slice(&v);
+        if NORM {
+            raise_abs::<R, V, ISA>(acc, v);
+        }
+        nx = v;
     }
 }
 

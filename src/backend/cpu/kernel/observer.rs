@@ -42,46 +42,6 @@ fn back_substitute_norm<R: Real, const V: usize, const ISA: u8>(
     }
 }
 
-/// `back_substitute_norm` of four successive rows, from the top one down (`r3` = row j, `r0`
-/// = row j - 3, `p`/`s` indexed the same way), each block's norm raised in registers from all
-/// four and stored once: a load and a store of `norm` per four nodes where there were one of
-/// each per node (the observer 95 -> 85 ns per instance-step in f32 on a Zen 3 EPYC,
-/// docs/benchmarks-log.md, 2026-12-22). The same operations in the same order as four calls of
-/// `back_substitute_norm`, so the same bits.
-#[inline(always)]
-#[allow(clippy::too_many_arguments)]
-fn back_substitute_norm4<R: Real, const V: usize, const ISA: u8>(
-    r3: &mut [R],
-    r2: &mut [R],
-    r1: &mut [R],
-    r0: &mut [R],
-    next: &[R],
-    p: [R; 4],
-    s: [R; 4],
-    norm: &mut [R],
-) {
-    assert!(next.len().is_multiple_of(V), "whole lane blocks");
-    let rows = r3
-        .chunks_exact_mut(V)
-        .zip(r2.chunks_exact_mut(V))
-        .zip(r1.chunks_exact_mut(V).zip(r0.chunks_exact_mut(V)));
-    let blocks = rows.zip(next.chunks_exact(V)).zip(norm.chunks_exact_mut(V));
-    for ((((c3, c2), (c1, c0)), x), a) in blocks {
-        let mut acc: [R; V] = (&*a).try_into().expect("one block");
-        let mut nx: [R; V] = x.try_into().expect("one block");
-        for (c, k) in [(c3, 3), (c2, 2), (c1, 1), (c0, 0)] {
-            let mut v: [R; V] = (&*c).try_into().expect("one block");
-            for l in 0..V {
-                v[l] = p[k].mul_add(v[l], s[k] * nx[l]);
-            }
-            c.copy_from_slice(&v);
-            raise_abs::<R, V, ISA>(&mut acc, v);
-            nx = v;
-        }
-        a.copy_from_slice(&acc);
-    }
-}
-
 impl<'a, R: Real, const L: usize> Chunk<'a, R, L> {
     /// Step 3: observer input g0_i = w_x(0) (second-order formula, w_i(0) = q_i) and the
     /// Neumann-Robin solve of qh_i, with the step's norm max_j |qh_i| raised from each
@@ -119,9 +79,9 @@ impl<'a, R: Real, const L: usize> Chunk<'a, R, L> {
             let p = [nr_p[0], nr_p[1], nr_p[2], nr_p[3]];
             let s = [nr_s[0], nr_s[1], nr_s[2], nr_s[3]];
             if size_of::<R>() == 4 {
-                back_substitute_norm4::<R, 16, ISA>(r3, r2, r1, r0, next, p, s, norm);
+                back4::<R, 16, ISA, true>((r3, r2, r1, r0), next, p, s, norm);
             } else {
-                back_substitute_norm4::<R, 8, ISA>(r3, r2, r1, r0, next, p, s, norm);
+                back4::<R, 8, ISA, true>((r3, r2, r1, r0), next, p, s, norm);
             }
         }
         for j in (0..j).rev() {
