@@ -1,4 +1,4 @@
-//! The data layout shared by the host and `shaders/step.wgsl`: the `#[repr(C)]` uniform
+//! The data layout shared by the host and `shaders/step/`: the `#[repr(C)]` uniform
 //! [`Dims`] (WGSL twin `struct Dims`), and [`Layout`], the offsets of every column, slot and
 //! table, which the host writes into the shader as a header of `const` declarations so that
 //! both sides read them from one place.
@@ -8,7 +8,7 @@
 
 use bytemuck::{Pod, Zeroable};
 
-/// The uniform of every dispatch. Twin of `struct Dims` in `shaders/step.wgsl`.
+/// The uniform of every dispatch. Twin of `struct Dims` in `shaders/step/`.
 #[repr(C)]
 #[derive(Clone, Copy, Debug, Default, PartialEq, Pod, Zeroable)]
 pub struct Dims {
@@ -53,7 +53,7 @@ pub struct Dims {
     pub pad0: u32,
 }
 
-/// A buffer of the step shader (`shaders/step.wgsl`'s `@group(0)` bindings).
+/// A buffer of the step shader (`shaders/step/`'s `@group(0)` bindings).
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum StepBuffer {
     /// The uniform [`Dims`].
@@ -578,8 +578,19 @@ pub const ONCHIP: &str = include_str!("../../../shaders/onchip.wgsl");
 /// `shaders/philox.wgsl`, the generator's twin (prepended to the step shader).
 pub const PHILOX: &str = include_str!("../../../shaders/philox.wgsl");
 
-/// `shaders/step.wgsl`: the step's functions, reaching the state through the variants' accessors.
-pub const SHADER: &str = include_str!("../../../shaders/step.wgsl");
+/// `shaders/step/`: the step's functions, one file per stage in this order (the prelude's
+/// comment says what each holds), reaching the state through the variants' accessors.
+pub const SHADER: &str = concat!(
+    include_str!("../../../shaders/step/prelude.wgsl"),
+    include_str!("../../../shaders/step/signals.wgsl"),
+    include_str!("../../../shaders/step/dirichlet_robin.wgsl"),
+    include_str!("../../../shaders/step/observer.wgsl"),
+    include_str!("../../../shaders/step/controls.wgsl"),
+    include_str!("../../../shaders/step/combine.wgsl"),
+    include_str!("../../../shaders/step/metrics.wgsl"),
+    include_str!("../../../shaders/step/theorems.wgsl"),
+    include_str!("../../../shaders/step/driver.wgsl"),
+);
 
 #[cfg(test)]
 mod tests {

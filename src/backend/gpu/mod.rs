@@ -1,4 +1,4 @@
-//! GPU backend: `shaders/step.wgsl` through wgpu in f32, in two kernel variants (one invocation per
+//! GPU backend: `shaders/step/` through wgpu in f32, in two kernel variants (one invocation per
 //! instance with the state in storage buffers, or one per field with it on chip; [`kernel`]).
 //!
 //! - [`context`]: which adapters wgpu sees, and the device opened on the chosen one (once per

@@ -233,7 +233,7 @@ pub(super) fn pipelines(
     let device = &gpu.device;
     let shader_scope = device.push_error_scope(wgpu::ErrorFilter::Validation);
     let desc = wgpu::ShaderModuleDescriptor {
-        label: Some("step.wgsl"),
+        label: Some("shaders/step"),
         source: wgpu::ShaderSource::Wgsl(source.as_str().into()),
     };
     let module = if checked {
