@@ -10,6 +10,11 @@ pub enum Error {
     /// A parameter, flag or scenario that cannot be simulated as given.
     #[error("{0}")]
     Input(String),
+    /// A named value that cannot be simulated as given: `key` is its name as the message
+    /// spells it (a spec's key, a flag without its dashes, or a model quantity: "dt",
+    /// "gains", "amplitudes.A", "noise d0"), `message` the whole one-line message.
+    #[error("{message}")]
+    Invalid { key: String, message: String },
     /// The state of an instance stopped being finite.
     #[error("instance {instance}: the state became non-finite at t = {t} (step {step})")]
     NonFinite {
@@ -39,6 +44,36 @@ pub enum Error {
 impl Error {
     pub fn input(message: impl Into<String>) -> Self {
         Error::Input(message.into())
+    }
+    /// The value of `key` is wrong; `message` says how (and names it).
+    pub fn invalid(key: impl Into<String>, message: impl Into<String>) -> Self {
+        Error::Invalid {
+            key: key.into(),
+            message: message.into(),
+        }
+    }
+    /// The key of an [`Error::Invalid`]: which parameter was wrong.
+    pub fn key(&self) -> Option<&str> {
+        match self {
+            Error::Invalid { key, .. } => Some(key),
+            _ => None,
+        }
+    }
+    /// True for the errors of bad input ([`Error::Input`], [`Error::Invalid`]).
+    pub fn is_input(&self) -> bool {
+        matches!(self, Error::Input(_) | Error::Invalid { .. })
+    }
+    /// An input error with `context` before its message ("instance 3: ..."), its key kept;
+    /// other errors unchanged.
+    pub fn in_context(self, context: impl std::fmt::Display) -> Self {
+        match self {
+            Error::Input(m) => Error::Input(format!("{context}: {m}")),
+            Error::Invalid { key, message } => Error::Invalid {
+                key,
+                message: format!("{context}: {message}"),
+            },
+            other => other,
+        }
     }
     fn io(op: IoOp, path: impl Into<PathBuf>, source: std::io::Error) -> Self {
         Error::Io {

@@ -11,8 +11,9 @@ pandas and matplotlib are optional: without pandas, ``to_pandas()``, ``Run.trace
 ``Sweep.table()`` raise ImportError and ``to_dict()`` / ``Run.trace_dict`` / ``Sweep.table_dict()``
 give dicts of NumPy arrays; ``pdesync.plot`` needs matplotlib.
 
-Errors: bad input raises :class:`InputError` (a ``ValueError``) with the CLI's message; a
-missing file ``FileNotFoundError``; a state that became non-finite ``FloatingPointError``; Ctrl-C
+Errors: bad input raises :class:`InputError` (a ``ValueError``) with the CLI's message and,
+where the message is about one parameter, its name in ``key`` (``"dt"``, ``"gains"``,
+``"amplitudes.A"``; otherwise None); a missing file ``FileNotFoundError``; a state that became non-finite ``FloatingPointError``; Ctrl-C
 ``KeyboardInterrupt`` within about a second (a sweep is left resumable); anything else
 ``RuntimeError``. The computation runs without the GIL.
 """

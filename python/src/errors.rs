@@ -8,6 +8,7 @@ use pyo3::exceptions::{
     PyFileNotFoundError, PyFloatingPointError, PyKeyboardInterrupt, PyOSError, PyRuntimeError,
     PyValueError,
 };
+use pyo3::prelude::*;
 use pyo3::{PyErr, create_exception};
 
 create_exception!(
@@ -23,6 +24,7 @@ pub fn to_py(e: pdesync::Error) -> PyErr {
     let text = e.to_string();
     match e {
         Error::Input(_) => InputError::new_err(text),
+        Error::Invalid { key, .. } => with_key(InputError::new_err(text), key),
         Error::Io { source, .. } if source.kind() == std::io::ErrorKind::NotFound => {
             PyFileNotFoundError::new_err(text)
         }
@@ -31,6 +33,16 @@ pub fn to_py(e: pdesync::Error) -> PyErr {
         Error::Interrupted => PyKeyboardInterrupt::new_err(text),
         Error::Gpu(_) | Error::Encode { .. } => PyRuntimeError::new_err(text),
     }
+}
+
+/// An `InputError` with its `key` attribute: the parameter that was wrong (`pdesync::Error::key`,
+/// e.g. "dt", "gains", "amplitudes.A"). Without one, the class attribute (None) answers.
+fn with_key(err: PyErr, key: String) -> PyErr {
+    Python::attach(|py| {
+        // an attribute that cannot be set leaves the exception as it is
+        let _ = err.value(py).setattr("key", key);
+    });
+    err
 }
 
 /// An input error raised from the bindings' own checks.

@@ -20,7 +20,10 @@ static ALLOCATOR: mimalloc::MiMalloc = mimalloc::MiMalloc;
 
 #[pymodule]
 fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
-    m.add("InputError", m.py().get_type::<errors::InputError>())?;
+    let input_error = m.py().get_type::<errors::InputError>();
+    // the parameter an error concerns; None unless the error names one (set per instance)
+    input_error.setattr("key", m.py().None())?;
+    m.add("InputError", input_error)?;
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
     m.add("SIGMA_POINTS", pdesync::theory::SigmaGrid::DEFAULT_POINTS)?;
     m.add_function(wrap_pyfunction!(batch::simulate_batch, m)?)?;

@@ -37,6 +37,23 @@ def test_input_errors_are_value_errors_with_the_cli_message():
         assert "\n" not in str(e.value)
 
 
+def test_input_errors_name_the_parameter_in_their_key():
+    g = np.full((2, 5), 0.5)
+    for call, key in [
+        (lambda: pdesync.simulate_batch(g, dt=-1.0), "dt"),
+        (lambda: pdesync.simulate_batch(np.full((2, 5), 1.5)), "gains"),
+        (lambda: pdesync.run(grid=0), "grid"),
+        (lambda: pdesync.constants([0.5, 2.0]), "gains"),
+    ]:
+        with pytest.raises(pdesync.InputError) as e:
+            call()
+        assert e.value.key == key, (key, str(e.value))
+    # a message about no single value has no key
+    with pytest.raises(pdesync.InputError) as e:
+        pdesync.Sweep({"instances": 3})
+    assert e.value.key is None
+
+
 def test_missing_files_raise_file_not_found(tmp_path):
     with pytest.raises(FileNotFoundError):
         pdesync.Sweep(tmp_path / "missing.toml")

@@ -103,19 +103,18 @@ impl Batch {
         }
         for (b, inst) in instances.iter().enumerate() {
             inst.validate(&scenario.system, options.gains)
-                .map_err(|e| match e {
-                    Error::Input(m) if instances.len() > 1 => {
-                        Error::input(format!("instance {b}: {m}"))
-                    }
-                    other => other,
+                .map_err(|e| match instances.len() {
+                    1 => e,
+                    _ => e.in_context(format_args!("instance {b}")),
                 })?;
         }
         let t_end = grid.t_end();
         let t_settle = options.t_settle.unwrap_or(t_end / 2.0);
         if !t_settle.is_finite() || t_settle < 0.0 || t_settle >= t_end {
-            return Err(Error::input(format!(
-                "t-settle = {t_settle} must lie in [0, t-end) = [0, {t_end})"
-            )));
+            return Err(Error::invalid(
+                "t-settle",
+                format!("t-settle = {t_settle} must lie in [0, t-end) = [0, {t_end})"),
+            ));
         }
         let settle_step = (t_settle / grid.dt - 1e-9).ceil().max(0.0) as usize;
         let sigma = SigmaGrid::even(scenario.system.lambda, SigmaGrid::DEFAULT_POINTS)?;
@@ -160,7 +159,10 @@ impl Batch {
             hold_steps: hold_steps as u32,
         };
         if first_id.checked_add(self.instances.len() as u64).is_none() {
-            return Err(Error::input(format!("instance id {first_id} is too large")));
+            return Err(Error::invalid(
+                "first_id",
+                format!("instance id {first_id} is too large"),
+            ));
         }
         self.first_id = first_id;
         Ok(self)
@@ -198,10 +200,13 @@ impl Batch {
         crate::model::positive("sample-every", sample_every)?;
         let every = steps_in("sample-every", sample_every, self.grid.dt)?;
         if let Some(&bad) = instances.iter().find(|&&i| i >= self.instances.len()) {
-            return Err(Error::input(format!(
-                "traced instance {bad} does not exist (batch of {})",
-                self.instances.len()
-            )));
+            return Err(Error::invalid(
+                "trace",
+                format!(
+                    "traced instance {bad} does not exist (batch of {})",
+                    self.instances.len()
+                ),
+            ));
         }
         self.trace = TraceSpec {
             instances,

@@ -36,14 +36,18 @@ impl Grid {
     /// Validates M >= 3, dt > 0, t_end >= dt and that t_end is a whole number of steps.
     pub fn new(m: usize, dt: f64, t_end: f64) -> Result<Grid> {
         if m < 3 {
-            return Err(Error::input(format!("grid M must be at least 3, got {m}")));
+            return Err(Error::invalid(
+                "grid",
+                format!("grid M must be at least 3, got {m}"),
+            ));
         }
         positive("dt", dt)?;
         positive("t-end", t_end)?;
         if t_end < dt {
-            return Err(Error::input(format!(
-                "t-end = {t_end} is shorter than one step dt = {dt}"
-            )));
+            return Err(Error::invalid(
+                "t-end",
+                format!("t-end = {t_end} is shorter than one step dt = {dt}"),
+            ));
         }
         let steps = steps_in("t-end", t_end, dt)?;
         Ok(Grid { m, dt, steps })
@@ -69,14 +73,16 @@ pub fn steps_in(name: &str, span: f64, dt: f64) -> Result<usize> {
     let ratio = span / dt;
     let steps = ratio.round();
     if (ratio - steps).abs() > 1e-9 * ratio.max(1.0) || steps < 1.0 {
-        return Err(Error::input(format!(
-            "{name} = {span} is not a whole number of steps dt = {dt}"
-        )));
+        return Err(Error::invalid(
+            name,
+            format!("{name} = {span} is not a whole number of steps dt = {dt}"),
+        ));
     }
     if steps > u32::MAX as f64 {
-        return Err(Error::input(format!(
-            "{name} = {span} needs {steps} steps of dt = {dt}, more than 2^32"
-        )));
+        return Err(Error::invalid(
+            name,
+            format!("{name} = {span} needs {steps} steps of dt = {dt}, more than 2^32"),
+        ));
     }
     Ok(steps as usize)
 }

@@ -29,10 +29,10 @@ pub struct SystemParams {
 impl SystemParams {
     pub fn validate(&self) -> Result<()> {
         if self.n_agents < 2 {
-            return Err(Error::input(format!(
-                "the network needs at least 2 agents, got {}",
-                self.n_agents
-            )));
+            return Err(Error::invalid(
+                "agents",
+                format!("the network needs at least 2 agents, got {}", self.n_agents),
+            ));
         }
         positive("alpha", self.alpha)?;
         positive("lambda", self.lambda)?;
@@ -45,7 +45,10 @@ impl SystemParams {
 pub fn positive(name: &str, value: f64) -> Result<()> {
     finite(name, value)?;
     if value <= 0.0 {
-        return Err(Error::input(format!("{name} must be > 0, got {value}")));
+        return Err(Error::invalid(
+            name,
+            format!("{name} must be > 0, got {value}"),
+        ));
     }
     Ok(())
 }
@@ -53,7 +56,10 @@ pub fn positive(name: &str, value: f64) -> Result<()> {
 /// A finite number, or a clear error naming it.
 pub fn finite(name: &str, value: f64) -> Result<()> {
     if !value.is_finite() {
-        return Err(Error::input(format!("{name} must be finite, got {value}")));
+        return Err(Error::invalid(
+            name,
+            format!("{name} must be finite, got {value}"),
+        ));
     }
     Ok(())
 }
@@ -109,9 +115,12 @@ impl Amplitudes {
             // as a sweep's amplitude distributions: the sign of a signal is its phase (a shift
             // by pi), not its amplitude
             if value < 0.0 {
-                return Err(Error::input(format!(
-                    "{name} must be >= 0, got {value} (an amplitude; a negative sign is a phase shift by pi)"
-                )));
+                return Err(Error::invalid(
+                    name,
+                    format!(
+                        "{name} must be >= 0, got {value} (an amplitude; a negative sign is a phase shift by pi)"
+                    ),
+                ));
             }
         }
         Ok(())
@@ -150,7 +159,10 @@ impl NoiseAmplitudes {
         ] {
             finite(name, value)?;
             if value < 0.0 {
-                return Err(Error::input(format!("{name} must be >= 0, got {value}")));
+                return Err(Error::invalid(
+                    name,
+                    format!("{name} must be >= 0, got {value}"),
+                ));
             }
         }
         Ok(())
@@ -202,10 +214,13 @@ impl GainRange {
     pub fn check(self, i: usize, k: f64, l: f64) -> Result<()> {
         finite(&format!("gain k{}", i + 1), k)?;
         if self == GainRange::Proven && !(k > 0.0 && k < l) {
-            return Err(Error::input(format!(
-                "gain k{} = {k} is outside (0, l) = (0, {l}); the theorems assume it (pass --allow-unproven to run anyway)",
-                i + 1
-            )));
+            return Err(Error::invalid(
+                "gains",
+                format!(
+                    "gain k{} = {k} is outside (0, l) = (0, {l}); the theorems assume it (pass --allow-unproven to run anyway)",
+                    i + 1
+                ),
+            ));
         }
         Ok(())
     }
@@ -217,11 +232,14 @@ impl Instance {
     /// later with a clear error).
     pub fn validate(&self, system: &SystemParams, gains: GainRange) -> Result<()> {
         if self.gains.len() != system.n_agents {
-            return Err(Error::input(format!(
-                "expected {} gains (one per agent), got {}",
-                system.n_agents,
-                self.gains.len()
-            )));
+            return Err(Error::invalid(
+                "gains",
+                format!(
+                    "expected {} gains (one per agent), got {}",
+                    system.n_agents,
+                    self.gains.len()
+                ),
+            ));
         }
         for (i, &k) in self.gains.iter().enumerate() {
             gains.check(i, k, system.l)?;
@@ -230,10 +248,10 @@ impl Instance {
         self.noise.validate()?;
         finite("inputs scale", self.inputs_scale)?;
         if self.inputs_scale < 0.0 {
-            return Err(Error::input(format!(
-                "the inputs scale must be >= 0, got {}",
-                self.inputs_scale
-            )));
+            return Err(Error::invalid(
+                "inputs scale",
+                format!("the inputs scale must be >= 0, got {}", self.inputs_scale),
+            ));
         }
         for (name, value) in [
             ("phase r", self.phases.r),

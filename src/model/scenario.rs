@@ -59,10 +59,13 @@ impl Scenario {
     pub fn by_name(name: &str, n_agents: Option<usize>) -> Result<Scenario> {
         match name {
             "paper" => Scenario::paper(n_agents.unwrap_or(5)),
-            other => Err(Error::input(format!(
-                "unknown scenario '{other}' (known: {})",
-                SCENARIOS.join(", ")
-            ))),
+            other => Err(Error::invalid(
+                "scenario",
+                format!(
+                    "unknown scenario '{other}' (known: {})",
+                    SCENARIOS.join(", ")
+                ),
+            )),
         }
     }
 
@@ -220,34 +223,46 @@ impl Scenario {
             ("initial qh", &init.qh),
         ] {
             if family.len() != n {
-                return Err(Error::input(format!(
-                    "scenario '{}': {name} has {} signals for {n} agents",
-                    self.name,
-                    family.len()
-                )));
+                return Err(Error::invalid(
+                    "scenario",
+                    format!(
+                        "scenario '{}': {name} has {} signals for {n} agents",
+                        self.name,
+                        family.len()
+                    ),
+                ));
             }
             if let Some(i) = family.iter().position(|s| !s.is_finite()) {
-                return Err(Error::input(format!(
-                    "scenario '{}': {name}_{} has a non-finite number",
-                    self.name,
-                    i + 1
-                )));
+                return Err(Error::invalid(
+                    "scenario",
+                    format!(
+                        "scenario '{}': {name}_{} has a non-finite number",
+                        self.name,
+                        i + 1
+                    ),
+                ));
             }
         }
         for (name, family) in [("q", &sig.q), ("d0", &sig.d0), ("d1", &sig.d1)] {
             if let Some(i) = family.iter().position(|s| !s.is_time_only()) {
-                return Err(Error::input(format!(
-                    "scenario '{}': {name}_{} depends on x but is a boundary signal",
-                    self.name,
-                    i + 1
-                )));
+                return Err(Error::invalid(
+                    "scenario",
+                    format!(
+                        "scenario '{}': {name}_{} depends on x but is a boundary signal",
+                        self.name,
+                        i + 1
+                    ),
+                ));
             }
         }
         if !sig.r.is_time_only() || !sig.r.is_finite() || !init.u_ref.is_finite() {
-            return Err(Error::input(format!(
-                "scenario '{}': r must be finite and independent of x",
-                self.name
-            )));
+            return Err(Error::invalid(
+                "scenario",
+                format!(
+                    "scenario '{}': r must be finite and independent of x",
+                    self.name
+                ),
+            ));
         }
         Ok(())
     }

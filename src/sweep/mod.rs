@@ -58,23 +58,30 @@ pub struct Shard {
 impl Shard {
     pub fn new(index: u64, count: u64) -> Result<Shard> {
         if count == 0 || index >= count {
-            return Err(Error::input(format!(
-                "shard {index}/{count}: the shard index must be below the shard count"
-            )));
+            return Err(Error::invalid(
+                "shard",
+                format!("shard {index}/{count}: the shard index must be below the shard count"),
+            ));
         }
         Ok(Shard { index, count })
     }
 
     /// Parses `i/N`.
     pub fn parse(text: &str) -> Result<Shard> {
-        let bad = || Error::input(format!("--shard {text}: expected i/N with 0 <= i < N"));
+        let bad = || {
+            Error::invalid(
+                "shard",
+                format!("--shard {text}: expected i/N with 0 <= i < N"),
+            )
+        };
         let (i, n) = text.split_once('/').ok_or_else(bad)?;
         let i: u64 = i.trim().parse().map_err(|_| bad())?;
         let n: u64 = n.trim().parse().map_err(|_| bad())?;
         Shard::new(i, n).map_err(|_| {
-            Error::input(format!(
-                "--shard {text}: the shard index must be below the shard count"
-            ))
+            Error::invalid(
+                "shard",
+                format!("--shard {text}: the shard index must be below the shard count"),
+            )
         })
     }
 
@@ -285,7 +292,8 @@ impl Sweep {
                 let path = Path::new(p);
                 let bytes = std::fs::read(path).map_err(|e| Error::read(path, e))?;
                 if spec.analysis != Analysis::Simulate {
-                    return Err(Error::input(
+                    return Err(Error::invalid(
+                        "inputs",
                         "inputs: apply to simulations (analysis = \"gains\" computes the worst inputs itself)",
                     ));
                 }
@@ -309,12 +317,8 @@ impl Sweep {
                 .into_iter()
                 .enumerate()
                 .map(|(c, p)| {
-                    Cell::new(p, structure::cell_spec(&spec, &p), table).map_err(|e| match e {
-                        Error::Input(m) => {
-                            Error::input(format!("cell {c} ({}): {m}", p.describe()))
-                        }
-                        other => other,
-                    })
+                    Cell::new(p, structure::cell_spec(&spec, &p), table)
+                        .map_err(|e| e.in_context(format_args!("cell {c} ({})", p.describe())))
                 })
                 .collect::<Result<Vec<Cell>>>()?
         };
@@ -338,7 +342,8 @@ impl Sweep {
         };
         if let Some(t) = &spec.trace {
             if spec.analysis != Analysis::Simulate {
-                return Err(Error::input(
+                return Err(Error::invalid(
+                    "trace",
                     "trace: applies to simulations (analysis = \"gains\" has no trajectories)",
                 ));
             }
@@ -1027,10 +1032,8 @@ impl Sweep {
                     cell.spec.dt,
                 )
             };
-            let report = crate::gains::compute(&spec).map_err(|e| match e {
-                Error::Input(m) => Error::input(format!("instance {b}: {m}")),
-                other => other,
-            })?;
+            let report = crate::gains::compute(&spec)
+                .map_err(|e| e.in_context(format_args!("instance {b}")))?;
             rows.push(self.full_row(k, gains_table::row(b, &report)));
             progress(1);
         }

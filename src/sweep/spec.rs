@@ -45,7 +45,7 @@ impl Dist {
     /// Checks the distribution; every value it can produce lies in [lo, hi) or [lo, hi]
     /// (`open_hi`), with `lo` excluded when `open_lo`.
     fn validate(&self, key: &str, lo: f64, hi: f64, open_lo: bool, open_hi: bool) -> Result<()> {
-        let bad = |m: String| Err(Error::input(format!("{key}: {m}")));
+        let bad = |m: String| Err(Error::invalid(key, format!("{key}: {m}")));
         let inside = |v: f64| {
             v.is_finite()
                 && (if open_lo { v > lo } else { v >= lo })
@@ -426,9 +426,12 @@ impl SweepSpec {
         if let Some(toml::Value::Table(st)) = table.get("structure") {
             for key in structure::KEYS {
                 if st.contains_key(key) && table.contains_key(key) {
-                    return Err(Error::input(format!(
-                        "{origin}: structure.{key}: '{key}' is also given at the top level; give it in one place"
-                    )));
+                    return Err(Error::invalid(
+                        format!("structure.{key}"),
+                        format!(
+                            "{origin}: structure.{key}: '{key}' is also given at the top level; give it in one place"
+                        ),
+                    ));
                 }
             }
         }
@@ -439,9 +442,12 @@ impl SweepSpec {
                     Error::input(format!("{origin}: {}", one_line(&e.to_string())))
                 })?;
         if spec.inputs_crc32.is_some() {
-            return Err(Error::input(format!(
-                "{origin}: inputs_crc32 is set by the sweep from the inputs file; remove it"
-            )));
+            return Err(Error::invalid(
+                "inputs_crc32",
+                format!(
+                    "{origin}: inputs_crc32 is set by the sweep from the inputs file; remove it"
+                ),
+            ));
         }
         // a relative inputs path names a file beside the spec
         if let Some(p) = &spec.inputs {
@@ -460,13 +466,16 @@ impl SweepSpec {
         let sc =
             Scenario::with_overrides(&self.scenario, self.agents, self.alpha, self.lambda, self.l)?;
         if self.instances == 0 {
-            return Err(Error::input("instances: must be at least 1"));
+            return Err(Error::invalid("instances", "instances: must be at least 1"));
         }
         if self.chunk == 0 {
-            return Err(Error::input("chunk: must be at least 1"));
+            return Err(Error::invalid("chunk", "chunk: must be at least 1"));
         }
         if self.theorems.from_step == Some(0) {
-            return Err(Error::input("theorems.from_step: must be at least 1"));
+            return Err(Error::invalid(
+                "theorems.from_step",
+                "theorems.from_step: must be at least 1",
+            ));
         }
         let a = &self.amplitudes;
         for (name, d) in [
@@ -480,7 +489,8 @@ impl SweepSpec {
             d.validate(&format!("amplitudes.{name}"), 0.0, f64::MAX, false, false)?;
         }
         if self.inputs.is_none() && !is_one(&a.inputs) {
-            return Err(Error::input(
+            return Err(Error::invalid(
+                "amplitudes.inputs",
                 "amplitudes.inputs scales tabulated inputs: give the table with inputs = \"file.csv\"",
             ));
         }
@@ -507,11 +517,14 @@ impl SweepSpec {
         }
         if let Some(v) = &self.gains.per_agent {
             if v.len() != sc.system.n_agents {
-                return Err(Error::input(format!(
-                    "gains.per_agent: expected {} distributions (one per agent), got {}",
-                    sc.system.n_agents,
-                    v.len()
-                )));
+                return Err(Error::invalid(
+                    "gains.per_agent",
+                    format!(
+                        "gains.per_agent: expected {} distributions (one per agent), got {}",
+                        sc.system.n_agents,
+                        v.len()
+                    ),
+                ));
             }
             for (i, d) in v.iter().enumerate() {
                 d.validate(&format!("gains.per_agent[{i}]"), lo, hi, open, open)?;
@@ -519,7 +532,8 @@ impl SweepSpec {
         }
         if let Some(t) = self.horizon {
             if self.analysis != Analysis::Gains {
-                return Err(Error::input(
+                return Err(Error::invalid(
+                    "horizon",
                     "horizon: applies to analysis = \"gains\" only (a simulation runs to t_end)",
                 ));
             }
@@ -532,7 +546,8 @@ impl SweepSpec {
             self.gains.common.is_some(),
         ];
         if given.iter().filter(|&&g| g).count() > 1 {
-            return Err(Error::input(
+            return Err(Error::invalid(
+                "gains",
                 "gains: give one of shared, per_agent and common",
             ));
         }

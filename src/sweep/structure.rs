@@ -154,9 +154,12 @@ pub fn cells(spec: &SweepSpec, base: CellParams) -> Result<Vec<CellParams>> {
     ] {
         let varied = s.entries().iter().any(|(k, d)| *k == key && d.is_some());
         if top && varied {
-            return Err(Error::input(format!(
-                "structure.{key}: '{key}' is also given at the top level; give it in one place"
-            )));
+            return Err(Error::invalid(
+                format!("structure.{key}"),
+                format!(
+                    "structure.{key}: '{key}' is also given at the top level; give it in one place"
+                ),
+            ));
         }
     }
     let mut axes: Vec<Vec<f64>> = Vec::with_capacity(KEYS.len());
@@ -165,25 +168,32 @@ pub fn cells(spec: &SweepSpec, base: CellParams) -> Result<Vec<CellParams>> {
             None => vec![own],
             Some(d) => {
                 let v = d.finite_values().ok_or_else(|| {
-                    Error::input(format!(
+                    Error::invalid(format!("structure.{key}"), format!(
                         "structure.{key}: must be a finite distribution (fixed, choice or grid), got {}",
                         d.kind()
                     ))
                 })?;
                 if v.is_empty() {
-                    return Err(Error::input(format!("structure.{key}: no values")));
+                    return Err(Error::invalid(
+                        format!("structure.{key}"),
+                        format!("structure.{key}: no values"),
+                    ));
                 }
                 if let Some(bad) = v.iter().find(|x| !x.is_finite()) {
-                    return Err(Error::input(format!(
-                        "structure.{key}: values must be finite, got {bad}"
-                    )));
+                    return Err(Error::invalid(
+                        format!("structure.{key}"),
+                        format!("structure.{key}: values must be finite, got {bad}"),
+                    ));
                 }
                 if matches!(key, "agents" | "grid")
                     && let Some(bad) = v.iter().find(|x| x.fract() != 0.0 || **x < 1.0)
                 {
-                    return Err(Error::input(format!(
-                        "structure.{key}: values must be whole numbers of at least 1, got {bad}"
-                    )));
+                    return Err(Error::invalid(
+                        format!("structure.{key}"),
+                        format!(
+                            "structure.{key}: values must be whole numbers of at least 1, got {bad}"
+                        ),
+                    ));
                 }
                 v
             }

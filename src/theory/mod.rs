@@ -40,9 +40,10 @@ impl Constants {
     pub fn new(gains: &[f64], l: f64, range: GainRange) -> Result<Constants> {
         let n = gains.len();
         if n < 2 {
-            return Err(Error::input(format!(
-                "the network needs at least 2 agents, got {n}"
-            )));
+            return Err(Error::invalid(
+                "agents",
+                format!("the network needs at least 2 agents, got {n}"),
+            ));
         }
         crate::model::positive("l", l)?;
         for (i, &k) in gains.iter().enumerate() {
@@ -52,9 +53,12 @@ impl Constants {
         let cycle = constants::Cycle::new(gains, l);
         let cal_n = cycle.cal_n();
         if !(cal_n.abs() < 1.0) {
-            return Err(Error::input(format!(
-                "prod k_i / l^N = {cal_n} is not below 1: the cycle does not contract and the theorems give no bound"
-            )));
+            return Err(Error::invalid(
+                "gains",
+                format!(
+                    "prod k_i / l^N = {cal_n} is not below 1: the cycle does not contract and the theorems give no bound"
+                ),
+            ));
         }
         let m = cycle.m();
         let c: Vec<f64> = m.iter().map(|&mi| mi / (1.0 - cal_n)).collect();
@@ -210,7 +214,10 @@ impl SigmaGrid {
 
     pub fn even(lambda: f64, points: usize) -> Result<SigmaGrid> {
         if points == 0 {
-            return Err(Error::input("the sigma grid needs at least one point"));
+            return Err(Error::invalid(
+                "sigma-points",
+                "the sigma grid needs at least one point",
+            ));
         }
         SigmaGrid::from_values(
             (1..=points)
@@ -223,12 +230,16 @@ impl SigmaGrid {
     /// An explicit grid; every point must lie in (0, lambda). Sorted and deduplicated.
     pub fn from_values(mut sigma: Vec<f64>, lambda: f64) -> Result<SigmaGrid> {
         if sigma.is_empty() {
-            return Err(Error::input("the sigma grid needs at least one point"));
+            return Err(Error::invalid(
+                "sigma",
+                "the sigma grid needs at least one point",
+            ));
         }
         if let Some(bad) = sigma.iter().find(|&&s| !(s > 0.0 && s < lambda)) {
-            return Err(Error::input(format!(
-                "sigma = {bad} is outside (0, lambda) = (0, {lambda})"
-            )));
+            return Err(Error::invalid(
+                "sigma",
+                format!("sigma = {bad} is outside (0, lambda) = (0, {lambda})"),
+            ));
         }
         sigma.sort_by(f64::total_cmp);
         sigma.dedup();
