@@ -68,6 +68,14 @@ pub enum Panel {
         y_label: String,
         series: Vec<Series>,
     },
+    /// Measured points joined by lines on a logarithmic x axis labelled with the values
+    /// (points with x <= 0 are left out), the y axis linear.
+    LogXLines {
+        title: String,
+        x_label: String,
+        y_label: String,
+        series: Vec<Series>,
+    },
     /// Lines on a logarithmic y axis (values <= 0 are left out).
     LogLines {
         title: String,
@@ -465,7 +473,9 @@ fn longest_label(panel: &Panel) -> usize {
             .max()
     };
     match panel {
-        Panel::Lines { series, .. } | Panel::LogLines { series, .. } => of(series).unwrap_or(0),
+        Panel::Lines { series, .. }
+        | Panel::LogXLines { series, .. }
+        | Panel::LogLines { series, .. } => of(series).unwrap_or(0),
         Panel::Scatter {
             points_label,
             lines,
@@ -662,6 +672,64 @@ where
                 .map_err(draw_err)?;
             for (s, &look) in series.iter().zip(&looks) {
                 draw_line(&mut chart, finite_points(s, false), look)?;
+            }
+            if let Some(legend) = legend {
+                draw_legend(&legend, &entries)?;
+            }
+        }
+        Panel::LogXLines {
+            title,
+            x_label,
+            y_label,
+            series,
+        } => {
+            let series = merge_identical(series);
+            let looks = looks(&series);
+            let entries = line_entries(&series, &looks);
+            let body = titled(title)?;
+            let (plot, legend) = split_for_legend(&body, &entries, longest);
+            let points: Vec<Vec<(f64, f64)>> = series
+                .iter()
+                .map(|s| {
+                    let mut p = finite_points(s, false);
+                    p.retain(|&(x, _)| x > 0.0);
+                    p
+                })
+                .collect();
+            let (lo, hi) = range(points.iter().flatten().map(|p| p.0));
+            let (x0, x1, major, minor) = if points.iter().any(|p| !p.is_empty()) {
+                log_ticks(lo / 1.15, hi * 1.15)
+            } else {
+                log_ticks(1e-3, 1.0)
+            };
+            let x_axis = (x0..x1)
+                .log_scale()
+                .with_key_points(major)
+                .with_light_points(minor);
+            // from zero where the values are positive (rates): a cut axis would make a few
+            // percent look like a factor
+            let (y0, y1) = pad(range(points.iter().flatten().map(|p| p.1)));
+            let y0 = if y0 > 0.0 { 0.0 } else { y0 };
+            let mut chart = ChartBuilder::on(&plot)
+                .margin(10)
+                .x_label_area_size(40)
+                .y_label_area_size(70)
+                .build_cartesian_2d(x_axis, y0..y1)
+                .map_err(draw_err)?;
+            chart
+                .configure_mesh()
+                .x_desc(plot_text(x_label))
+                .y_desc(plot_text(y_label))
+                .x_label_formatter(&|v| tick_label(*v))
+                .label_style(("sans-serif", 13))
+                .draw()
+                .map_err(draw_err)?;
+            for (p, &look) in points.into_iter().zip(&looks) {
+                // each measurement marked: the lines between them are not measured
+                chart
+                    .draw_series(p.iter().map(|&xy| Circle::new(xy, 3, look.colour.filled())))
+                    .map_err(draw_err)?;
+                draw_line(&mut chart, p, look)?;
             }
             if let Some(legend) = legend {
                 draw_legend(&legend, &entries)?;
@@ -974,8 +1042,9 @@ fn rename(e: Error, path: &Path) -> Error {
     }
 }
 
-/// The scaling study's figure: node-updates/s against log10 of each axis, one panel per axis,
-/// one line per precision and theorem-check setting.
+/// The scaling study's figure: node-updates/s against each axis on a logarithmic scale labelled
+/// with the axis' values, one panel per axis, one line per precision and theorem-check setting,
+/// each measured point marked.
 pub fn write_scaling_plot(
     stem: &Path,
     points: &[crate::bench::ScalingPoint],
@@ -1004,16 +1073,16 @@ pub fn write_scaling_plot(
                         "{precision}, theorem check {}",
                         if theorems { "on" } else { "off" }
                     ),
-                    pts.iter().map(|p| (p.value as f64).log10()).collect(),
+                    pts.iter().map(|p| p.value as f64).collect(),
                     // in 10^9: the axis' labels stay short enough to be read
                     pts.iter().map(|p| p.node_updates_per_s / 1e9).collect(),
                 ));
             }
         }
         if !series.is_empty() {
-            panels.push(Panel::Lines {
+            panels.push(Panel::LogXLines {
                 title: format!("Throughput against the {name}"),
-                x_label: format!("log10 {axis}"),
+                x_label: format!("{axis} (logarithmic scale)"),
                 y_label: "node-updates/s (10^9)".into(),
                 series,
             });
@@ -1050,6 +1119,45 @@ mod tests {
         // no data: a default axis, still labelled
         assert!(labelled(1e-3, 1.0).len() >= 3);
         assert_eq!(log_ticks(-1.0, 0.0).2.len(), 4);
+    }
+
+    #[test]
+    fn the_scaling_figure_labels_its_axes_with_the_values_from_zero_throughput() {
+        let point = |axis, value: usize, rate: f64| crate::bench::ScalingPoint {
+            axis,
+            value,
+            precision: "f32",
+            theorems: true,
+            batch: 4096,
+            grid: 100,
+            agents: 5,
+            steps: 200,
+            node_updates_per_s: rate,
+            wall_s: 1.0,
+        };
+        // B over four decades, rates between 4 and 5 (10^9)
+        let points = vec![
+            point("B", 16, 4.0e9),
+            point("B", 1024, 4.5e9),
+            point("B", 65536, 5.0e9),
+        ];
+        let dir = std::env::temp_dir().join(format!("pdesync-logx-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let [_, svg] = write_scaling_plot(&dir.join("s"), &points).unwrap();
+        let text = std::fs::read_to_string(&svg).unwrap();
+        let _ = std::fs::remove_dir_all(&dir);
+        let labels: Vec<&str> = text
+            .split("</text>")
+            .filter_map(|t| t.rsplit('>').next())
+            .map(str::trim)
+            .collect();
+        // the x axis in B's values, one label per decade (not log10 B: 1.5, 2.0, ...)
+        for v in ["100", "1000", "10000"] {
+            assert!(labels.contains(&v), "no tick {v} in {labels:?}");
+        }
+        assert!(!text.contains("log10"));
+        // the y axis from 0: a 25 % difference drawn as such, not as a full-height climb
+        assert!(labels.contains(&"0.0") || labels.contains(&"0"), "{labels:?}");
     }
 
     #[test]
