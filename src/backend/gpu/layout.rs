@@ -550,7 +550,11 @@ impl Layout {
     }
 }
 
-/// The two kernel variants (see src/backend/gpu/kernel.rs for the choice between them).
+/// The two kernel variants (see src/backend/gpu/kernel.rs for the choice between them): the
+/// variant a layout is compiled for. A command's request, which may be `auto`, is
+/// `kernel::GpuKernel`, resolved into this once per batch against the adapter's limits
+/// (`kernel::resolve`), as `BackendChoice` is resolved into an `Engine`: the layout, its shader
+/// and its dispatch never see an unresolved choice.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Kernel {
     /// `shaders/global.wgsl`: one invocation per instance, the state in storage buffers.
