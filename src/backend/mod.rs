@@ -5,6 +5,7 @@
 pub mod cpu;
 pub mod gpu;
 pub(crate) mod shared;
+pub(crate) mod sweeps;
 
 use serde::{Deserialize, Serialize};
 use std::fmt::Debug;

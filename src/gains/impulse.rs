@@ -10,7 +10,26 @@
 //! (which adds dt to row y). The response is linear and time-invariant, so the worst case over
 //! inputs of sup-norm 1 of an output's value at step n is Σ_{k<=n} |h(k)|.
 
+use crate::backend::sweeps;
 use crate::discretisation::Operators;
+
+/// One tridiagonal solve of a field of L lanes per node (`field[j * L + lane]`) in place: the
+/// forward elimination `row_j += m_j row_{j-1}` for j = 1..=M, then `row_M *= p_M` and the
+/// back substitution `row_j = p_j row_j + s_j row_{j+1}` down to j = `first` (1 for the
+/// Dirichlet-Robin operator, whose row 0 is the boundary value; 0 for the Neumann-Robin one).
+/// The kernel's row operations (`backend::sweeps`), unfused: the bits this engine always had.
+fn thomas(field: &mut [f64], (m_, p, s): (&[f64], &[f64], &[f64]), m: usize, first: usize) {
+    const L: usize = LANES;
+    for j in 1..=m {
+        let (prev, cur) = field.split_at_mut(j * L);
+        sweeps::add_scaled::<f64, false>(&mut cur[..L], &prev[(j - 1) * L..][..L], m_[j]);
+    }
+    sweeps::scale(&mut field[m * L..(m + 1) * L], p[m]);
+    for j in (first..m).rev() {
+        let (cur, next) = field.split_at_mut((j + 1) * L);
+        sweeps::back_substitute::<f64, false>(&mut cur[j * L..][..L], &next[..L], p[j], s[j]);
+    }
+}
 
 /// Sources per chunk (f64 lanes of the CPU kernel).
 pub(crate) const LANES: usize = 8;
@@ -194,23 +213,7 @@ pub(crate) fn run_chunk(
             }
             for field in [&mut u[i], &mut w[i]] {
                 field[..L].fill(0.0);
-                for j in 1..=m {
-                    let (prev, cur) = field.split_at_mut(j * L);
-                    let prev = &prev[(j - 1) * L..];
-                    for lane in 0..L {
-                        cur[lane] += dm[j] * prev[lane];
-                    }
-                }
-                for lane in 0..L {
-                    field[m * L + lane] *= dp[m];
-                }
-                for j in (1..m).rev() {
-                    let (cur, next) = field.split_at_mut((j + 1) * L);
-                    let cur = &mut cur[j * L..];
-                    for lane in 0..L {
-                        cur[lane] = dp[j] * cur[lane] + ds[j] * next[lane];
-                    }
-                }
+                thomas(field, (dm, dp, ds), m, 1);
             }
             // observer: qh_x(0) = w_x(0) with w_0 = 0
             let q = &mut qh[i];
@@ -218,23 +221,7 @@ pub(crate) fn run_chunk(
                 let g0 = (4.0 * w[i][L + lane] - w[i][2 * L + lane]) * inv_2h;
                 q[lane] -= ops.two_rh * g0;
             }
-            for j in 1..=m {
-                let (prev, cur) = q.split_at_mut(j * L);
-                let prev = &prev[(j - 1) * L..];
-                for lane in 0..L {
-                    cur[lane] += nm[j] * prev[lane];
-                }
-            }
-            for lane in 0..L {
-                q[m * L + lane] *= np[m];
-            }
-            for j in (0..m).rev() {
-                let (cur, next) = q.split_at_mut((j + 1) * L);
-                let cur = &mut cur[j * L..];
-                for lane in 0..L {
-                    cur[lane] = np[j] * cur[lane] + ns[j] * next[lane];
-                }
-            }
+            thomas(q, (nm, np, ns), m, 0);
             for lane in 0..L {
                 let d0 = if first && src(lane) == Source::D0(i) {
                     1.0

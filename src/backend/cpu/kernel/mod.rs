@@ -25,6 +25,7 @@
 
 use super::super::Real;
 use super::super::shared::{Shared, Wave};
+use super::super::sweeps;
 use super::lane_check::{LaneCheck, LaneMeasures, LaneObservation};
 use super::lane_signals::{LaneSignal, LaneWave};
 use crate::aligned::{self, Aligned};
@@ -303,23 +304,17 @@ fn raise_abs_stored<R: Real, const V: usize, const ISA: u8>(acc: &mut [R; V], x:
     *acc = a;
 }
 
-/// `cur += a * prev`, element by element, fused (one rounding).
+/// `cur += a * prev`, element by element, fused (one rounding): `backend::sweeps`.
 #[inline(always)]
 fn add_scaled<R: Real>(cur: &mut [R], prev: &[R], a: R) {
-    for (c, &p) in cur.iter_mut().zip(prev) {
-        *c = a.mul_add(p, *c);
-    }
+    sweeps::add_scaled::<R, true>(cur, prev, a)
 }
 
 /// `cur = p * cur + s * next`, element by element (one backward Thomas step), the first
-/// product fused into the sum.
+/// product fused into the sum: `backend::sweeps`.
 #[inline(always)]
 fn back_substitute<R: Real>(cur: &mut [R], next: &[R], p: R, s: R) {
-    let n = cur.len().min(next.len());
-    let (cur, next) = (&mut cur[..n], &next[..n]);
-    for k in 0..n {
-        cur[k] = p.mul_add(cur[k], s * next[k]);
-    }
+    sweeps::back_substitute::<R, true>(cur, next, p, s)
 }
 
 /// Rows j to j + 4 of rows `stride` apart in `v`, the first `width` elements of each: four
