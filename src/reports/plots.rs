@@ -1157,7 +1157,10 @@ mod tests {
         }
         assert!(!text.contains("log10"));
         // the y axis from 0: a 25 % difference drawn as such, not as a full-height climb
-        assert!(labels.contains(&"0.0") || labels.contains(&"0"), "{labels:?}");
+        assert!(
+            labels.contains(&"0.0") || labels.contains(&"0"),
+            "{labels:?}"
+        );
     }
 
     #[test]
