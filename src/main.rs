@@ -3,8 +3,8 @@
 
 /// mimalloc for the binary (a library user keeps their own allocator). A run's results are
 /// many small vectors per instance (sups, snapshots, the theorem reports), allocated on the
-/// worker threads and freed on the main one; with glibc's allocator that was about 4 % of a
-/// one-thread f32 run's samples (docs/benchmarks-log.md).
+/// worker threads and freed on the main one; glibc's allocator spent a measurable share of a
+/// run on them (docs/benchmarks-log.md).
 #[global_allocator]
 static ALLOCATOR: mimalloc::MiMalloc = mimalloc::MiMalloc;
 

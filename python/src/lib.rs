@@ -13,8 +13,9 @@ use pyo3::prelude::*;
 
 /// mimalloc for the extension's own allocations, as for the `pdesync` binary: a batch's
 /// results are many small vectors per instance, allocated on the worker threads and freed on
-/// another; with glibc's allocator that took about 4 % of a CPU run (docs/benchmarks-log.md). It
-/// serves Rust's allocations only; Python's and NumPy's keep their allocators.
+/// another; glibc's allocator spent a measurable share of a CPU run on them
+/// (docs/benchmarks-log.md). It serves Rust's allocations only; Python's and NumPy's keep
+/// their allocators.
 #[global_allocator]
 static ALLOCATOR: mimalloc::MiMalloc = mimalloc::MiMalloc;
 

@@ -226,7 +226,7 @@ impl TheoremCheck {
     /// The minimisers start at the grid's first point, its smallest sigma (the grid is sorted):
     /// at t0 every decay e^{-sigma (t - t0)} is 1 and every bound grows with g = 1/(lambda - sigma),
     /// so that is where the first minimum is (found in one evaluation of each neighbour, where a
-    /// start in the middle walked half the grid: 64 % of the descents' work in a 200-step run);
+    /// start in the middle walked half the grid, most of the descents' work in a short run);
     /// later the minimisers move right as the decays fall.
     pub fn new(data: BoundData, h: f64, sigma_points: usize) -> TheoremCheck {
         assert!(sigma_points > 0, "a sigma grid has at least one point");

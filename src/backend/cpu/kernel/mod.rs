@@ -190,8 +190,7 @@ struct Chunk<'a, R: Real, const L: usize> {
 /// fields, plus one cache line of zeros where they fill an even number of lines. A lane block's
 /// values at successive nodes then fall into every set of the L1 cache: with rows of 44 lines
 /// (64 f32 or 32 f64 lanes, N = 5) a walk along x used 16 of a 32 KiB L1's 64 sets
-/// (44 = 4 · 11), a quarter of its capacity (docs/benchmarks-log.md, 2026-12-22: whole runs 5-13 %
-/// faster padded).
+/// (44 = 4 · 11), a quarter of its capacity (docs/benchmarks-log.md, "padded rows", 2026-12-22).
 fn node_stride<R: Real, const L: usize>(fields: usize) -> usize {
     let line = 64 / size_of::<R>();
     let elems = fields * L;
@@ -252,8 +251,8 @@ fn raise_abs<R: Real, const V: usize, const ISA: u8>(acc: &mut [R; V], x: [R; V]
 /// scratch, a slot of the chunk's state) rather than in registers. On the AVX2 path as x86
 /// `max` and a plain store (`Real::raise_avx`, the same bits): the compiler turns
 /// `*acc = raise(*acc, x)` into a compare and an AVX `vmaskmov` store of x where it is larger,
-/// which AMD's Zen cores run microcoded — about 20 % of a one-thread f32 run's samples on a
-/// Zen 3 EPYC, in the spread rows of the forward walks (docs/benchmarks-log.md, 2026-12-21). AVX-512's
+/// which AMD's Zen cores run microcoded, slowly enough to dominate the spread rows of the
+/// forward walks (docs/benchmarks-log.md, 2026-12-21). AVX-512's
 /// masked stores are fast; there, and on the baseline path, the plain loop.
 #[inline(always)]
 fn raise_stored<R: Real, const V: usize, const ISA: u8>(acc: &mut [R; V], x: [R; V]) {
@@ -416,8 +415,8 @@ fn sweep_back<R: Real>(v: &mut [R], stride: usize, width: usize, p: &[R], s: &[R
 /// from one row to the next (see `forward4`). The same operations in the same order. With
 /// `NORM` (the observer), each block's running max |x| in `norm` is raised from all four rows
 /// in registers and stored once (`back_substitute_norm` four times, the same bits): a load and
-/// a store of `norm` per four nodes where there were one of each per node (the observer
-/// 95 -> 85 ns per instance-step in f32 on a Zen 3 EPYC, docs/benchmarks-log.md, 2026-12-22).
+/// a store of `norm` per four nodes where there were one of each per node
+/// (docs/benchmarks-log.md, 2026-12-22).
 /// Without `NORM`, `norm` is not touched and `ISA` does not matter.
 #[inline(always)]
 fn back4<R: Real, const V: usize, const ISA: u8, const NORM: bool>(

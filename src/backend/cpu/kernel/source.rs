@@ -197,7 +197,7 @@ impl<'a, R: Real, const L: usize> Chunk<'a, R, L> {
 
     /// `sources` with `TAB` = whether f has a tabulated part on the grid, fixed at compile
     /// time: with a branch on it inside the block, LLVM kept the f64 block of f in memory
-    /// (stored whole, then reloaded in pieces: one reload took 9.5 % of an f64 run's samples).
+    /// (stored whole, then reloaded in pieces at every node; docs/benchmarks-log.md).
     #[inline(always)]
     pub(super) fn sources_tab<const SWEEP: bool, const TAB: bool, const ISA: u8>(&mut self) {
         if size_of::<R>() == 4 {
@@ -303,7 +303,7 @@ impl<'a, R: Real, const L: usize> Chunk<'a, R, L> {
     /// only the order of independent lanes and agents changed. u_ref's sweep is the plain one.
     /// f64 on the AVX2 path walks blocks of 8 lanes (two 256-bit vectors per quantity, as
     /// f32's 16): with 16, its f, u, w, |f| and the rows' blocks did not fit AVX2's 16
-    /// registers (whole runs 5 % faster with 8 on a Zen 3 EPYC, 2026-12-21).
+    /// registers and spilled at every node (docs/benchmarks-log.md, 2026-12-21).
     #[inline(always)]
     pub(super) fn forward_walks<const ISA: u8>(&mut self) {
         if ISA != simd::AVX512 && size_of::<R>() == 8 {

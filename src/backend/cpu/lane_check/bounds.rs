@@ -25,8 +25,8 @@ pub(super) trait LaneBound {
 }
 
 /// e^{-sigma_k (t - t0)} on the sigma grid at one step, evaluated when a descent first needs
-/// them: most steps descend nowhere (in a paper-sized run, 64 exponentials per chunk and step
-/// were 0.8 % of the run). The expression is the one the callers of `TheoremCheck::observe`
+/// them: most steps descend nowhere, and 64 exponentials per chunk and step at every step were a
+/// measurable share of a run (docs/benchmarks-log.md). The expression is the one the callers of `TheoremCheck::observe`
 /// use, so the bits are theirs.
 pub(super) struct StepDecays<'a> {
     pub(super) sigma: &'a [f64],

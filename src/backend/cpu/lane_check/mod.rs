@@ -43,7 +43,8 @@ use descent::*;
 const GROUP: usize = 8;
 
 /// A lane's flag, 0 or 1, as wide as the check's f64 (the lanes' loops then stay vector loops:
-/// `[bool; L]` costs a pack of every comparison's mask, measured 30 % of the check).
+/// `[bool; L]` costs a pack of every comparison's mask, a large share of the check:
+/// docs/benchmarks-log.md).
 type Mask = u64;
 
 /// Counters of the check's work, read by its tests and speed probe; outside tests the calls
