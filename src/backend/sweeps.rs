@@ -4,9 +4,9 @@
 //! on whole rows of lanes (one node's values of any number of lanes or fields), element by
 //! element.
 //!
-//! `FUSED` picks the rounding: the kernel fuses each multiply-add (one rounding, the GPU
-//! twin's operation), the impulse engine keeps the product and the sum apart (two), as its
-//! gains and certificates were computed; either is an exact twin of its callers' old loops.
+//! `FUSED` picks the rounding: the kernel fuses the multiply-add into one operation (as its GPU
+//! twin does), the impulse engine keeps the product and the sum apart, as its gains and
+//! certificates were always computed; each is the exact twin of its callers' earlier loops.
 
 use super::Real;
 
