@@ -249,6 +249,17 @@ pub fn plot_text(s: &str) -> String {
     s.replace('\u{303}', "~")
 }
 
+/// `log_ticks` of positive data with a margin of 15 % either side, or a default axis where
+/// there are none.
+fn data_log_ticks(values: impl Iterator<Item = f64>) -> (f64, f64, Vec<f64>, Vec<f64>) {
+    let mut values = values.peekable();
+    if values.peek().is_none() {
+        return log_ticks(1e-3, 1.0);
+    }
+    let (lo, hi) = range(values);
+    log_ticks(lo / 1.15, hi * 1.15)
+}
+
 /// The labelled ticks of a log axis over [lo, hi] and its minor ticks: every decade where the
 /// data span three or more (every second or third past ten), else 1, 2 and 5 times each
 /// decade, the range widened to the nearest such ticks until at least three are labelled.
@@ -446,6 +457,14 @@ fn finite_points(s: &Series, positive: bool) -> Vec<(f64, f64)> {
         .zip(s.y.iter().copied())
         .filter(|&(x, y)| x.is_finite() && y.is_finite() && (!positive || y > 0.0))
         .collect()
+}
+
+/// Identical series merged, each remaining one's look and legend entry (the line panels).
+fn line_looks(series: &[Series]) -> (Vec<Series>, Vec<Look>, Vec<Entry>) {
+    let series = merge_identical(series);
+    let looks = looks(&series);
+    let entries = line_entries(&series, &looks);
+    (series, looks, entries)
 }
 
 /// The legend entries of merged lines with their looks.
@@ -650,11 +669,8 @@ where
             y_label,
             series,
         } => {
-            let series = merge_identical(series);
-            let looks = looks(&series);
-            let entries = line_entries(&series, &looks);
-            let body = titled(title)?;
-            let (plot, legend) = split_for_legend(&body, &entries, longest);
+            let (series, looks, entries) = line_looks(series);
+            let (plot, legend) = split_for_legend(&titled(title)?, &entries, longest);
             let (x0, x1) = range(series.iter().flat_map(|s| s.x.iter().copied()));
             let (y0, y1) = pad(range(series.iter().flat_map(|s| s.y.iter().copied())));
             let mut chart = ChartBuilder::on(&plot)
@@ -683,11 +699,8 @@ where
             y_label,
             series,
         } => {
-            let series = merge_identical(series);
-            let looks = looks(&series);
-            let entries = line_entries(&series, &looks);
-            let body = titled(title)?;
-            let (plot, legend) = split_for_legend(&body, &entries, longest);
+            let (series, looks, entries) = line_looks(series);
+            let (plot, legend) = split_for_legend(&titled(title)?, &entries, longest);
             let points: Vec<Vec<(f64, f64)>> = series
                 .iter()
                 .map(|s| {
@@ -696,12 +709,7 @@ where
                     p
                 })
                 .collect();
-            let (lo, hi) = range(points.iter().flatten().map(|p| p.0));
-            let (x0, x1, major, minor) = if points.iter().any(|p| !p.is_empty()) {
-                log_ticks(lo / 1.15, hi * 1.15)
-            } else {
-                log_ticks(1e-3, 1.0)
-            };
+            let (x0, x1, major, minor) = data_log_ticks(points.iter().flatten().map(|p| p.0));
             let x_axis = (x0..x1)
                 .log_scale()
                 .with_key_points(major)
@@ -741,20 +749,12 @@ where
             y_label,
             series,
         } => {
-            let series = merge_identical(series);
-            let looks = looks(&series);
-            let entries = line_entries(&series, &looks);
-            let body = titled(title)?;
-            let (plot, legend) = split_for_legend(&body, &entries, longest);
+            let (series, looks, entries) = line_looks(series);
+            let (plot, legend) = split_for_legend(&titled(title)?, &entries, longest);
             let points: Vec<Vec<(f64, f64)>> =
                 series.iter().map(|s| finite_points(s, true)).collect();
             let (x0, x1) = range(points.iter().flatten().map(|p| p.0));
-            let (lo, hi) = range(points.iter().flatten().map(|p| p.1));
-            let (y0, y1, major, minor) = if points.iter().any(|p| !p.is_empty()) {
-                log_ticks(lo / 1.15, hi * 1.15)
-            } else {
-                log_ticks(1e-3, 1.0)
-            };
+            let (y0, y1, major, minor) = data_log_ticks(points.iter().flatten().map(|p| p.1));
             let y_axis = (y0..y1)
                 .log_scale()
                 .with_key_points(major)
