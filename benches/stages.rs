@@ -16,7 +16,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         Err(_) => 3,
     };
     println!(
-        "kernel ISA {}, ns per instance-step, minimum of {reps}: f32 (64 lanes), f64 (32 lanes)",
+        "kernel ISA {}, ns per instance-step, minimum of {reps}: f32 (64 lanes), f64 (32 lanes on avx512, 16 on avx2)",
         if avx2 {
             "avx2"
         } else {

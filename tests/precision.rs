@@ -125,21 +125,19 @@ fn an_instance_does_not_depend_on_its_batch() {
     }
 }
 
-/// Wide chunks (64 f32 / 32 f64 lanes, for batches with one per thread) and narrow ones (one
+/// Wide chunks (64 f32 lanes, 16 or 32 f64: `wide_lanes`; for batches with one per thread) and narrow ones (one
 /// vector) give the same bits per instance: 150 instances on 2 threads run wide, each alone
 /// narrow, a partial last wide chunk included.
 #[test]
 fn wide_and_narrow_chunks_give_the_same_bits() {
-    use pdesync::backend::cpu::{LANES_F32, LANES_F64, WIDE_LANES_F32, WIDE_LANES_F64};
+    use pdesync::backend::cpu::{LANES_F32, LANES_F64, wide_lanes};
     let batch = random_batch(150, 9, 24, 0.3);
     let pool = rayon::ThreadPoolBuilder::new()
         .num_threads(2)
         .build()
         .unwrap();
-    for (precision, narrow, wide) in [
-        (Precision::F32, LANES_F32, WIDE_LANES_F32),
-        (Precision::F64, LANES_F64, WIDE_LANES_F64),
-    ] {
+    for (precision, narrow) in [(Precision::F32, LANES_F32), (Precision::F64, LANES_F64)] {
+        let wide = wide_lanes(precision);
         let together = pool.install(|| cpu_run(&batch, precision, None).unwrap());
         assert_eq!(together.lanes, wide, "{precision:?}");
         for b in [0, 63, 64, 149] {

@@ -32,8 +32,28 @@ pub const LANES_F64: usize = 8;
 /// step along x has that many independent vector operations in flight (docs/benchmarks-log.md,
 /// "Measurements behind the CPU backend's constants"). Lanes are independent, so the bits of an
 /// instance do not depend on the chunk width (tests/precision.rs, tests/sweep.rs).
+/// f64 takes [`WIDE_LANES_F64`] on the AVX-512 path only ([`wide_lanes`]).
 pub const WIDE_LANES_F32: usize = 64;
 pub const WIDE_LANES_F64: usize = 32;
+/// The f64 wide chunks everywhere but on the AVX-512 path: 128 bytes per field and node (four
+/// 256-bit vectors), half the state of [`WIDE_LANES_F64`]'s in L2, which ran the paper-sized
+/// batch faster on the AVX2 host (docs/benchmarks-log.md, "f64 chunks of 16 lanes",
+/// 2026-12-22). f32 keeps 64 lanes there: 32 were slower.
+pub const WIDE_LANES_F64_AVX2: usize = 16;
+
+/// The wide chunks' lanes in `precision` on the instruction set `isa` (`isa()`'s names).
+pub fn wide_lanes_on(precision: Precision, isa: &str) -> usize {
+    match (precision, isa) {
+        (Precision::F32, _) => WIDE_LANES_F32,
+        (Precision::F64, "avx512") => WIDE_LANES_F64,
+        (Precision::F64, _) => WIDE_LANES_F64_AVX2,
+    }
+}
+
+/// The wide chunks' lanes in `precision` on this processor ([`wide_lanes_on`] of [`isa`]).
+pub fn wide_lanes(precision: Precision) -> usize {
+    wide_lanes_on(precision, isa())
+}
 
 /// The largest state (Dirichlet-Robin and observer groups, 3N + 1 fields) of one wide chunk
 /// where the L2 cache per core is unknown or smaller: beyond it the narrow chunks are faster,
@@ -118,17 +138,38 @@ pub fn lanes_for(
     fields: usize,
     nodes: usize,
 ) -> usize {
-    lanes_within(
+    lanes_on(precision, isa(), instances, threads, fields, nodes)
+}
+
+/// [`lanes_for`] on the instruction set `isa`.
+fn lanes_on(
+    precision: Precision,
+    isa: &str,
+    instances: usize,
+    threads: usize,
+    fields: usize,
+    nodes: usize,
+) -> usize {
+    let narrow = match precision {
+        Precision::F32 => LANES_F32,
+        Precision::F64 => LANES_F64,
+    };
+    match lanes_within(
         precision,
         instances,
         threads,
         fields,
         nodes,
         wide_chunk_max_bytes(),
-    )
+    ) {
+        n if n == narrow => narrow,
+        _ => wide_lanes_on(precision, isa),
+    }
 }
 
-/// [`lanes_for`] with the wide chunks' state limited to `max_bytes`.
+/// [`lanes_for`] with the wide chunks' state limited to `max_bytes`, for 256-byte-wide chunks
+/// (`WIDE_LANES_F32`, `WIDE_LANES_F64`): where this picks them, `lanes_on` runs the
+/// instruction set's wide width (the same batches as before `WIDE_LANES_F64_AVX2`).
 fn lanes_within(
     precision: Precision,
     instances: usize,
@@ -237,8 +278,9 @@ fn run_on_isa(
     progress: Option<&(dyn Fn(usize) + Sync)>,
     isa_name: &'static str,
 ) -> Result<BatchResult> {
-    let lanes = lanes_for(
+    let lanes = lanes_on(
         precision,
+        isa_name,
         batch.instances.len(),
         rayon::current_num_threads(),
         3 * batch.n_agents() + 1,
@@ -251,6 +293,9 @@ fn run_on_isa(
         (Precision::F32, _) => run_on::<f32, LANES_F32>(batch, progress, isa_name),
         (Precision::F64, WIDE_LANES_F64) => {
             run_on::<f64, WIDE_LANES_F64>(batch, progress, isa_name)
+        }
+        (Precision::F64, WIDE_LANES_F64_AVX2) => {
+            run_on::<f64, WIDE_LANES_F64_AVX2>(batch, progress, isa_name)
         }
         (Precision::F64, _) => run_on::<f64, LANES_F64>(batch, progress, isa_name),
     }
@@ -338,7 +383,7 @@ mod tests {
 
     #[test]
     fn wide_chunks_only_when_every_thread_gets_one_that_fits_the_cache_budget() {
-        let paper = (16, 101); // N = 5, M = 100: 413 KB per wide chunk
+        let paper = (16, 101); // N = 5, M = 100: 413 KB per 256-byte-wide chunk
         for (p, narrow, wide) in [
             (Precision::F32, LANES_F32, WIDE_LANES_F32),
             (Precision::F64, LANES_F64, WIDE_LANES_F64),
@@ -365,7 +410,23 @@ mod tests {
             // what the machine gives is one of the two
             assert!(wide_chunk_max_bytes() >= WIDE_CHUNK_MAX_BYTES);
             let n = lanes_for(p, 4096, 2, 61, 101);
-            assert!(n == wide || n == narrow);
+            assert!(n == wide_lanes(p) || n == narrow);
+        }
+    }
+
+    #[test]
+    fn f64_chunks_are_half_as_wide_off_the_avx512_path() {
+        assert_eq!(wide_lanes_on(Precision::F64, "avx512"), WIDE_LANES_F64);
+        for isa in ["avx2", "baseline"] {
+            assert_eq!(wide_lanes_on(Precision::F64, isa), WIDE_LANES_F64_AVX2);
+            assert_eq!(lanes_on(Precision::F64, isa, 4096, 2, 16, 101), 16);
+            // the same batches as 32-lane chunks before: narrow below 32 instances per thread
+            // or beyond the cache budget (N = 50)
+            assert_eq!(lanes_on(Precision::F64, isa, 63, 2, 16, 101), LANES_F64);
+            assert_eq!(lanes_on(Precision::F64, isa, 4096, 2, 151, 101), LANES_F64);
+        }
+        for isa in ["avx512", "avx2", "baseline"] {
+            assert_eq!(wide_lanes_on(Precision::F32, isa), WIDE_LANES_F32);
         }
     }
 
