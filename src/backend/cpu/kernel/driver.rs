@@ -137,8 +137,8 @@ pub(crate) fn run_chunk<R: Real, const L: usize, const ISA: u8>(
             } else {
                 0
             };
-            let inputs = &chunk.inputs;
-            lc.observe(spec, t0, &obs, |m| inputs.measures_lanes::<L>(m), wanted);
+            let inputs = SupsOf::<R, L>(&chunk.inputs);
+            lc.observe(spec, t0, &obs, inputs, wanted);
         }
         if !traced.is_empty() && step % tr.every == 0 {
             for &(lane, k) in &traced {

@@ -274,3 +274,13 @@ impl<'a, R: Real, const L: usize> Chunk<'a, R, L> {
         FieldSample { t, fields }
     }
 }
+
+/// A chunk's input sups of L lanes, for the theorem check (`LaneCheck::observe`).
+pub(super) struct SupsOf<'a, R, const L: usize>(pub(super) &'a LaneInputs<R>);
+
+impl<R: Real, const L: usize> InputSups for SupsOf<'_, R, L> {
+    #[inline(always)]
+    fn fill(&self, out: &mut LaneMeasures) {
+        self.0.measures_lanes::<L>(out)
+    }
+}

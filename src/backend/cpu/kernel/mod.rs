@@ -26,7 +26,7 @@
 use super::super::Real;
 use super::super::shared::{Shared, Wave};
 use super::super::sweeps;
-use super::lane_check::{LaneCheck, LaneMeasures, LaneObservation};
+use super::lane_check::{InputSups, LaneCheck, LaneMeasures, LaneObservation};
 use super::lane_signals::{LaneSignal, LaneWave};
 use crate::aligned::{self, Aligned};
 use crate::batch::{Batch, Cancel, cancel};

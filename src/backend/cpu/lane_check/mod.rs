@@ -106,6 +106,22 @@ impl LaneMeasures {
     }
 }
 
+/// Where [`LaneCheck::observe`] gets the input sups when it needs them (in f64, columns as the
+/// kernel's). A trait rather than a closure: the kernel's implementation is then inlined into
+/// its instruction set's code, where a closure was compiled apart, with the baseline's scalar
+/// instructions, and called (docs/benchmarks-log.md, 2026-12-22). Closures implement it, for the
+/// tests.
+pub(crate) trait InputSups {
+    fn fill(&self, out: &mut LaneMeasures);
+}
+
+impl<F: Fn(&mut LaneMeasures)> InputSups for F {
+    #[inline(always)]
+    fn fill(&self, out: &mut LaneMeasures) {
+        self(out)
+    }
+}
+
 /// What the kernel observed of L lanes at one time, in its precision (compared in f64),
 /// columns as the kernel's.
 pub(crate) struct LaneObservation<'a, O = f64> {
@@ -310,7 +326,7 @@ impl<const L: usize> LaneCheck<L> {
         spec: &CheckSpec,
         t0: f64,
         obs: &LaneObservation<O>,
-        inputs: impl FnOnce(&mut LaneMeasures),
+        inputs: impl InputSups,
         wanted: u64,
     ) {
         let n = self.n;
@@ -367,7 +383,7 @@ impl<const L: usize> LaneCheck<L> {
         }
 
         // pass 2: the inputs, the tolerances and the open groups' comparisons
-        inputs(&mut self.inputs);
+        inputs.fill(&mut self.inputs);
         let inp = &self.inputs;
         let g_min = g.iter().copied().fold(f64::INFINITY, f64::min);
         let mut decays = StepDecays {

@@ -13,7 +13,7 @@ fn observe_avx2<const L: usize>(
     obs: &LaneObservation,
     inp: &LaneMeasures,
 ) {
-    lc.observe(spec, 0.0, obs, |m| m.clone_from(inp), 0);
+    lc.observe(spec, 0.0, obs, |m: &mut LaneMeasures| m.clone_from(inp), 0);
 }
 
 /// ns per lane and step of `LaneCheck::observe`: 64 lanes, N = 5, 64 sigmas, 20 000 steps of

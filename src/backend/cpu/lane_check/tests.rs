@@ -38,7 +38,13 @@ fn lanes_without_a_check_keep_no_group_open() {
     let mut open_steps = [0usize; 2];
     for step in 0..50 {
         let obs = decaying(1e-3 * step as f64, &mut obs_v, &mut sync);
-        lc.observe(&spec, 0.0, &obs, |m| m.clone_from(&inp), 0);
+        lc.observe(
+            &spec,
+            0.0,
+            &obs,
+            |m: &mut LaneMeasures| m.clone_from(&inp),
+            0,
+        );
         for (g, count) in open_steps.iter_mut().enumerate() {
             *count += usize::from(lc.open.iter().any(|&o| o >> g & 1 != 0));
         }
