@@ -125,9 +125,9 @@ fn an_instance_does_not_depend_on_its_batch() {
     }
 }
 
-/// Wide chunks (64 f32 lanes, 16 or 32 f64: `wide_lanes`; for batches with one per thread) and narrow ones (one
-/// vector) give the same bits per instance: 150 instances on 2 threads run wide, each alone
-/// narrow, a partial last wide chunk included.
+/// Wide chunks (64 f32 lanes, 16 or 32 f64: `wide_lanes`; for batches with one per thread) and
+/// narrow ones (one vector) give the same bits per instance: 150 instances on 2 threads run
+/// wide, each alone narrow, a partial last wide chunk included.
 #[test]
 fn wide_and_narrow_chunks_give_the_same_bits() {
     use pdesync::backend::cpu::{LANES_F32, LANES_F64, wide_lanes};

@@ -13,8 +13,8 @@ pub(crate) const STAGES: [&str; 7] = [
 
 /// ns per instance-step of each stage at the paper's size (N = 5, M = 100, 400 steps) with
 /// A = 2, A0 = A1 = 3, one wide chunk (64 f32 lanes; 32 f64 lanes on the AVX-512 path, 16 on
-/// AVX2: `backend::cpu::wide_lanes_on`) on this thread, in the kernel's instruction set (`backend::cpu`'s AVX-512 path where the processor has it and
-/// `avx2` is false, else AVX2).
+/// AVX2: `backend::cpu::wide_lanes_on`) on this thread, in the kernel's instruction set
+/// (`backend::cpu`'s AVX-512 path where the processor has it and `avx2` is false, else AVX2).
 pub(crate) fn stages(precision: crate::Precision, avx2: bool) -> Result<[f64; 7]> {
     if !std::arch::is_x86_feature_detected!("avx2") {
         return Err(Error::Input(

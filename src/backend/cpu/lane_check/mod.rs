@@ -317,7 +317,8 @@ impl<const L: usize> LaneCheck<L> {
     ///
     /// In two passes: the first decays the floors and the skip thresholds and finds the groups
     /// of lanes the thresholds do not decide; only where there is one (or a wanted lane) does
-    /// the second ask for the inputs (`inputs` fills them, in f64) and convert observations.
+    /// the second ask for the inputs (`inputs` fills them, in f64: [`InputSups`]) and convert
+    /// observations.
     /// Each bound's decisions depend only on its own state and the worst ratios, which only
     /// grow (so a threshold stays valid), so the passes decide what one pass per bound did.
     #[inline(always)]
