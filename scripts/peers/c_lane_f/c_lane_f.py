@@ -66,7 +66,6 @@ def simulate(sc, M=100, dt=1e-3, steps=200, B=64, dtype=np.float32, W=64, A=2.0,
     Cx = cast(np.cos(F_KAPPA[:N, None] * x[None, :]))
     settle = c_peer.settle_step(dt, steps)
     t0 = time.perf_counter()
-    R, Q, D0, D1, _ = c_peer.signals(sc, x, dt, 1)             # shapes only; tables below
     t = np.arange(1, steps + 1) * dt
     R = np.ascontiguousarray(np.broadcast_to(sc['r'](t), (steps,)).astype(dtype))
     Q = np.ascontiguousarray(np.asarray(sc['q'](t)).T.astype(dtype))
