@@ -68,12 +68,19 @@ impl<R: Real> LaneInputs<R> {
             *o = x.f64();
         }
         let (mut f_max, mut d0_max, mut d1_max) = ([0.0; L], [0.0; L], [0.0; L]);
-        for i in 0..n {
+        // agent by agent, through fixed-size columns: no bounds check in the lane loop, which
+        // then vectorises (indexed `i * L + lane`, it compiled to scalar code)
+        let columns = out.f.chunks_exact(L).zip(self.d0.chunks_exact(L)).zip(self.d1.chunks_exact(L));
+        for ((f, d0), d1) in columns.take(n) {
+            let (f, d0, d1): (&[f64; L], &[R; L], &[R; L]) = (
+                f.try_into().expect("a column"),
+                d0.try_into().expect("a column"),
+                d1.try_into().expect("a column"),
+            );
             for lane in 0..L {
-                let k = i * L + lane;
-                f_max[lane] = f64::max(f_max[lane], out.f[k]);
-                d0_max[lane] = f64::max(d0_max[lane], self.d0[k].f64());
-                d1_max[lane] = f64::max(d1_max[lane], self.d1[k].f64());
+                f_max[lane] = f64::max(f_max[lane], f[lane]);
+                d0_max[lane] = f64::max(d0_max[lane], d0[lane].f64());
+                d1_max[lane] = f64::max(d1_max[lane], d1[lane].f64());
             }
         }
         for lane in 0..L {

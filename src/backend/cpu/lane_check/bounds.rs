@@ -4,6 +4,9 @@
 
 /// A bound as a function of the lane and the sigma grid point k.
 pub(super) trait LaneBound {
+    /// The lanes of its columns (L).
+    const LANES: usize;
+
     /// The bound of `lane` at a grid point with g = 1 / (lambda - sigma), decay = e^{-sigma t}.
     fn at(&self, lane: usize, g: f64, decay: f64) -> f64;
 
@@ -18,6 +21,9 @@ pub(super) trait LaneBound {
         (g, decay): (&[f64; K], &[f64; K]),
         out: &mut [f64; K],
     ) {
+        // every lane in the columns, checked once: no bounds check in the loop, which then
+        // vectorises
+        assert!(base + STRIDE * (K - 1) < Self::LANES, "lanes in the columns");
         for w in 0..K {
             out[w] = self.at(base + STRIDE * w, g[w], decay[w]);
         }
@@ -124,6 +130,8 @@ pub(super) struct Theorem1<'a, const L: usize> {
 }
 
 impl<const L: usize> LaneBound for Theorem1<'_, L> {
+    const LANES: usize = L;
+
     #[inline(always)]
     fn at(&self, lane: usize, g: f64, decay: f64) -> f64 {
         decay * self.q_tilde[lane] + self.f[lane] * g
@@ -138,6 +146,8 @@ pub(super) struct Theorem2Factor<'a, const L: usize> {
 }
 
 impl<const L: usize> LaneBound for Theorem2Factor<'_, L> {
+    const LANES: usize = L;
+
     #[inline(always)]
     fn at(&self, lane: usize, g: f64, decay: f64) -> f64 {
         self.d.at(lane, g) + decay * self.initial[lane]
@@ -156,6 +166,8 @@ pub(super) struct Theorem3<'a, const L: usize> {
 }
 
 impl<const L: usize> LaneBound for Theorem3<'_, L> {
+    const LANES: usize = L;
+
     #[inline(always)]
     fn at(&self, lane: usize, g: f64, decay: f64) -> f64 {
         let a = self.d_tilde.at(lane, g) + decay * self.initial[lane];
@@ -179,6 +191,7 @@ impl<const L: usize> LaneBound for Theorem3<'_, L> {
         (g, decay): (&[f64; K], &[f64; K]),
         out: &mut [f64; K],
     ) {
+        assert!(base + STRIDE * (K - 1) < L, "lanes in the columns");
         let lane = |w: usize| base + STRIDE * w;
         let (mut a, mut b) = ([0.0; K], [0.0; K]);
         for w in 0..K {
@@ -212,6 +225,8 @@ pub(super) struct Theorem4<'a, const L: usize> {
 }
 
 impl<const L: usize> LaneBound for Theorem4<'_, L> {
+    const LANES: usize = L;
+
     #[inline(always)]
     fn at(&self, lane: usize, g: f64, decay: f64) -> f64 {
         self.c1[lane] * decay * self.x[lane]

@@ -9,6 +9,12 @@ pub(super) fn col<const L: usize>(v: &[f64], i: usize) -> &[f64; L] {
     v[i * L..(i + 1) * L].try_into().expect("one column")
 }
 
+/// Column `i` of a lane-fastest array, to write.
+#[inline(always)]
+pub(super) fn col_mut<const L: usize>(v: &mut [f64], i: usize) -> &mut [f64; L] {
+    (&mut v[i * L..(i + 1) * L]).try_into().expect("one column")
+}
+
 /// What the comparisons of one step share: the outcomes, the scratch of the descents' minima,
 /// the step's violation flags (per theorem and lane), the grid, the tolerances and the time.
 pub(super) struct CheckedLanes<'a, const L: usize> {
@@ -52,6 +58,8 @@ impl<const L: usize> CheckedLanes<'_, L> {
         if open == 0 && !any(self.wanted) {
             return;
         }
+        // through a fixed-size view: no bounds check per lane, and the conversion vectorises
+        let observed: &[O; L] = observed[..L].try_into().expect("one column");
         let observed: &[f64; L] = &std::array::from_fn(|lane| observed[lane].into());
         let (g, decay) = ([self.g_min; GROUP], [0.0; GROUP]);
         for (_, g0) in (0..L)
@@ -61,8 +69,9 @@ impl<const L: usize> CheckedLanes<'_, L> {
         {
             let mut lower = [0.0; GROUP];
             bound.eval::<GROUP, 1>(g0, (&g, &decay), &mut lower);
+            let floor: &[f64; GROUP] = floor[g0..g0 + GROUP].try_into().expect("a group");
             for w in 0..GROUP {
-                lower[w] = self.scale * f64::max(lower[w], floor[g0 + w]);
+                lower[w] = self.scale * f64::max(lower[w], floor[w]);
             }
             self.results
                 .may_count_group(th, g0, observed, &lower, self.tol, &mut count, thr);
@@ -186,12 +195,11 @@ impl Thresholds {
     /// The threshold of `may_count`'s three comparisons' right-hand sides.
     #[inline(always)]
     pub(super) fn of(slack: f64, with_tol: f64, ratio: f64) -> f64 {
-        let min = f64::min(slack, f64::min(with_tol, ratio));
-        if slack.is_nan() | with_tol.is_nan() | ratio.is_nan() {
-            f64::NAN
-        } else {
-            min * (1.0 - Self::MARGIN)
-        }
+        let min = f64::min(slack, f64::min(with_tol, ratio)) * (1.0 - Self::MARGIN);
+        // NaN where a term is: the quiet NaN's bits ORed in (an all-ones exponent and the
+        // quiet bit make any value a NaN) rather than a branch, so that the loops vectorise
+        let nan = (slack.is_nan() | with_tol.is_nan() | ratio.is_nan()) as u64;
+        f64::from_bits(min.to_bits() | nan * f64::NAN.to_bits())
     }
 
     /// No threshold in the lanes of `count` (their worst ratios and floors changed).
@@ -306,15 +314,27 @@ impl<const L: usize> LaneOutcomes<L> {
         count: &mut [Mask; L],
         thr: &mut [f64],
     ) {
-        let (w, wt) = (&self.worst[th][g0..], &self.worst_tol[th][g0..]);
-        let (observed, tol) = (&observed[g0..g0 + GROUP], &tol[g0..g0 + GROUP]);
-        let (count, thr) = (&mut count[g0..g0 + GROUP], &mut thr[g0..g0 + GROUP]);
+        // fixed-size views (one bounds check each, none in the loop, which then vectorises)
+        let at = g0..g0 + GROUP;
+        let w: &[f64; GROUP] = self.worst[th][at.clone()].try_into().expect("a group");
+        let wt: &[f64; GROUP] = self.worst_tol[th][at.clone()].try_into().expect("a group");
+        let observed: &[f64; GROUP] = observed[at.clone()].try_into().expect("a group");
+        let tol: &[f64; GROUP] = tol[at.clone()].try_into().expect("a group");
+        let count: &mut [Mask; GROUP] = (&mut count[at.clone()]).try_into().expect("a group");
+        let thr: &mut [f64; GROUP] = (&mut thr[at]).try_into().expect("a group");
+        let (mut slack, mut with_tol, mut ratio) = ([0.0; GROUP], [0.0; GROUP], [0.0; GROUP]);
         for v in 0..GROUP {
-            let slack = lower[v] + tol[v];
-            let (with_tol, ratio) = (wt[v] * slack, w[v] * lower[v]);
+            slack[v] = lower[v] + tol[v];
+            with_tol[v] = wt[v] * slack[v];
+            ratio[v] = w[v] * lower[v];
+        }
+        for v in 0..GROUP {
             let o = observed[v];
-            count[v] |= !((o <= slack) & (o <= with_tol) & (o <= ratio)) as Mask;
-            thr[v] = Thresholds::of(slack, with_tol, ratio);
+            let decided = (o <= slack[v]) & (o <= with_tol[v]) & (o <= ratio[v]);
+            count[v] |= decided as Mask ^ 1;
+        }
+        for v in 0..GROUP {
+            thr[v] = Thresholds::of(slack[v], with_tol[v], ratio[v]);
         }
     }
 }

@@ -15,7 +15,12 @@ pub(super) fn descend_lanes<const L: usize, B: LaneBound>(
     want: &[Mask; L],
     keep: &[Mask; L],
 ) {
-    for lane in (0..L).filter(|&lane| want[lane] != 0) {
+    // the wanted lanes as bits (a vector reduction), visited set bit by set bit: a branch per
+    // descending lane rather than one per lane
+    let mut lanes = (0..L).fold(0u64, |bits, lane| bits | (want[lane] & 1) << lane);
+    while lanes != 0 {
+        let lane = lanes.trailing_zeros() as usize;
+        lanes &= lanes - 1;
         let (to, min) = descend_lane(bound, lane, grid, k[lane]);
         if keep[lane] != 0 {
             k[lane] = to;

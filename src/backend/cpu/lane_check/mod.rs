@@ -414,17 +414,19 @@ impl<const L: usize> LaneCheck<L> {
                         s[lane] = f64::max(s[lane], q[lane]);
                     }
                 }
+                let tol = col_mut::<L>(&mut self.tol, 0);
                 for lane in 0..L {
-                    self.tol[lane] = self.tol_per_input * s[lane];
+                    tol[lane] = self.tol_per_input * s[lane];
                 }
             }
         }
         self.last_tol.copy_from_slice(&self.tol);
         let tol = col::<L>(&self.tol, 0);
         let (mut d1_l, mut d1s_l) = ([0.0; L], [0.0; L]);
+        let (d1, d1s) = (col::<L>(&inp.d1_max, 0), col::<L>(&inp.d1_spread, 0));
         for lane in 0..L {
-            d1_l[lane] = inp.d1_max[lane] / self.l;
-            d1s_l[lane] = inp.d1_spread[lane] / self.l;
+            d1_l[lane] = d1[lane] / self.l;
+            d1s_l[lane] = d1s[lane] / self.l;
         }
         let d = Disturbance {
             f: col::<L>(&inp.f_max, 0),
@@ -510,9 +512,10 @@ impl<const L: usize> LaneCheck<L> {
                 let thr = &mut self.thr2[i * L..(i + 1) * L];
                 Thresholds::forget(thr, &count);
             }
+            let best = col::<L>(best, 0);
             for i in 0..n {
                 let sct = col::<L>(&self.scaled_c_tilde, i);
-                let last = &mut self.last_track[i * L..(i + 1) * L];
+                let last = col_mut::<L>(&mut self.last_track, i);
                 for lane in 0..L {
                     if want[lane] != 0 {
                         last[lane] = sct[lane] * best[lane];
@@ -561,9 +564,9 @@ impl<const L: usize> LaneCheck<L> {
         );
 
         // Theorem 4 per agent
-        let mut three_r = [0.0; L];
+        let (mut three_r, r) = ([0.0; L], col::<L>(&inp.r, 0));
         for lane in 0..L {
-            three_r[lane] = 3.0 * inp.r[lane];
+            three_r[lane] = 3.0 * r[lane];
         }
         for i in 0..n {
             let q = col::<L>(&inp.q, i);
@@ -594,6 +597,7 @@ impl<const L: usize> LaneCheck<L> {
             );
         }
         for (v, flags) in self.results.violations.iter_mut().zip(violated) {
+            let v: &mut [u64; L] = (&mut v[..L]).try_into().expect("one column");
             for lane in 0..L {
                 v[lane] += flags[lane] as u64;
             }
