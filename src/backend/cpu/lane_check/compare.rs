@@ -206,9 +206,7 @@ impl Thresholds {
     #[inline(always)]
     pub(super) fn forget<const L: usize>(thr: &mut [f64], count: &[Mask; L]) {
         for (thr, &c) in thr.iter_mut().zip(count) {
-            if c != 0 {
-                *thr = f64::NAN;
-            }
+            *thr = select(c, f64::NAN, *thr);
         }
     }
 }
@@ -217,10 +215,16 @@ impl Thresholds {
 #[inline(always)]
 pub(super) fn keep_floors<const L: usize>(floor: &mut [f64], best: &[f64], count: &[Mask; L]) {
     for ((floor, &b), &c) in floor.iter_mut().zip(best).zip(count) {
-        if c != 0 {
-            *floor = b * (1.0 - FLOOR_MARGIN);
-        }
+        *floor = select(c, b * (1.0 - FLOOR_MARGIN), *floor);
     }
+}
+
+/// `new` where `mask` (0 or 1) is 1, else `old`, by their bits: the lane loops then store every
+/// lane (a blend), where a conditional store compiled to masked stores or branches.
+#[inline(always)]
+pub(super) fn select(mask: Mask, new: f64, old: f64) -> f64 {
+    let keep_new = 0u64.wrapping_sub(mask & 1);
+    f64::from_bits(new.to_bits() & keep_new | old.to_bits() & !keep_new)
 }
 
 /// `bound[lane] = scale * best[lane]` in the lanes of `want`.
@@ -232,9 +236,7 @@ pub(super) fn scaled<const L: usize>(
     want: &[Mask; L],
 ) {
     for ((b, &x), &w) in bound.iter_mut().zip(best).zip(want) {
-        if w != 0 {
-            *b = scale * x;
-        }
+        *b = select(w, scale * x, *b);
     }
 }
 

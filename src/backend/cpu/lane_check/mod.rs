@@ -517,9 +517,7 @@ impl<const L: usize> LaneCheck<L> {
                 let sct = col::<L>(&self.scaled_c_tilde, i);
                 let last = col_mut::<L>(&mut self.last_track, i);
                 for lane in 0..L {
-                    if want[lane] != 0 {
-                        last[lane] = sct[lane] * best[lane];
-                    }
+                    last[lane] = select(want[lane], sct[lane] * best[lane], last[lane]);
                 }
                 let bound = col::<L>(&self.last_track, i);
                 let violated = &mut lanes.violated[1];
