@@ -199,7 +199,7 @@ impl Thresholds {
         // NaN where a term is: the quiet NaN's bits ORed in (an all-ones exponent and the
         // quiet bit make any value a NaN) rather than a branch, so that the loops vectorise
         let nan = (slack.is_nan() | with_tol.is_nan() | ratio.is_nan()) as u64;
-        f64::from_bits(min.to_bits() | nan * f64::NAN.to_bits())
+        f64::from_bits(min.to_bits() | (nan * f64::NAN.to_bits()))
     }
 
     /// No threshold in the lanes of `count` (their worst ratios and floors changed).
@@ -224,7 +224,7 @@ pub(super) fn keep_floors<const L: usize>(floor: &mut [f64], best: &[f64], count
 #[inline(always)]
 pub(super) fn select(mask: Mask, new: f64, old: f64) -> f64 {
     let keep_new = 0u64.wrapping_sub(mask & 1);
-    f64::from_bits(new.to_bits() & keep_new | old.to_bits() & !keep_new)
+    f64::from_bits((new.to_bits() & keep_new) | (old.to_bits() & !keep_new))
 }
 
 /// `bound[lane] = scale * best[lane]` in the lanes of `want`.
