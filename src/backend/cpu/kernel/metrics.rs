@@ -70,7 +70,11 @@ impl<R: Real> LaneInputs<R> {
         let (mut f_max, mut d0_max, mut d1_max) = ([0.0; L], [0.0; L], [0.0; L]);
         // agent by agent, through fixed-size columns: no bounds check in the lane loop, which
         // then vectorises (indexed `i * L + lane`, it compiled to scalar code)
-        let columns = out.f.chunks_exact(L).zip(self.d0.chunks_exact(L)).zip(self.d1.chunks_exact(L));
+        let columns = out
+            .f
+            .chunks_exact(L)
+            .zip(self.d0.chunks_exact(L))
+            .zip(self.d1.chunks_exact(L));
         for ((f, d0), d1) in columns.take(n) {
             let (f, d0, d1): (&[f64; L], &[R; L], &[R; L]) = (
                 f.try_into().expect("a column"),

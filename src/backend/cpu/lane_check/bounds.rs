@@ -23,7 +23,10 @@ pub(super) trait LaneBound {
     ) {
         // every lane in the columns, checked once: no bounds check in the loop, which then
         // vectorises
-        assert!(base + STRIDE * (K - 1) < Self::LANES, "lanes in the columns");
+        assert!(
+            base + STRIDE * (K - 1) < Self::LANES,
+            "lanes in the columns"
+        );
         for w in 0..K {
             out[w] = self.at(base + STRIDE * w, g[w], decay[w]);
         }
