@@ -2,6 +2,7 @@
 set by tests/python.rs; else target/release/pdesync of this checkout)."""
 
 import os
+import signal
 import subprocess
 from pathlib import Path
 
@@ -57,3 +58,14 @@ def spec_file(tmp_path: Path) -> Path:
     p = tmp_path / "small.toml"
     p.write_text(SPEC)
     return p
+
+
+@pytest.fixture
+def sigint_raises():
+    """SIGINT raising KeyboardInterrupt, as in an interactive session, for the Ctrl-C tests
+    (`_thread.interrupt_main` stands for the key): a process started with SIGINT ignored (by
+    `nohup`, or as a background job of a script) keeps it ignored, Python then installs no
+    handler, and interrupt_main does nothing."""
+    before = signal.signal(signal.SIGINT, signal.default_int_handler)
+    yield
+    signal.signal(signal.SIGINT, before)

@@ -81,7 +81,7 @@ def test_the_gil_is_released_and_two_batches_run_at_once():
     assert a0 < b1 and b0 < a1, "the two batches ran one after the other"
 
 
-def test_keyboard_interrupt_stops_a_batch():
+def test_keyboard_interrupt_stops_a_batch(sigint_raises):
     import _thread
 
     # 10^6 steps of 64 instances: minutes of work, stopped by Ctrl-C (here interrupt_main)

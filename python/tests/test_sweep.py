@@ -56,7 +56,9 @@ def test_shards_merge_to_the_cli_table(cli, spec_file, tmp_path):
     assert (out / "instances.csv").read_bytes() == want
 
 
-def test_resume_after_keyboard_interrupt_equals_a_clean_run(cli, spec_file, tmp_path):
+def test_resume_after_keyboard_interrupt_equals_a_clean_run(
+    cli, spec_file, tmp_path, sigint_raises
+):
     # 12 chunks of about 0.1 s each (8 instances, M = 100, 5000 steps), so that the interrupt,
     # sent after the first chunk, lands mid-run
     sets = ["instances=96", "chunk=8", "grid=100", "t_end=5.0"]
