@@ -8,17 +8,18 @@ through `addr2line -i -f` (all inlined frames, with their functions) and charges
 stage it is inlined under: the frame just inside `Chunk::step` (forward_dirichlet_robin,
 backward_dirichlet_robin, observer, controls, combine_and_observe, eval_signals), else the one
 just inside `run_chunk` (the theorem check's `observe`, `absorb`, `non_finite_lane`, step 0's
-stages, the set-up). With the instance-steps the run computed, instructions per instance-step
-and per node-update; with the stage probe's ns, instructions per cycle.
+stages, the set-up). Given the lane-steps the run computed, it prints instructions per
+lane-step and per node-update; divided by the stage probe's ns (and the clock), those give each
+stage's instructions per cycle.
 
     valgrind --tool=callgrind --dump-instr=yes --callgrind-out-file=cg.out \\
         target/release/pdesync bench --backend cpu --precision f32 --batch 512 --t-end 0.2 \\
         --repeat 1 --A 2 --A0 3 --A1 3 --threads 1 --json > /dev/null
-    python3 scripts/profile/callgrind_stages.py cg.out target/release/pdesync [LANE_STEPS]
+    python3 scripts/profile/callgrind_stages.py cg.out target/release/pdesync [LANE_STEPS [NODE_UPDATES]]
 
 LANE_STEPS: the lane-steps the run computed, padding lanes included (for the run above: the
-warm-up's one chunk of 64 lanes and the batch's eight, 200 steps each: 9 * 64 * 200 = 115200);
-with it, instructions per lane-step and per node-update (1600 at N = 5, M = 100) are printed.
+warm-up's one chunk of 64 lanes and the batch's eight, 200 steps each: 9 * 64 * 200 = 115200).
+NODE_UPDATES: per lane-step, (3N + 1) M (default 1600: N = 5, M = 100).
 docs/benchmarks-log.md, 2026-12-22, "where each stage stands against this machine's limits".
 """
 import collections
@@ -53,6 +54,7 @@ def short(symbol):
 def main():
     path, binary = sys.argv[1], sys.argv[2]
     lane_steps = int(sys.argv[3]) if len(sys.argv) > 3 else None
+    node_updates = int(sys.argv[4]) if len(sys.argv) > 4 else 1600
     cost = costs(path)
     total = sum(cost.values())
     syms = []
@@ -79,8 +81,8 @@ def main():
     inside = sum(stage.values())
     print(f'all {total} instructions; chunk_avx2 {inside} ({inside / total * 100:.1f} %)')
     for k, v in stage.most_common(20):
-        per = f'  {v / lane_steps:8.0f} per lane-step  {v / lane_steps / 1600:5.2f} per node-update' \
-            if lane_steps else ''
+        per = (f'  {v / lane_steps:8.0f} per lane-step'
+               f'  {v / lane_steps / node_updates:5.2f} per node-update') if lane_steps else ''
         print(f'{v / total * 100:6.2f} % {v:>12} {k}{per}')
 
 
