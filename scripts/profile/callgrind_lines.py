@@ -52,11 +52,10 @@ def costs(path):
     return cost
 
 
-def main():
-    path, binary = sys.argv[1], sys.argv[2]
-    want = sys.argv[3] if len(sys.argv) > 3 else None
-    cost = costs(path)
-    total = sum(cost.values())
+def kernel_frames(cost, binary, functions=False):
+    """(address, its addr2line -i lines: innermost frame first) for every instruction address of
+    `chunk_avx2` in `cost`; with `functions`, each frame is a function name line and then its
+    file:line (addr2line -f), else its file:line only."""
     syms = []
     for l in subprocess.run(['nm', '-n', binary], capture_output=True, text=True).stdout.split('\n'):
         x = l.split()
@@ -64,14 +63,23 @@ def main():
             syms.append((int(x[0], 16), x[2]))
     ranges = [(a, syms[k + 1][0]) for k, (a, name) in enumerate(syms[:-1]) if 'chunk_avx2' in name]
     addrs = [a for a in cost if any(lo <= a < hi for lo, hi in ranges)]
-    out = subprocess.run(['addr2line', '-i', '-a', '-e', binary], input='\n'.join(map(hex, addrs)),
+    flags = ['-i', '-f', '-a'] if functions else ['-i', '-a']
+    out = subprocess.run(['addr2line', *flags, '-e', binary], input='\n'.join(map(hex, addrs)),
                          capture_output=True, text=True).stdout
-    by_line, under = collections.Counter(), collections.Counter()
-    check = 0
     for block in out.split('\n0x'):
         lines = block.strip().split('\n')
-        a = int(lines[0].replace('0x', ''), 16)
-        frames = [x.split('/src/')[-1].split(' ')[0] for x in lines[1:]]
+        yield int(lines[0].replace('0x', ''), 16), lines[1:]
+
+
+def main():
+    path, binary = sys.argv[1], sys.argv[2]
+    want = sys.argv[3] if len(sys.argv) > 3 else None
+    cost = costs(path)
+    total = sum(cost.values())
+    by_line, under = collections.Counter(), collections.Counter()
+    check = 0
+    for a, lines in kernel_frames(cost, binary):
+        frames = [x.split('/src/')[-1].split(' ')[0] for x in lines]
         ours = [f for f in frames if 'lane_check' in f]
         if not ours:
             continue

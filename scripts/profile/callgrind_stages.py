@@ -25,11 +25,10 @@ docs/benchmarks-log.md, 2026-12-22, "where each stage stands against this machin
 import collections
 import os
 import re
-import subprocess
 import sys
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
-from callgrind_lines import costs  # noqa: E402
+from callgrind_lines import costs, kernel_frames  # noqa: E402
 
 LENGTH = re.compile(r'\d+')
 
@@ -57,20 +56,9 @@ def main():
     node_updates = int(sys.argv[4]) if len(sys.argv) > 4 else 1600
     cost = costs(path)
     total = sum(cost.values())
-    syms = []
-    for l in subprocess.run(['nm', '-n', binary], capture_output=True, text=True).stdout.split('\n'):
-        x = l.split()
-        if len(x) == 3 and x[1] in 'tT':
-            syms.append((int(x[0], 16), x[2]))
-    ranges = [(a, syms[k + 1][0]) for k, (a, name) in enumerate(syms[:-1]) if 'chunk_avx2' in name]
-    addrs = [a for a in cost if any(lo <= a < hi for lo, hi in ranges)]
-    out = subprocess.run(['addr2line', '-i', '-f', '-a', '-e', binary],
-                         input='\n'.join(map(hex, addrs)), capture_output=True, text=True).stdout
     stage = collections.Counter()
-    for block in out.split('\n0x'):
-        lines = block.strip().split('\n')
-        a = int(lines[0].replace('0x', ''), 16)
-        functions = [short(f) for f in lines[1::2]]  # innermost first
+    for a, lines in kernel_frames(cost, binary, functions=True):
+        functions = [short(f) for f in lines[0::2]]  # innermost first
         tag = 'chunk_avx2'
         for outer in ('step', 'run_chunk'):
             if outer in functions:
