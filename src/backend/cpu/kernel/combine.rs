@@ -128,13 +128,16 @@ impl<'a, R: Real, const L: usize> Chunk<'a, R, L> {
                 o.track[k..k + V].copy_from_slice(&tr);
             }
             let (mut sync, mut nuref) = ([R::ZERO; V], [R::ZERO; V]);
-            for j in 0..=m {
-                let base = j * row;
-                let uref = pack(dr, base + lb);
-                let mut hi = pack(dr, base + L + lb);
+            // rows and agents as fixed-size views: the bounds are checked once here, not per
+            // node and agent (with index arithmetic they took 12 of its 102 instructions)
+            assert!(lb + V <= L && (n + 1) * L <= row, "the blocks lie in a row");
+            for node in dr.chunks_exact(row) {
+                let uref = pack(node, lb);
+                let agents = node[L..(n + 1) * L].chunks_exact(L);
+                let mut hi = pack(node, L + lb);
                 let mut lo = hi;
-                for i in 1..n {
-                    let u = pack(dr, base + (1 + i) * L + lb);
+                for agent in agents.skip(1) {
+                    let u = pack(agent, lb);
                     for v in 0..V {
                         hi[v] = raise(hi[v], u[v]);
                         lo[v] = lower(lo[v], u[v]);

@@ -119,6 +119,9 @@ impl<R: Real, const V: usize> AgentWalk<'_, R, V> {
         spread: &mut [R; V],
     ) {
         let (row, at_u, at_w, dt) = (self.row, self.at_u, self.at_w, self.dt);
+        // checked once here, so that the compiler drops the loop's checks of the row's
+        // blocks (they cost 4 of the middle agents' 47 instructions per node)
+        assert!(at_u + V <= row && at_w + V <= row, "the blocks lie in a row");
         let block = |v: &[R], at: usize| -> [R; V] { v[at..at + V].try_into().expect("one block") };
         let (mut pu, mut pw) = (block(dr, at_u), block(dr, at_w));
         let extremes = hi.chunks_exact_mut(V).zip(lo.chunks_exact_mut(V));
