@@ -138,19 +138,29 @@ impl<'a, R: Real, const L: usize> Chunk<'a, R, L> {
     /// The first lane whose boundary values or controls are not finite. Any non-finite value
     /// reaches z, U0 and qh(0) within the step: each solve is dense (the inverse of an
     /// irreducible M-matrix is positive), so one bad node spoils its whole field.
+    /// Inlined into the step's instruction set: as a function of its own it was compiled for
+    /// the baseline (SSE2).
+    #[inline(always)]
     pub(super) fn non_finite_lane(&self) -> Option<usize> {
         // one branch-free pass first (the padding lanes repeat the chunk's last instance, so
         // they are non-finite only with it); the search by lane only when something is
         let nl = self.sh.n * L;
         let (z, u0, qh) = (&self.z[..nl], &self.u0[..nl], &self.qh[..nl]);
-        let any = z
-            .iter()
-            .zip(u0)
-            .zip(qh)
-            .fold(false, |bad, ((&z, &u0), &qh)| {
-                bad | !(z + u0 + qh).is_finite()
-            });
-        if !any {
+        // x * 0 is NaN exactly where x is not finite (else a zero), and NaN stays in a sum:
+        // lane-wise operations on fixed-size columns, which vectorise
+        let mut nan = [R::ZERO; L];
+        let columns = z.chunks_exact(L).zip(u0.chunks_exact(L)).zip(qh.chunks_exact(L));
+        for ((z, u0), qh) in columns {
+            let (z, u0, qh): (&[R; L], &[R; L], &[R; L]) = (
+                z.try_into().expect("a column"),
+                u0.try_into().expect("a column"),
+                qh.try_into().expect("a column"),
+            );
+            for lane in 0..L {
+                nan[lane] = nan[lane] + (z[lane] + u0[lane] + qh[lane]) * R::ZERO;
+            }
+        }
+        if nan.iter().fold(R::ZERO, |s, &x| s + x).is_finite() {
             return None;
         }
         (0..self.count).find(|&lane| {
