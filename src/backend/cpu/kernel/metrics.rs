@@ -157,7 +157,7 @@ impl<'a, R: Real, const L: usize> Chunk<'a, R, L> {
                 qh.try_into().expect("a column"),
             );
             for lane in 0..L {
-                nan[lane] = nan[lane] + (z[lane] + u0[lane] + qh[lane]) * R::ZERO;
+                nan[lane] += (z[lane] + u0[lane] + qh[lane]) * R::ZERO;
             }
         }
         if nan.iter().fold(R::ZERO, |s, &x| s + x).is_finite() {

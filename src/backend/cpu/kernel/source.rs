@@ -163,6 +163,33 @@ impl<R: Real, const V: usize> AgentWalk<'_, R, V> {
     }
 }
 
+/// u_ref's forward sweep without a source beside the agent walks: `add_scaled`'s
+/// fma(m_j, prev, cur) row by row, the previous row in registers.
+#[inline(always)]
+fn uref_forward<R: Real, const L: usize>(dr: &mut [R], row: usize, m: &[R]) {
+    assert!(L <= row && m.len() * row <= dr.len(), "u_ref lies in the rows");
+    for (j, &mj) in m.iter().enumerate().skip(1) {
+        let (before, after) = dr.split_at_mut(j * row);
+        let prev: &[R; L] = before[(j - 1) * row..][..L].try_into().expect("one row");
+        let cur: &mut [R; L] = (&mut after[..L]).try_into().expect("one row");
+        for v in 0..L {
+            cur[v] = mj.mul_add(prev[v], cur[v]);
+        }
+    }
+}
+
+/// `uref_forward` as a function of its own, with the kernel's AVX2 and FMA. Inlined into
+/// `forward_walks_blocks`, this loop (as the split_at_mut loop before it) changed how the
+/// walks' loops were register-allocated (the middle agents' 42 instructions per node became
+/// 46-51), and as that loop it took 82 instructions per node in f32 and 8 % of all
+/// instructions in f64, with spills and bounds checks.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma")]
+#[inline(never)]
+fn uref_forward_avx2<R: Real, const L: usize>(dr: &mut [R], row: usize, m: &[R]) {
+    uref_forward::<R, L>(dr, row, m)
+}
+
 impl<'a, R: Real, const L: usize> Chunk<'a, R, L> {
     /// max_j |f_i(x_j)| over the whole grid (t = 0 only; steps fuse it into the sweep).
     pub(super) fn f_max_on_grid(&mut self) {
@@ -328,10 +355,16 @@ impl<'a, R: Real, const L: usize> Chunk<'a, R, L> {
         let (n, m) = (sh.n, sh.m);
         let (nl, row) = (n * L, self.dr_row);
         let dr = &mut self.dr[..(m + 1) * row];
-        for j in 1..=m {
-            let (before, after) = dr.split_at_mut(j * row);
-            add_scaled(&mut after[..L], &before[(j - 1) * row..][..L], sh.dr_m[j]);
+        #[cfg(target_arch = "x86_64")]
+        if ISA == simd::BASELINE {
+            uref_forward::<R, L>(dr, row, &sh.dr_m[..=m]);
+        } else {
+            // SAFETY: the kernel runs with ISA AVX2 or AVX512 only where the processor has
+            // AVX2 and FMA (`backend::cpu`)
+            unsafe { uref_forward_avx2::<R, L>(dr, row, &sh.dr_m[..=m]) };
         }
+        #[cfg(not(target_arch = "x86_64"))]
+        uref_forward::<R, L>(dr, row, &sh.dr_m[..=m]);
         let (hi, lo) = (&mut self.f_hi[..(m + 1) * V], &mut self.f_lo[..(m + 1) * V]);
         let block = |v: &[R], at: usize| -> [R; V] { v[at..at + V].try_into().expect("one block") };
         for lb in (0..L).step_by(V) {
