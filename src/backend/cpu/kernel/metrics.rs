@@ -149,7 +149,10 @@ impl<'a, R: Real, const L: usize> Chunk<'a, R, L> {
         // x * 0 is NaN exactly where x is not finite (else a zero), and NaN stays in a sum:
         // lane-wise operations on fixed-size columns, which vectorise
         let mut nan = [R::ZERO; L];
-        let columns = z.chunks_exact(L).zip(u0.chunks_exact(L)).zip(qh.chunks_exact(L));
+        let columns = z
+            .chunks_exact(L)
+            .zip(u0.chunks_exact(L))
+            .zip(qh.chunks_exact(L));
         for ((z, u0), qh) in columns {
             let (z, u0, qh): (&[R; L], &[R; L], &[R; L]) = (
                 z.try_into().expect("a column"),

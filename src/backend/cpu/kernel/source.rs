@@ -121,7 +121,10 @@ impl<R: Real, const V: usize> AgentWalk<'_, R, V> {
         let (row, at_u, at_w, dt) = (self.row, self.at_u, self.at_w, self.dt);
         // checked once here, so that the compiler drops the loop's checks of the row's
         // blocks (they cost 4 of the middle agents' 47 instructions per node)
-        assert!(at_u + V <= row && at_w + V <= row, "the blocks lie in a row");
+        assert!(
+            at_u + V <= row && at_w + V <= row,
+            "the blocks lie in a row"
+        );
         let block = |v: &[R], at: usize| -> [R; V] { v[at..at + V].try_into().expect("one block") };
         let (mut pu, mut pw) = (block(dr, at_u), block(dr, at_w));
         let extremes = hi.chunks_exact_mut(V).zip(lo.chunks_exact_mut(V));
@@ -167,7 +170,10 @@ impl<R: Real, const V: usize> AgentWalk<'_, R, V> {
 /// fma(m_j, prev, cur) row by row, the previous row in registers.
 #[inline(always)]
 fn uref_forward<R: Real, const L: usize>(dr: &mut [R], row: usize, m: &[R]) {
-    assert!(L <= row && m.len() * row <= dr.len(), "u_ref lies in the rows");
+    assert!(
+        L <= row && m.len() * row <= dr.len(),
+        "u_ref lies in the rows"
+    );
     for (j, &mj) in m.iter().enumerate().skip(1) {
         let (before, after) = dr.split_at_mut(j * row);
         let prev: &[R; L] = before[(j - 1) * row..][..L].try_into().expect("one row");
