@@ -196,6 +196,14 @@ fn uref_forward_avx2<R: Real, const L: usize>(dr: &mut [R], row: usize, m: &[R])
     uref_forward::<R, L>(dr, row, m)
 }
 
+/// `uref_forward_avx2` for the AVX-512 path, with its 512-bit vectors.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f,avx512vl,avx512dq,avx2,fma")]
+#[inline(never)]
+fn uref_forward_avx512<R: Real, const L: usize>(dr: &mut [R], row: usize, m: &[R]) {
+    uref_forward::<R, L>(dr, row, m)
+}
+
 impl<'a, R: Real, const L: usize> Chunk<'a, R, L> {
     /// max_j |f_i(x_j)| over the whole grid (t = 0 only; steps fuse it into the sweep).
     pub(super) fn f_max_on_grid(&mut self) {
@@ -364,9 +372,13 @@ impl<'a, R: Real, const L: usize> Chunk<'a, R, L> {
         #[cfg(target_arch = "x86_64")]
         if ISA == simd::BASELINE {
             uref_forward::<R, L>(dr, row, &sh.dr_m[..=m]);
+        } else if ISA == simd::AVX512 {
+            // SAFETY: the kernel runs with ISA AVX512 only where the processor has AVX-512 F,
+            // VL and DQ, AVX2 and FMA (`backend::cpu`)
+            unsafe { uref_forward_avx512::<R, L>(dr, row, &sh.dr_m[..=m]) };
         } else {
-            // SAFETY: the kernel runs with ISA AVX2 or AVX512 only where the processor has
-            // AVX2 and FMA (`backend::cpu`)
+            // SAFETY: the kernel runs with ISA AVX2 only where the processor has AVX2 and FMA
+            // (`backend::cpu`)
             unsafe { uref_forward_avx2::<R, L>(dr, row, &sh.dr_m[..=m]) };
         }
         #[cfg(not(target_arch = "x86_64"))]
