@@ -167,7 +167,8 @@ impl<R: Real, const V: usize> AgentWalk<'_, R, V> {
 }
 
 /// u_ref's forward sweep without a source beside the agent walks: `add_scaled`'s
-/// fma(m_j, prev, cur) row by row, the previous row in registers.
+/// fma(m_j, prev, cur) row by row over fixed-size rows (the previous one just written, in L1;
+/// kept in registers instead, it was spilled).
 #[inline(always)]
 fn uref_forward<R: Real, const L: usize>(dr: &mut [R], row: usize, m: &[R]) {
     assert!(
